@@ -1,18 +1,14 @@
 """FATController: FMI 2.0 co-simulation facade over pztctl.fat.FATLaw (the paper's adaptive FAT).
 
-Variables, timing and error handling: pztctl/slave.py; the control law: pztctl/fat.py;
-docs/controllers.md.  u, e and F_hat answer the inputs at the same communication point (direct
-feedthrough); f_hat = W'Z(t) depends on the states and the time only.
+The FMI layer is fmu_common/facade.py; variables and timing: pztctl/component.py; the control law:
+pztctl/fat.py; docs/controllers.md.  u, e and F_hat answer the inputs at the same communication point
+(direct feedthrough); f_hat = W'Z(t) depends on the states and the time only.
 """
 
-import sys
+from fmu_common.facade import Facade, keep_namespace
+from pztctl.fat_component import FATComponent
 
-from pztctl.fat import FATLaw
-from pztctl.slave import ControllerSlave
-
-# pythonfmu 0.7 re-executes this script on every fmi2Instantiate and releases one reference to its
-# namespace too many; one extra reference per execution keeps the namespace alive (docs/other_tools.md)
-sys.modules[__name__].__dict__.setdefault("_pythonfmu_refs", []).append(globals())
+keep_namespace(globals())
 
 # output -> inputs it depends on directly (read by `pztsim build`, literal only)
 OUTPUT_DEPENDENCIES = {
@@ -23,15 +19,12 @@ OUTPUT_DEPENDENCIES = {
 }
 
 
-class FATController(ControllerSlave):
+class FATController(Facade):
     author = "pztsim"
     description = ("Adaptive functional-approximation (FAT) position controller with a Karnopp-modified LuGre "
                    "friction estimate, sampled (compute at t_k, advance over [t_k, t_k + h])")
-    LAW = FATLaw
-    OUTPUT_NAMES = ("u", "e", "F_hat", "f_hat")
+    COMPONENT = FATComponent
 
     def do_step(self, current_time, step_size):
-        # Kept in this module on purpose: with pythonfmu 0.7 a slave class that defines no function of its
-        # own crashes (segfault in fmi2Instantiate) the second time it is instantiated in one process
-        # (tests/test_controller_fmus.py::test_reinstantiation_in_one_process).
+        # defined here on purpose: pythonfmu 0.7 needs a function of the slave class's own (facade.py)
         return super().do_step(current_time, step_size)

@@ -1,7 +1,45 @@
 """pztsim: FMI 2.0 co-simulation of a piezoelectric friction-drive positioning stage.
 
-The master, scenario files, metrics, plots, identification and CLI.  The FMUs' sources are in
-plant_src/ and controller_src/; `pztsim build` packages them with pythonfmu.
+The Python API (README "Python API"); the ``pztsim`` command is a thin layer over it (pztsim/cli.py):
+
+    load_scenario(path) -> Scenario               a validated scenario file (SI units)
+    run(scenario, *, fmu_dir=None, out=None, plots=False, ...) -> ScenarioResult
+                                                  result.runs[label].metrics / .data
+    identify(scenario, *, fmu_dir=None, out=None, plots=False, ...) -> IdentificationResult
+    export_ssp(scenario, label, out, fmu_dir=None) -> Path
+    run_ssp(archive, tool="libcosim", observe=(...)) -> (times, columns)
+    validate(paths=None) -> {fmu: [problems]}
+    build(out=None, names=None) -> [paths]
+
+Every function raises (``ScenarioError``/``UserError`` for the user's mistakes, naming the file and the
+key; ``FmuError`` for a failed simulation; ``BuildError``) and never prints or exits.  The FMUs' sources
+are in plant_src/, controller_src/ and fmu_common/; ``build`` packages them with pythonfmu.
 """
 
 __version__ = "0.1.0"
+
+from .errors import BuildError, FmuError, ScenarioError, UserError
+from .runner import RunData, ScenarioResult, run
+from .scenario import Scenario, load_scenario
+from .ssp_export import export_ssp
+from .ssp_run import run_ssp
+from .validate import validate
+
+
+def build(out=None, names=None):
+    """Build the project's FMUs (all, or those named) into ``out`` (default: the project's fmus/); returns
+    their paths.  Raises BuildError when pythonfmu fails or an FMU does not validate."""
+    from .build import DEFAULT_OUT, build_all
+
+    return build_all(out if out is not None else DEFAULT_OUT, names)
+
+
+def identify(scenario, **kwargs):
+    """LuGre identification of the plant of ``scenario`` (Section III); see pztsim.identification.identify."""
+    from .identification import identify as _identify
+
+    return _identify(scenario, **kwargs)
+
+
+__all__ = ["BuildError", "FmuError", "RunData", "Scenario", "ScenarioError", "ScenarioResult", "UserError",
+           "build", "export_ssp", "identify", "load_scenario", "run", "run_ssp", "validate"]

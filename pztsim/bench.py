@@ -28,7 +28,7 @@ import textwrap
 import time
 from pathlib import Path
 
-from .build import ensure_built
+from .build import ROOT, ensure_built
 from .errors import BuildError
 from .fmi import FmuInstance, FmuModel
 
@@ -168,23 +168,86 @@ def bench_plant(fmu_dir: Path, steps: int) -> dict:
     return result
 
 
-def print_plant(r: dict) -> None:
-    print(f"plant PZTStage, {r['steps']} steps of {r['step_s'] * 1e3:g} ms per run, best of {r['repeats']}"
-          f" (target: via fmpy <= {r['target_ratio']:g}x the empty FMU)")
-    print(f"  {'run':12s} {'via fmpy':>10s} {'direct':>10s} {'empty FMU':>10s} {'ratio':>7s} {'substeps':>9s}")
+def format_plant(r: dict) -> str:
+    lines = [f"plant PZTStage, {r['steps']} steps of {r['step_s'] * 1e3:g} ms per run, best of {r['repeats']}"
+             f" (target: via fmpy <= {r['target_ratio']:g}x the empty FMU)",
+             f"  {'run':12s} {'via fmpy':>10s} {'direct':>10s} {'empty FMU':>10s} {'ratio':>7s} {'substeps':>9s}"]
     for name, s in r["runs"].items():
-        print(f"  {name:12s} {s['fmu_us']:8.1f}us {s['direct_us']:8.1f}us {s['empty_fmu_us']:8.1f}us"
-              f" {s['ratio_fmu_to_empty']:6.2f}x {s['substeps_per_step']:9.2f}")
+        lines.append(f"  {name:12s} {s['fmu_us']:8.1f}us {s['direct_us']:8.1f}us {s['empty_fmu_us']:8.1f}us"
+                     f" {s['ratio_fmu_to_empty']:6.2f}x {s['substeps_per_step']:9.2f}")
     worst = max(s["final_x_true_difference_m"] for s in r["runs"].values())
-    print(f"  |x_true(end) fmpy - direct| <= {worst:.3g} m (the same code both ways)")
+    lines.append(f"  |x_true(end) fmpy - direct| <= {worst:.3g} m (the same code both ways)")
+    return "\n".join(lines)
 
 
-def main(args) -> int:
-    from .bench_loop import bench_closed_loop, bench_fmi_calls, print_closed_loop, print_fmi_calls
+# -- the closed loop: the master with its two back ends ----------------------------------------------------
+DEFAULT_SCENARIO = ROOT / "scenarios" / "x_cubic_5mms.toml"
 
-    print_plant(bench_plant(Path(args.fmu_dir), args.steps))
-    print()
-    print_closed_loop(bench_closed_loop(Path(args.fmu_dir)))
-    print()
-    print_fmi_calls(bench_fmi_calls(Path(args.fmu_dir)))
-    return 0
+
+def bench_closed_loop(fmu_dir: Path, scenario: Path = DEFAULT_SCENARIO, label: str = "fat") -> dict:
+    """The scenario's ``label`` run through the master twice, side by side: the three FMUs via fmpy, and
+    the same components as plain classes (pztsim/plain.py).  Timed over the stepping loop only."""
+    from .runner import run
+    from .scenario import load_scenario
+
+    scn = load_scenario(scenario)
+    one = scn.only(label)
+    fmi = run(one, fmu_dir=fmu_dir).runs[label]
+    plain = run(one, backend="plain").runs[label]
+    sim_time = scn.n_steps * scn.step
+    fmi_s, plain_s = fmi.metrics["wall_s"], plain.metrics["wall_s"]
+    return {
+        "scenario": scn.name,
+        "controller": label,
+        "steps": scn.n_steps,
+        "simulated_s": sim_time,
+        "fmi_wall_s": fmi_s,
+        "direct_wall_s": plain_s,
+        "rtf_fmi": sim_time / fmi_s,
+        "rtf_direct": sim_time / plain_s,
+        "fmi_overhead_ratio": fmi_s / plain_s,
+        "final_x_difference_m": abs(fmi.data["x_true"][-1] - plain.data["x_true"][-1]),
+    }
+
+
+def format_closed_loop(r: dict) -> str:
+    return "\n".join([
+        f"closed loop {r['scenario']} / {r['controller']}: {r['steps']} steps, {r['simulated_s']:.2f} s simulated",
+        f"  co-simulation (3 FMUs via fmpy): {r['fmi_wall_s']:.3f} s  real-time factor {r['rtf_fmi']:.1f}"
+        f"  ({r['fmi_wall_s'] / r['steps'] * 1e6:.1f} us/step)",
+        f"  plain classes, no FMI:           {r['direct_wall_s']:.3f} s  real-time factor {r['rtf_direct']:.1f}"
+        f"  ({r['direct_wall_s'] / r['steps'] * 1e6:.1f} us/step)",
+        f"  FMI overhead ratio (fmi / direct): {r['fmi_overhead_ratio']:.2f}",
+        f"  |x_true(end) fmi - direct| = {r['final_x_difference_m']:.3g} m (same code both ways)"])
+
+
+def bench_fmi_calls(fmu_dir: Path, n: int = 3000) -> dict:
+    """Cost of single FMI calls into the plant FMU through the master's fast path (us per call)."""
+    paths = ensure_built(["PZTStage"], fmu_dir)
+    inst = FmuInstance(FmuModel(paths["PZTStage"]), "plant")
+    try:
+        inst.instantiate(0.0, {})
+        inst.exit_initialization()
+        five = inst.real_port(["x", "x_true", "v", "F_friction", "z"])
+        one = inst.real_port(["x"])
+        u = inst.real_port(["u"])
+
+        def per_call(f):
+            begin = time.perf_counter()
+            for k in range(n):
+                f(k)
+            return (time.perf_counter() - begin) / n * 1e6
+
+        return {
+            "getReal 1 output": per_call(lambda k: inst.get_port(one)),
+            "getReal 5 outputs": per_call(lambda k: inst.get_port(five)),
+            "setReal 1 input": per_call(lambda k: inst.set_port(u, (0.0,))),
+            "doStep, step 0 s": per_call(lambda k: inst.step(0.0, 0.0)),
+        }
+    finally:
+        inst.close()
+
+
+def format_fmi_calls(r: dict) -> str:
+    return "\n".join(["single FMI calls into PZTStage.fmu (pythonfmu), us per call:"]
+                     + [f"  {name:<20} {us:6.1f}" for name, us in r.items()])

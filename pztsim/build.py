@@ -48,14 +48,15 @@ class FmuSpec:
         return files
 
 
+COMMON = ROOT / "fmu_common"  # bundled into every FMU: paper constants, LuGre, the FMI layer
 FMUS = {
-    "PZTStage": FmuSpec("PZTStage", ROOT / "plant_src" / "PZTStage.py", (ROOT / "plant_src" / "pztstage_model",)),
+    "PZTStage": FmuSpec("PZTStage", ROOT / "plant_src" / "PZTStage.py", (ROOT / "plant_src" / "pztstage_model", COMMON)),
     "FATController": FmuSpec("FATController", ROOT / "controller_src" / "FATController.py",
-                             (ROOT / "controller_src" / "pztctl",)),
+                             (ROOT / "controller_src" / "pztctl", COMMON)),
     "PIDController": FmuSpec("PIDController", ROOT / "controller_src" / "PIDController.py",
-                             (ROOT / "controller_src" / "pztctl",)),
+                             (ROOT / "controller_src" / "pztctl", COMMON)),
     "TrajectoryGenerator": FmuSpec("TrajectoryGenerator", ROOT / "controller_src" / "TrajectoryGenerator.py",
-                                   (ROOT / "controller_src" / "pztctl",)),
+                                   (ROOT / "controller_src" / "pztctl", COMMON)),
 }
 
 # --- units ----------------------------------------------------------------------------------------------

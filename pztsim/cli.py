@@ -1,7 +1,12 @@
-"""The ``pztsim`` command.  Each subcommand owns its parser; ``main(argv) -> int`` is testable in-process.
+"""The ``pztsim`` command: a thin layer over the library (``pztsim/__init__.py``).
 
-Exit codes: 0 success, 1 a failure of the software or a check (validate), 2 a user mistake (a bad
-scenario file, a missing FMU, an unknown label), reported in one line that names what was wrong.
+Each subcommand is registered here explicitly with ``set_defaults(execute=...)``; its function maps the
+arguments onto one library call, prints, and returns an exit code.  ``main(argv) -> int`` is testable
+in-process.  Only this module prints, shows progress bars and exits.
+
+Exit codes: 0 success; 1 a failure of the software, a simulation, a check (validate) or of writing a
+result (a full disk, say); 2 a user mistake (a bad scenario file, a missing FMU, an unknown label, a
+path that cannot be used), reported in one line that names what was wrong.
 """
 
 from __future__ import annotations
@@ -14,32 +19,144 @@ from pathlib import Path
 from .errors import BuildError, FmuError, UserError
 
 
+def _err(text):
+    print(text, file=sys.stderr)
+
+
+def _progress_bar(enabled: bool):
+    """A ``progress(desc=, total=)`` factory for the library (tqdm on stderr), or None."""
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return lambda desc, total: tqdm(total=total, desc=desc, unit="step", leave=False, disable=None,
+                                    mininterval=0.5, file=sys.stderr)
+
+
+# --- the subcommands ---------------------------------------------------------------------------------------
 def _cmd_build(args) -> int:
     from .build import FMUS, build_all
 
-    out = Path(args.out)
     names = args.fmu or list(FMUS)
     unknown = [n for n in names if n not in FMUS]
     if unknown:
         raise UserError(f"pztsim build: unknown FMU {unknown}; expected some of {list(FMUS)}")
-    for path in build_all(out, names):
+    for path in build_all(Path(args.out), names):
         print(f"built {path}")
     return 0
 
 
 def _cmd_run(args) -> int:
-    from .runner import run_scenarios
+    from .runner import format_table, prepare, run_prepared, writable_dir, write_results
 
-    return run_scenarios([Path(s) for s in args.scenario], Path(args.out), fmu_dir=Path(args.fmu_dir),
-                         progress=not args.no_progress, plots=not args.no_plots)
+    preps = prepare([Path(s) for s in args.scenario], Path(args.fmu_dir), log=lambda m: _err(f"pztsim: {m}"))
+    writable_dir(Path(args.out), "--out")
+    for prep in preps:
+        result = run_prepared(prep, progress=_progress_bar(not args.no_progress))
+        for label, r in result.runs.items():
+            for line in r.warnings:
+                _err(f"pztsim: {prep.scn.name}/{label}: {line}")
+        folder = write_results(result, Path(args.out), plots=not args.no_plots)
+        print(format_table(prep.scn.name, {k: r.metrics for k, r in result.runs.items()}))
+        print(f"results: {folder}\n")
+    return 0
 
 
 def _cmd_bench(args) -> int:
-    from .bench import main as bench_main
+    from . import bench
 
-    return bench_main(args)
+    print(bench.format_plant(bench.bench_plant(Path(args.fmu_dir), args.steps)))
+    print()
+    print(bench.format_closed_loop(bench.bench_closed_loop(Path(args.fmu_dir))))
+    print()
+    print(bench.format_fmi_calls(bench.bench_fmi_calls(Path(args.fmu_dir))))
+    return 0
 
 
+def _cmd_identify(args) -> int:
+    from .identification import format_summary, identify
+
+    result = identify(Path(args.scenario), fmu_dir=Path(args.fmu_dir), out=Path(args.out),
+                      plots=not args.no_plots, progress=_progress_bar(not args.no_progress))
+    print(format_summary(result))
+    print(f"results: {result.folder}")
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    from .validate import describe, validate
+
+    results = validate(args.paths or None)
+    failed = 0
+    for fmu, problems in results.items():
+        if problems:
+            failed += 1
+            print(f"FAIL {fmu}: " + "; ".join(problems))
+        else:
+            print(f"ok   {fmu} ({describe(fmu)})")
+    print(f"{len(results) - failed} of {len(results)} FMUs pass")
+    return 1 if failed else 0
+
+
+def _cmd_tables(args) -> int:
+    from .atomic import atomic_file
+    from .build import DEFAULT_OUT
+    from .report import update_block
+    from .validate import TABLES_BEGIN, TABLES_END, find_fmus, fmu_tables
+
+    fmus = find_fmus(args.paths or [DEFAULT_OUT])
+    text = fmu_tables(fmus)
+    if args.update:
+        update_block(Path(args.update), text, TABLES_BEGIN, TABLES_END)
+        print(f"updated the variable tables in {args.update} ({len(fmus)} FMUs)")
+        if not args.out:
+            return 0
+    out = Path(args.out) if args.out else None
+    if args.check:
+        if out is None:
+            raise UserError("fmu-tables --check: expected --out FILE.md to compare with")
+        current = out.read_text() if out.is_file() else None
+        if current != text:
+            _err(f"{out} is out of date: run pztsim fmu-tables --out {out}")
+            return 1
+        print(f"{out} is up to date ({len(fmus)} FMUs)")
+        return 0
+    if out is None:
+        sys.stdout.write(text)
+        return 0
+    with atomic_file(out) as staged:
+        staged.write_text(text)
+    print(f"wrote {out} ({len(fmus)} FMUs)")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .report import table, update_block
+
+    text = table(Path(args.results))
+    print(text)
+    if args.update:
+        update_block(Path(args.update), text)
+    return 0
+
+
+def _cmd_export_ssp(args) -> int:
+    from .ssp_export import export_ssp
+
+    print(f"wrote {export_ssp(Path(args.scenario), args.label, Path(args.out), Path(args.fmu_dir))}")
+    return 0
+
+
+def _cmd_run_ssp(args) -> int:
+    from .ssp_run import run_ssp, write_observations
+
+    times, cols = run_ssp(Path(args.ssp), args.tool, args.observe, args.steps)
+    out = write_observations(Path(args.out), times, cols)
+    print(f"wrote {out} ({len(times)} samples, {args.tool})")
+    return 0
+
+
+# --- the parser ----------------------------------------------------------------------------------------------
 def _positive_int(text):
     try:
         value = int(text)
@@ -59,62 +176,85 @@ def _add(sub, name, func, help_):
 def make_parser() -> argparse.ArgumentParser:
     from .build import DEFAULT_OUT
 
+    fmus = str(DEFAULT_OUT)
     parser = argparse.ArgumentParser(
         prog="pztsim", description="FMI 2.0 co-simulation of a piezoelectric friction-drive stage: build the FMUs, "
         "run scenario files, identify friction, validate and export the FMUs.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = _add(sub, "build", _cmd_build, "Build every FMU of the project (fresh) into DIR.")
-    p.add_argument("--out", default=str(DEFAULT_OUT), metavar="DIR", help="output folder (default: fmus/)")
+    p.add_argument("--out", default=fmus, metavar="DIR", help="output folder (default: fmus/)")
     p.add_argument("--fmu", action="append", help="build only this FMU (repeatable)")
 
     p = _add(sub, "run", _cmd_run, "Run scenario files through the fmpy master; write results, metrics, plots.")
     p.add_argument("scenario", nargs="+", help="scenario TOML file(s)")
     p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
-    p.add_argument("--fmu-dir", default=str(DEFAULT_OUT), metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
     p = _add(sub, "bench", _cmd_bench, "Print cost figures of the plant and of the closed loop.")
     p.add_argument("--steps", type=_positive_int, default=4000, help="communication steps per measurement")
-    p.add_argument("--fmu-dir", default=str(DEFAULT_OUT), metavar="DIR")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR")
 
-    for extra in _EXTRA_COMMANDS:
-        extra(sub)
+    p = _add(sub, "identify", _cmd_identify, "Identify the LuGre friction of a plant from constant-velocity runs "
+                                              "(Section III): eq (5) per direction, dead zone, static friction.")
+    p.add_argument("scenario", help="a TOML file with [plant] (and optionally [identify])")
+    p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
+
+    p = _add(sub, "validate", _cmd_validate, "Validate FMUs with fmpy plus this project's checks (units, "
+                                              "needsExecutionTool, InitialUnknowns, capability flags).")
+    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: fmus/)")
+
+    p = _add(sub, "fmu-tables", _cmd_tables, "Write the variable tables of the FMUs (Markdown), generated "
+                                              "from their modelDescription.xml.")
+    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: fmus/)")
+    p.add_argument("--out", metavar="FILE.md", help="write here (default: standard output)")
+    p.add_argument("--update", metavar="FILE", help="rewrite the block between <!-- fmu-tables:begin --> and "
+                                                    "<!-- fmu-tables:end --> of FILE (the README)")
+    p.add_argument("--check", action="store_true", help="compare with --out instead of writing; exit 1 if it "
+                                                        "differs")
+
+    p = _add(sub, "report", _cmd_report, "Print the paper's results beside this project's (Markdown table).")
+    p.add_argument("--results", default="results", metavar="DIR", help="results folder (default: results/)")
+    p.add_argument("--update", metavar="FILE", help="rewrite the marked results block of FILE (the README)")
+
+    p = _add(sub, "export-ssp", _cmd_export_ssp, "Write one closed loop of a scenario as an SSP 1.0 archive (FMUs, "
+                                                  "connections, parameters, OSP fixed-step annotation).")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--label", required=True, help="the [[controller]] label to export")
+    p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+
+    p = _add(sub, "run-ssp", _cmd_run_ssp, "Run an SSP archive in another master (OSP libcosim or fmpy.ssp) and "
+                                           "write a CSV of the observed variables.")
+    p.add_argument("ssp", help="an .ssp archive (e.g. from export-ssp)")
+    p.add_argument("--with", dest="tool", choices=("libcosim", "fmpy"), default="libcosim",
+                   help="the master (default: libcosim, via libcosimpy)")
+    p.add_argument("--observe", action="append", required=True, metavar="ELEMENT.VAR",
+                   help="a variable to record, e.g. plant.x_true (repeatable)")
+    p.add_argument("--steps", type=int, default=None, help="communication steps (default: the DefaultExperiment)")
+    p.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV to write")
     return parser
 
 
-_EXTRA_COMMANDS = []  # registration hooks of optional subcommands (identify, validate, export-ssp, ...)
-
-
-def _register_optional():
-    for mod in ("identify", "validate", "ssp", "report"):
-        try:
-            module = __import__(f"pztsim.{mod}", fromlist=["register"])
-        except ModuleNotFoundError as exc:
-            if exc.name != f"pztsim.{mod}":
-                raise
-            continue
-        if hasattr(module, "register"):
-            _EXTRA_COMMANDS.append(lambda sub, m=module: m.register(sub, _add))
-
-
 def main(argv=None) -> int:
-    if not _EXTRA_COMMANDS:
-        _register_optional()
     parser = make_parser()
     args = parser.parse_args(argv)
     try:
         return args.execute(args)
     except UserError as exc:
-        print(f"pztsim {args.command}: error: {exc}", file=sys.stderr)
+        _err(f"pztsim {args.command}: error: {exc}")
         return exc.exit_code
     except (BuildError, FmuError) as exc:
-        print(f"pztsim {args.command}: failed: {exc}", file=sys.stderr)
+        _err(f"pztsim {args.command}: failed: {exc}")
         return 1
-    except OSError as exc:  # a path the user gave that cannot be read or written
-        print(f"pztsim {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except OSError as exc:  # not the user's mistake: paths the user gave are checked before (UserError)
+        _err(f"pztsim {args.command}: failed: {exc}")
+        return 1
 
 
 def entry():

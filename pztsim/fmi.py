@@ -82,6 +82,11 @@ class FmuInstance:
         self._alive = False
         self._vr = {n: v.valueReference for n, v in model.variables.items()}
         self._types = {n: v.type for n, v in model.variables.items()}
+        self.where = model.path
+
+    def names(self, causality=None):
+        """The FMU's variable names of that causality (all when None)."""
+        return self.model.names(causality)
 
     # -- the door ---------------------------------------------------------------------------------------
     def _call(self, function: str, *args):

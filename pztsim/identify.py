@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pztstage_model import paper
+from fmu_common import paper
 
 from .atomic import atomic_folder
 from .errors import ScenarioError, UserError

@@ -1,8 +1,14 @@
-"""The co-simulation master: steps the trajectory generator, one controller and the plant at a fixed step.
+"""The co-simulation master: the one stepping loop of pztsim, for the trajectory generator, one controller
+and the plant at a fixed step.
+
+It drives three *instances* with one small interface (instantiate, real_port, get_port, set_port, step,
+exit_initialization, close, names, log_lines), served by two back ends: ``pztsim.fmi.FmuInstance`` (the
+FMUs through fmpy) and ``pztsim.plain.PlainInstance`` (the same components as plain Python classes, no
+FMI).  ``pztsim run`` uses the first; the benchmark and the tests use both.
 
 Time is integer: t_k = t0 + k h.  Life cycle: instantiate, parameters (in initialization mode),
-exitInitializationMode, the loop, then terminate/freeInstance in ``finally``.  Every FMI call goes
-through ``pztsim.fmi.FmuInstance``, which raises FmuError naming the instance, function, time and log.
+exitInitializationMode, the loop, then terminate/freeInstance in ``finally``.  Every failure is an
+FmuError naming the instance, function, time and log.
 
 Couplings (``[run] coupling``):
 
@@ -34,16 +40,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fmi import FmuInstance, FmuModel
+from .errors import UserError
 
 CONTROLLER_INPUTS = ("x_meas", "x_ref", "v_ref", "a_ref")
 CONTROLLER_DIAGNOSTICS = ("F_hat", "f_hat", "e")
 PLANT_OUTPUTS = ("x", "x_true", "v", "F_friction", "z")
 TRAJ_OUTPUTS = ("x_ref", "v_ref", "a_ref")
+COUPLINGS = ("feedthrough", "jacobi")
 
 
 @dataclass
 class RunResult:
+    """One closed-loop run: ``data[k, j]`` is column ``columns[j]`` at sample k (SI units)."""
+
     columns: list
     data: np.ndarray  # (steps + 1, len(columns))
     steps: int
@@ -53,6 +62,10 @@ class RunResult:
 
     def column(self, name):
         return self.data[:, self.columns.index(name)]
+
+    def structured(self) -> np.ndarray:
+        """The samples as a numpy structured array with one float field per column (the CSV's columns)."""
+        return np.rec.fromarrays(self.data.T, names=self.columns).view(np.ndarray)
 
 
 def trajectory_parameters(kind: str, traj: dict) -> dict:
@@ -65,29 +78,31 @@ def trajectory_parameters(kind: str, traj: dict) -> dict:
             "offset": traj["offset"], "dwell": traj["dwell"]}
 
 
-def controller_interface(model: FmuModel):
-    """(diagnostic outputs present) after checking the controller interface; raises UserError."""
-    from .errors import UserError
+def controller_interface(names, where) -> list:
+    """The diagnostic outputs a controller has, after checking its interface (UserError naming ``where``).
 
-    inputs = set(model.names("input"))
-    outputs = set(model.names("output"))
+    ``names(causality)`` lists the controller's variables of that causality."""
+    inputs = set(names("input"))
+    outputs = set(names("output"))
     missing = [n for n in CONTROLLER_INPUTS if n not in inputs] + (["u"] if "u" not in outputs else [])
     if missing:
-        raise UserError(f"{model.path}: not a controller FMU: missing {missing}; expected inputs "
+        raise UserError(f"{where}: not a controller FMU: missing {missing}; expected inputs "
                         f"{list(CONTROLLER_INPUTS)} and output u")
     return [n for n in CONTROLLER_DIAGNOSTICS if n in outputs]
 
 
-def run_closed_loop(*, plant_fmu: FmuModel, traj_fmu: FmuModel, ctrl_fmu: FmuModel, plant_params: dict,
-                    traj_params: dict, ctrl_params: dict, step: float, n_steps: int, coupling: str = "feedthrough",
-                    delay_steps: int = 0, label: str = "controller", progress=None, t0: float = 0.0) -> RunResult:
-    diag = controller_interface(ctrl_fmu)
+def run_closed_loop(*, traj, ctrl, plant, plant_params: dict, traj_params: dict, ctrl_params: dict, step: float,
+                    n_steps: int, coupling: str = "feedthrough", delay_steps: int = 0, progress=None,
+                    t0: float = 0.0) -> RunResult:
+    """Step the three instances ``traj``, ``ctrl``, ``plant`` (not yet instantiated) over n_steps of ``step`` s.
+
+    ``progress(n)``, when given, is called with the number of steps done since its last call."""
+    if coupling not in COUPLINGS:
+        raise ValueError(f"coupling: expected one of {COUPLINGS}, got {coupling!r}")
+    diag = controller_interface(ctrl.names, ctrl.where)
     columns = ["time", *TRAJ_OUTPUTS, *PLANT_OUTPUTS, "u", "u_plant", *diag]
     data = np.empty((n_steps + 1, len(columns)))
     stop = t0 + n_steps * step
-    traj = FmuInstance(traj_fmu, "trajectory")
-    ctrl = FmuInstance(ctrl_fmu, label)
-    plant = FmuInstance(plant_fmu, "plant")
     instances = (traj, ctrl, plant)
     try:
         traj.instantiate(t0, traj_params, stop)
@@ -109,35 +124,27 @@ def run_closed_loop(*, plant_fmu: FmuModel, traj_fmu: FmuModel, ctrl_fmu: FmuMod
             fifo.append(u)
             return fifo.popleft()
 
-        def exchange_feedthrough():
+        def exchange():
+            """Feedthrough: u answers the inputs just set.  Jacobi: every output is read before any input
+            is set (the controller's u is the one it held over the last step)."""
             ref = traj.get_port(p_traj)
             y = plant.get_port(p_plant_out)
+            if jacobi:
+                c = ctrl.get_port(p_ctrl_out)
             ctrl.set_port(p_ctrl_in, (y[0], ref[0], ref[1], ref[2]))
-            c = ctrl.get_port(p_ctrl_out)  # u answers the inputs just set
+            if not jacobi:
+                c = ctrl.get_port(p_ctrl_out)
             u_plant = delayed(c[0])
             plant.set_port(p_plant_u, (u_plant,))
             return ref, y, c, u_plant
 
-        def exchange_jacobi():
-            ref = traj.get_port(p_traj)
-            y = plant.get_port(p_plant_out)
-            c = ctrl.get_port(p_ctrl_out)  # every output is read before any input is set
-            ctrl.set_port(p_ctrl_in, (y[0], ref[0], ref[1], ref[2]))
-            u_plant = delayed(c[0])
-            plant.set_port(p_plant_u, (u_plant,))
-            return ref, y, c, u_plant
-
-        if coupling == "feedthrough":
-            exchange = exchange_feedthrough
-        elif coupling == "jacobi":
-            exchange = exchange_jacobi
+        jacobi = coupling == "jacobi"
+        if jacobi:
             # libcosim's initialization: N rounds of exchange in initialization mode before exiting it
             for _ in instances:
                 exchange()
             fifo.clear()
             fifo.extend([0.0] * delay_steps)  # the initialization rounds are not commands
-        else:
-            raise ValueError(f"coupling: expected 'feedthrough' or 'jacobi', got {coupling!r}")
         for inst in instances:
             inst.exit_initialization()
         begin = _time.perf_counter()

@@ -12,17 +12,17 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pztstage_model.paper import PAPER_RESULTS
+from .paper_results import PAPER_RESULTS
 
 from .atomic import atomic_file
 from .errors import UserError
+from .units import UM
 
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
-UM = 1e6
 
 
 def _um(v, digits=1):
-    return "-" if v is None else f"{v * UM:.{digits}f}"
+    return "-" if v is None else f"{v / UM:.{digits}f}"
 
 
 def table(results_dir: Path) -> str:
@@ -58,17 +58,3 @@ def update_block(path: Path, text: str, begin: str = BEGIN, end: str = END):
     _, tail = rest.split(end, 1)
     with atomic_file(path) as staged:
         staged.write_text(f"{head}{begin}\n{text.strip(chr(10))}\n{end}{tail}")
-
-
-def _cmd(args) -> int:
-    text = table(Path(args.results))
-    print(text)
-    if args.update:
-        update_block(Path(args.update), text)
-    return 0
-
-
-def register(sub, add):
-    p = add(sub, "report", _cmd, "Print the paper's results beside this project's (Markdown table).")
-    p.add_argument("--results", default="results", metavar="DIR", help="results folder (default: results/)")
-    p.add_argument("--update", metavar="FILE", help="rewrite the marked results block of FILE (the README)")

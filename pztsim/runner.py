@@ -1,30 +1,101 @@
-"""`pztsim run`: validate every scenario, resolve and build FMUs, run each controller, write results.
+"""Running scenarios: the library behind ``pztsim run`` (and ``pztsim.run``).
 
-Per scenario, ``DIR/<name>/``: ``<label>.csv`` per controller, ``summary.json``, ``<label>.png`` and
-``comparison.png``.  The folder is assembled in a temporary sibling and renamed into place only when
-every run of the scenario has succeeded: a failed run leaves no partial files (and an older complete
-result of the same scenario stays untouched).  All scenario files are validated, and all FMUs resolved,
-before anything runs.
+``run(scenario)`` validates the scenario, resolves (and, for project FMUs, builds) the FMUs, runs every
+controller through the master and returns a ``ScenarioResult``: per controller label the summary.json
+metrics and the samples as a numpy structured array.  Nothing is written unless ``out`` is given; then,
+per scenario, ``out/<name>/`` holds ``<label>.csv`` per controller, ``summary.json``, and with
+``plots=True`` ``<label>.png`` and ``comparison.png``.  The folder is assembled in a hidden sibling and
+renamed into place only when every run of the scenario has succeeded (pztsim/atomic.py): a failed run
+leaves no partial files, and an older complete result of the same scenario stays untouched.
+
+Library rules: these functions raise (ScenarioError/UserError for the user's mistakes, FmuError for a
+failed simulation, BuildError for a failed build, OSError for a failed write) and never print; the CLI
+(pztsim/cli.py) prints, shows progress and maps exceptions onto exit codes.
 """
 
 from __future__ import annotations
 
 import json
-import sys
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .atomic import atomic_folder
-from .build import FMUS, ensure_built
+from .build import DEFAULT_OUT, FMUS, ensure_built
 from .errors import ScenarioError, UserError
-from .fmi import FmuModel
-from .master import controller_interface, run_closed_loop, trajectory_parameters
+from .fmi import FmuInstance, FmuModel
+from .master import RunResult, controller_interface, run_closed_loop, trajectory_parameters
 from .metrics import compute_metrics
 from .scenario import Scenario, check_fmu_parameters, check_project_controller, load_scenario
+from .units import UM
 
-UM = 1e6
+BACKENDS = ("fmu", "plain")
+
+
+@dataclass
+class RunData:
+    """One controller's run of a scenario.
+
+    label      the controller's label in the scenario file
+    metrics    the summary.json dict of the run (keys in pztsim/metrics.py; SI units)
+    data       numpy structured array, one field per CSV column (time [s], x_ref [m], v_ref [m/s], ...)
+    warnings   the plant's and the controller's log lines that are not plain "ok" messages
+    result     the master's RunResult (the same samples as a 2-D array with ``columns``)
+    """
+
+    label: str
+    metrics: dict
+    data: np.ndarray
+    warnings: list
+    result: RunResult
+
+    def plot(self, title=None, path=None):
+        """The run's figure (position, error, command, friction); saved to ``path`` when given."""
+        from .plots import plot_run
+
+        return plot_run(self.result, title or self.label, path)
+
+
+@dataclass
+class ScenarioResult:
+    """What ``run`` returns: the scenario, ``runs[label]`` per controller, and the folder written (or None)."""
+
+    scenario: Scenario
+    runs: dict = field(default_factory=dict)
+    folder: Path | None = None
+
+    def summary(self) -> dict:
+        """The content of summary.json."""
+        s = self.scenario
+        return {"scenario": s.name, "description": s.description, "file": str(s.path), "step": s.step,
+                "stop": s.stop, "coupling": s.coupling, "delay_steps": s.delay_steps,
+                "runs": {label: r.metrics for label, r in self.runs.items()}}
+
+    def plot(self, path=None):
+        """All controllers' errors and commands compared; saved to ``path`` when given."""
+        from .plots import plot_comparison
+
+        return plot_comparison({k: r.result for k, r in self.runs.items()}, f"{self.scenario.name}: controllers "
+                               "compared", path)
+
+
+# --- FMUs ----------------------------------------------------------------------------------------------
+_MODELS: dict = {}  # (resolved path, mtime, size) -> FmuModel: each FMU file loaded (extracted) once per process
+
+
+def load_model(path: Path) -> FmuModel:
+    """The FmuModel of ``path``, loaded once per process (a rebuilt file is loaded again)."""
+    path = Path(path).resolve()
+    try:
+        st = path.stat()
+    except OSError:
+        raise UserError(f"FMU {path} does not exist") from None
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key not in _MODELS:
+        _MODELS[key] = FmuModel(path)
+    return _MODELS[key]
 
 
 def resolve_controller_fmu(scn: Scenario, fmu: str, fmu_dir: Path) -> Path:
@@ -39,30 +110,29 @@ def resolve_controller_fmu(scn: Scenario, fmu: str, fmu_dir: Path) -> Path:
     return path
 
 
-class ModelCache:
-    """Each FMU file loaded (and extracted) once per command, by its resolved path."""
-
-    def __init__(self):
-        self._models = {}
-
-    def __call__(self, path: Path) -> FmuModel:
-        key = str(Path(path).resolve())
-        if key not in self._models:
-            self._models[key] = FmuModel(Path(path))
-        return self._models[key]
-
-
 class Prepared:
     """A scenario with its FMUs loaded and every controller's interface and parameters checked."""
 
-    def __init__(self, scn: Scenario, fmu_dir: Path, load: ModelCache):
+    def __init__(self, scn: Scenario, fmu_dir: Path, backend: str):
         self.scn = scn
-        self.plant = load(Path(fmu_dir) / "PZTStage.fmu")
-        self.traj = load(Path(fmu_dir) / "TrajectoryGenerator.fmu")
+        self.backend = backend
         self.controllers = []
+        if backend == "plain":
+            from .plain import component_class
+
+            for spec in scn.controllers:
+                if spec.fmu not in FMUS:
+                    raise UserError(f"{scn.path}: [[controller]] {spec.label}: the plain back end runs project "
+                                    f"controllers only, got fmu = {spec.fmu!r}")
+                component_class(spec.fmu)
+                check_project_controller(scn, spec.label, spec.fmu, spec.parameters)
+                self.controllers.append((spec, spec.fmu))
+            return
+        self.plant = load_model(Path(fmu_dir) / "PZTStage.fmu")
+        self.traj = load_model(Path(fmu_dir) / "TrajectoryGenerator.fmu")
         for spec in scn.controllers:
-            model = load(resolve_controller_fmu(scn, spec.fmu, fmu_dir))
-            controller_interface(model)
+            model = load_model(resolve_controller_fmu(scn, spec.fmu, fmu_dir))
+            controller_interface(model.names, model.path)
             check_fmu_parameters(scn, spec.label, model, spec.parameters)
             check_project_controller(scn, spec.label, spec.fmu, spec.parameters)
             self.controllers.append((spec, model))
@@ -71,6 +141,15 @@ class Prepared:
             if k not in plant_known:
                 raise ScenarioError(f"{scn.path}: [plant] {k}: not a parameter of {self.plant.path.name}; "
                                     "rebuild the FMUs (pztsim build)")
+
+    def instances(self, ctrl, label):
+        """(trajectory, controller, plant) instances of this back end for one run."""
+        if self.backend == "plain":
+            from .plain import PlainInstance
+
+            return (PlainInstance("TrajectoryGenerator", "trajectory"), PlainInstance(ctrl, label),
+                    PlainInstance("PZTStage", "plant"))
+        return FmuInstance(self.traj, "trajectory"), FmuInstance(ctrl, label), FmuInstance(self.plant, "plant")
 
 
 def writable_dir(path: Path, what: str) -> Path:
@@ -85,71 +164,119 @@ def writable_dir(path: Path, what: str) -> Path:
     return path
 
 
-def prepare(paths, fmu_dir: Path) -> list[Prepared]:
-    scenarios = [load_scenario(p) for p in paths]
+def _as_scenario(s) -> Scenario:
+    return s if isinstance(s, Scenario) else load_scenario(s)
+
+
+def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True, log=None) -> list[Prepared]:
+    """Validate every scenario (paths or Scenario objects), build what is missing, load and check FMUs."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
+    scenarios = [_as_scenario(s) for s in scenarios]
     names = [s.name for s in scenarios]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
         raise ScenarioError(f"scenario names {sorted(dup)} appear more than once; results would overwrite each other")
-    for s in scenarios:  # user FMUs exist? (before any build)
-        for c in s.controllers:
-            resolve_controller_fmu(s, c.fmu, fmu_dir)
-    needed = {"PZTStage", "TrajectoryGenerator"} | {c.fmu for s in scenarios for c in s.controllers if c.fmu in FMUS}
-    writable_dir(fmu_dir, "--fmu-dir")
-    ensure_built(sorted(needed), fmu_dir, log=lambda m: print(f"pztsim: {m}", file=sys.stderr))
-    load = ModelCache()
-    return [Prepared(s, fmu_dir, load) for s in scenarios]
+    if backend == "fmu":
+        for s in scenarios:  # user FMUs exist? (before any build)
+            for c in s.controllers:
+                resolve_controller_fmu(s, c.fmu, fmu_dir)
+        if build:
+            needed = {"PZTStage", "TrajectoryGenerator"} | {c.fmu for s in scenarios for c in s.controllers
+                                                            if c.fmu in FMUS}
+            writable_dir(fmu_dir, "--fmu-dir")
+            ensure_built(sorted(needed), fmu_dir, log=log)
+    return [Prepared(s, fmu_dir, backend) for s in scenarios]
 
 
-def run_prepared(prep: Prepared, progress=True):
+def run_prepared(prep: Prepared, progress=None) -> ScenarioResult:
+    """Run every controller of a prepared scenario.  ``progress(desc=..., total=...)`` makes a bar."""
     scn = prep.scn
     traj = scn.make_trajectory()
-    results, metrics = {}, {}
-    for spec, model in prep.controllers:
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=scn.n_steps, desc=f"{scn.name}/{spec.label}", unit="step", leave=False,
-                       disable=None, mininterval=0.5, file=sys.stderr)
+    result = ScenarioResult(scn)
+    for spec, ctrl in prep.controllers:
+        bar = progress(desc=f"{scn.name}/{spec.label}", total=scn.n_steps) if progress else None
+        traj_i, ctrl_i, plant_i = prep.instances(ctrl, spec.label)
         try:
-            res = run_closed_loop(plant_fmu=prep.plant, traj_fmu=prep.traj, ctrl_fmu=model, plant_params=scn.plant,
+            res = run_closed_loop(traj=traj_i, ctrl=ctrl_i, plant=plant_i, plant_params=scn.plant,
                                   traj_params=trajectory_parameters(scn.trajectory_kind, scn.trajectory),
                                   ctrl_params=spec.parameters, step=scn.step, n_steps=scn.n_steps,
-                                  coupling=scn.coupling, delay_steps=scn.delay_steps, label=spec.label,
+                                  coupling=scn.coupling, delay_steps=scn.delay_steps,
                                   progress=bar.update if bar is not None else None)
         finally:
             if bar is not None:
                 bar.close()
-        for line in res.plant_log:
-            if not line.startswith("[ok]"):
-                print(f"pztsim: {scn.name}/{spec.label}: plant: {line}", file=sys.stderr)
+        warnings = [f"plant: {line}" for line in res.plant_log if not line.startswith("[ok]")]
+        warnings += [f"{spec.label}: {line}" for line in res.controller_log if not line.startswith("[ok]")]
         t = res.column("time")
         moving = np.array([traj.moving(tk) for tk in t])
-        metrics[spec.label] = compute_metrics(t, res.column("x_ref"), res.column("v_ref"), res.column("x"),
-                                              res.column("u"), moving, res.steps, res.wall_s)
-        results[spec.label] = res
-    return results, metrics
+        metrics = compute_metrics(t, res.column("x_ref"), res.column("v_ref"), res.column("x"), res.column("u"),
+                                  moving, res.steps, res.wall_s)
+        result.runs[spec.label] = RunData(spec.label, metrics, res.structured(), warnings, res)
+    return result
 
 
-def write_results(prep: Prepared, results: dict, metrics: dict, out: Path, plots=True) -> Path:
-    scn = prep.scn
-    final = out / scn.name
+def write_results(result: ScenarioResult, out: Path, plots=True) -> Path:
+    """Write ``out/<scenario name>/`` atomically (the files of the module docstring); return the folder."""
+    scn = result.scenario
     with atomic_folder(out, scn.name) as tmp:
-        for label, res in results.items():
-            np.savetxt(tmp / f"{label}.csv", res.data, delimiter=",", header=",".join(res.columns), comments="",
-                       fmt="%.12g")
-        summary = {"scenario": scn.name, "description": scn.description, "file": str(scn.path),
-                   "step": scn.step, "stop": scn.stop, "coupling": scn.coupling, "delay_steps": scn.delay_steps,
-                   "runs": metrics}
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        for label, r in result.runs.items():
+            np.savetxt(tmp / f"{label}.csv", r.result.data, delimiter=",", header=",".join(r.result.columns),
+                       comments="", fmt="%.12g")
+        (tmp / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
         if plots:
             from .plots import plot_comparison, plot_run
 
-            for label, res in results.items():
-                plot_run(res, f"{scn.name}: {label}", tmp / f"{label}.png")
-            plot_comparison(results, f"{scn.name}: controllers compared", tmp / "comparison.png")
-    return final
+            for label, r in result.runs.items():
+                plot_run(r.result, f"{scn.name}: {label}", tmp / f"{label}.png")
+            plot_comparison({k: r.result for k, r in result.runs.items()}, f"{scn.name}: controllers compared",
+                            tmp / "comparison.png")
+    result.folder = Path(out) / scn.name
+    return result.folder
+
+
+def run(scenario, *, fmu_dir=None, out=None, plots=False, progress=None, backend="fmu", build=True,
+        log=None) -> ScenarioResult:
+    """Run one scenario with each of its controllers and return the results.
+
+    Parameters
+    ----------
+    scenario : str, Path or Scenario
+        A scenario TOML file (see README "Scenario files") or a ``Scenario`` from ``load_scenario``.
+    fmu_dir : path, optional
+        Where the project FMUs are (default: the project's ``fmus/``); missing or stale ones are built
+        there first unless ``build=False``.
+    out : path, optional
+        Results folder: when given, ``out/<scenario name>/`` gets exactly the files ``pztsim run`` writes
+        (CSV per controller, summary.json, and the figures when ``plots``); when None nothing is written.
+    plots : bool
+        Write the PNG figures (only with ``out``).
+    progress : callable, optional
+        ``progress(desc=str, total=int)`` returning an object with ``update(n)`` and ``close()`` (tqdm fits).
+    backend : "fmu" or "plain"
+        "fmu": the FMUs through fmpy (the default); "plain": the same components as Python classes.
+    log : callable, optional
+        Called with one line of text for each FMU built on the way.
+
+    Returns
+    -------
+    ScenarioResult
+        ``result.runs[label].metrics`` is summary.json's dict for that controller (SI units: m, s, V/s);
+        ``result.runs[label].data`` a numpy structured array with the CSV's columns.
+
+    Raises
+    ------
+    ScenarioError / UserError (the user's mistake: file, key, expected), FmuError (a failed simulation),
+    BuildError (a failed FMU build), OSError (a failed write).
+    """
+    prep = prepare([scenario], fmu_dir, backend=backend, build=build, log=log)[0]
+    if out is not None:
+        writable_dir(out, "out")
+    result = run_prepared(prep, progress=progress)
+    if out is not None:
+        write_results(result, Path(out), plots=plots)
+    return result
 
 
 def format_table(name: str, metrics: dict) -> str:
@@ -157,19 +284,8 @@ def format_table(name: str, metrics: dict) -> str:
             f"{'moving um':>10} {'reversal um':>12} {'TV(u) V/s':>10} {'wall s':>7}")
     lines = [head, "-" * len(head)]
     for label, m in metrics.items():
-        rev = f"{m['reversal_peak_m'] * UM:12.2f}" if m["reversal_peak_m"] is not None else f"{'-':>12}"
-        lines.append(f"{name:<18} {label:<14} {m['max_abs_error_m'] * UM:10.2f} {m['rms_error_m'] * UM:8.2f} "
-                     f"{m['steady_state_error_m'] * UM:10.3f} {m['max_moving_error_m'] * UM:10.2f} {rev} "
+        rev = f"{m['reversal_peak_m'] / UM:12.2f}" if m["reversal_peak_m"] is not None else f"{'-':>12}"
+        lines.append(f"{name:<18} {label:<14} {m['max_abs_error_m'] / UM:10.2f} {m['rms_error_m'] / UM:8.2f} "
+                     f"{m['steady_state_error_m'] / UM:10.3f} {m['max_moving_error_m'] / UM:10.2f} {rev} "
                      f"{m['control_tv_V_per_s']:10.2f} {m['wall_s']:7.2f}")
     return "\n".join(lines)
-
-
-def run_scenarios(paths, out: Path, fmu_dir: Path, progress=True, plots=True) -> int:
-    preps = prepare(paths, fmu_dir)
-    writable_dir(out, "--out")
-    for prep in preps:
-        results, metrics = run_prepared(prep, progress=progress)
-        folder = write_results(prep, results, metrics, Path(out), plots=plots)
-        print(format_table(prep.scn.name, metrics))
-        print(f"results: {folder}\n")
-    return 0

@@ -17,19 +17,17 @@ against the FMU's modelDescription.xml by ``check_fmu_parameters`` once the FMU 
 from __future__ import annotations
 
 import math
-import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from pztctl.trajectory import KINDS, TrajectoryError
 from pztstage_model.model import ParameterError, validate_parameters
 from pztstage_model.presets import PARAMETERS as PLANT_PARAMETERS, PRESETS
 
+from .checks import Checker, is_number
 from .errors import ScenarioError
-
-COUPLINGS = ("feedthrough", "jacobi")
-NAME_RE = re.compile(r"[A-Za-z0-9_.-]+")
+from .master import COUPLINGS
 MAX_WAYPOINTS = 16  # the TrajectoryGenerator FMU's waypoints[1..16]
 TOP_KEYS = {"name", "description", "run", "plant", "trajectory", "controller", "identify"}
 RUN_KEYS = {"step", "stop", "coupling", "delay_steps"}
@@ -72,33 +70,40 @@ class Scenario:
     def make_trajectory(self):
         return KINDS[self.trajectory_kind](**self.trajectory)
 
+    def with_overrides(self, *, plant=None, trajectory=None, controllers=None, name=None) -> "Scenario":
+        """A new Scenario with some values replaced, validated exactly as a file would be.
 
-class _Checker:
-    def __init__(self, path: Path):
-        self.path = path
+        plant        {PZTStage parameter: value}, as in [plant]
+        trajectory   {key: value}, as in [trajectory] (e.g. speed, waypoints, amplitude)
+        controllers  {label: {parameter: value}}, merged into that controller's parameters
+        name         a new scenario name
+        Raises ScenarioError naming this scenario's file and the key.
+        """
+        import copy
 
-    def fail(self, key, expected, got):
-        raise ScenarioError(f"{self.path}: {key}: expected {expected}, got {got!r}")
+        doc = copy.deepcopy(self.raw)
+        if name is not None:
+            doc["name"] = name
+        if plant:
+            doc.setdefault("plant", {}).update(plant)
+        if trajectory:
+            doc.setdefault("trajectory", {}).update(trajectory)
+        for label, params in (controllers or {}).items():
+            entry = next((c for c in doc.get("controller", []) if isinstance(c, dict) and c.get("label") == label),
+                         None)
+            if entry is None:
+                raise ScenarioError(f"{self.path}: [[controller]] {label}: no controller with that label; expected "
+                                    f"one of {[c.label for c in self.controllers]}")
+            entry.setdefault("parameters", {}).update(params)
+        return scenario_from_document(doc, self.path)
 
-    def table(self, doc, key):
-        value = doc.get(key, {})
-        if not isinstance(value, dict):
-            self.fail(f"[{key}]", "a table", value)
-        return value
-
-    def keys(self, table, allowed, where):
-        for k in table:
-            if k not in allowed:
-                self.fail(f"{where}{k}", f"one of the keys {sorted(allowed)} (unknown key)", k)
-
-    def number(self, value, key, positive=False, minimum=None):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            self.fail(key, "a finite number (SI)", value)
-        if positive and not value > 0:
-            self.fail(key, "a number > 0", value)
-        if minimum is not None and value < minimum:
-            self.fail(key, f"a number >= {minimum}", value)
-        return float(value)
+    def only(self, *labels) -> "Scenario":
+        """The same scenario with only the named controllers (ScenarioError for an unknown label)."""
+        unknown = [lb for lb in labels if lb not in {c.label for c in self.controllers}]
+        if unknown:
+            raise ScenarioError(f"{self.path}: [[controller]] {unknown[0]}: no controller with that label; expected "
+                                f"one of {[c.label for c in self.controllers]}")
+        return replace(self, controllers=[c for c in self.controllers if c.label in labels])
 
 
 def load_toml(path: Path) -> dict:
@@ -118,7 +123,7 @@ def load_toml(path: Path) -> dict:
 
 def plant_parameters(doc: dict, path: Path) -> tuple[str, dict, dict]:
     """(preset name, all PZTStage parameters, the overrides) from a scenario's [plant] table."""
-    c = _Checker(path)
+    c = Checker(path)
     plant = c.table(doc, "plant")
     preset = plant.get("preset", "x")
     if preset not in PRESETS:
@@ -139,7 +144,7 @@ def plant_parameters(doc: dict, path: Path) -> tuple[str, dict, dict]:
     return preset, params, overrides
 
 
-def _trajectory(doc, c: _Checker):
+def _trajectory(doc, c: Checker):
     traj = c.table(doc, "trajectory")
     if not traj:
         c.fail("[trajectory]", "a table with kind = \"cubic\" or \"sine\"", None)
@@ -175,7 +180,7 @@ def _trajectory(doc, c: _Checker):
     return kind, out
 
 
-def _controllers(doc, c: _Checker):
+def _controllers(doc, c: Checker):
     ctrls = doc.get("controller")
     if not isinstance(ctrls, list) or not ctrls or not all(isinstance(x, dict) for x in ctrls):
         c.fail("[[controller]]", "at least one [[controller]] table", ctrls)
@@ -184,8 +189,7 @@ def _controllers(doc, c: _Checker):
         where = f"[[controller]] #{i + 1} "
         c.keys(ct, CONTROLLER_KEYS, where)
         label = ct.get("label")
-        if not isinstance(label, str) or not NAME_RE.fullmatch(label) or label in (".", ".."):
-            c.fail(where + "label", "a file-safe name: letters, digits, '_', '-', '.'", label)
+        c.name(label, where + "label", "a file-safe name: letters, digits, '_', '-', '.'")
         if label in labels:
             c.fail(where + "label", "a label not used by another controller", label)
         labels.add(label)
@@ -199,20 +203,25 @@ def _controllers(doc, c: _Checker):
         for k, v in params.items():
             if isinstance(v, bool):
                 continue
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
+            if not is_number(v):
                 c.fail(f"[[controller]] {label} parameters.{k}", "a finite number or a boolean", v)
         out.append(ControllerSpec(label, fmu, dict(params)))
     return out
 
 
 def load_scenario(path) -> Scenario:
+    """Read and validate a scenario file; raise ScenarioError naming the file and the key."""
     path = Path(path)
-    doc = load_toml(path)
-    c = _Checker(path)
+    return scenario_from_document(load_toml(path), path)
+
+
+def scenario_from_document(doc: dict, path: Path) -> Scenario:
+    """Validate a scenario document (the parsed TOML of ``path``) into a Scenario."""
+    path = Path(path)
+    c = Checker(path)
     c.keys(doc, TOP_KEYS, "")
     name = doc.get("name", path.stem)
-    if not isinstance(name, str) or not NAME_RE.fullmatch(name) or name in (".", ".."):
-        c.fail("name", "a folder-safe name: letters, digits, '_', '-', '.' (not '.' or '..')", name)
+    c.name(name, "name")
     description = doc.get("description", "")
     if not isinstance(description, str):
         c.fail("description", "a string", description)
@@ -223,9 +232,7 @@ def load_scenario(path) -> Scenario:
     coupling = run.get("coupling", "feedthrough")
     if coupling not in COUPLINGS:
         c.fail("[run] coupling", f"one of {list(COUPLINGS)}", coupling)
-    delay = run.get("delay_steps", 0)
-    if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
-        c.fail("[run] delay_steps", "a whole number >= 0", delay)
+    delay = c.whole(run.get("delay_steps", 0), "[run] delay_steps", minimum=0)
 
     preset, plant, overrides = plant_parameters(doc, path)
     kind, traj = _trajectory(doc, c)
@@ -251,8 +258,9 @@ def load_scenario(path) -> Scenario:
         stop = math.ceil(trajectory.duration / step - 1e-9) * step
     controllers = _controllers(doc, c)
     identify = c.table(doc, "identify")
-    return Scenario(path, name, description, step, stop, coupling, delay, preset, plant, overrides, kind, traj,
-                    controllers, identify, doc)
+    return Scenario(path=path, name=name, description=description, step=step, stop=stop, coupling=coupling,
+                    delay_steps=delay, plant_preset=preset, plant=plant, plant_overrides=overrides,
+                    trajectory_kind=kind, trajectory=traj, controllers=controllers, identify=identify, raw=doc)
 
 
 def check_fmu_parameters(scenario: Scenario, label: str, fmu_model, parameters: dict):

@@ -22,12 +22,10 @@ variability, type, unit, start, description), generated from modelDescription.xm
 
 from __future__ import annotations
 
-import sys
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from .atomic import atomic_file
 from .errors import UserError
 
 
@@ -121,7 +119,8 @@ def validate_fmu(fmu: Path) -> list[str]:
     return problems + own_checks(fmu)
 
 
-def _summary(fmu: Path) -> str:
+def describe(fmu: Path) -> str:
+    """One line: how many parameters, inputs and outputs the FMU has."""
     from fmpy import read_model_description
 
     md = read_model_description(str(fmu), validate=False)
@@ -129,18 +128,12 @@ def _summary(fmu: Path) -> str:
     return f"{count['parameter']} parameters, {count['input']} inputs, {count['output']} outputs"
 
 
-def _cmd_validate(args) -> int:
-    fmus = find_fmus(args.paths or [_default_dir()])
-    failed = 0
-    for fmu in fmus:
-        problems = validate_fmu(fmu)
-        if problems:
-            failed += 1
-            print(f"FAIL {fmu}: " + "; ".join(problems))
-        else:
-            print(f"ok   {fmu} ({_summary(fmu)})")
-    print(f"{len(fmus) - failed} of {len(fmus)} FMUs pass")
-    return 1 if failed else 0
+def validate(paths=None) -> dict:
+    """Validate FMUs: ``{fmu path: [problems]}`` for every .fmu in ``paths`` (folders or files; default the
+    project's fmus/); an empty list means that FMU passes.  Raises UserError when a path holds no FMU."""
+    from .build import DEFAULT_OUT
+
+    return {fmu: validate_fmu(fmu) for fmu in find_fmus(paths or [DEFAULT_OUT])}
 
 
 # --- variable tables -------------------------------------------------------------------------------------
@@ -182,53 +175,3 @@ def fmu_tables(fmus) -> str:
 
 
 TABLES_BEGIN, TABLES_END = "<!-- fmu-tables:begin -->", "<!-- fmu-tables:end -->"
-
-
-def _cmd_tables(args) -> int:
-    fmus = find_fmus(args.paths or [_default_dir()])
-    text = fmu_tables(fmus)
-    if args.update:
-        from .report import update_block
-
-        update_block(Path(args.update), text, TABLES_BEGIN, TABLES_END)
-        print(f"updated the variable tables in {args.update} ({len(fmus)} FMUs)")
-        if not args.out:
-            return 0
-    out = Path(args.out) if args.out else None
-    if args.check:
-        if out is None:
-            raise UserError("fmu-tables --check: expected --out FILE.md to compare with")
-        current = out.read_text() if out.is_file() else None
-        if current != text:
-            print(f"{out} is out of date: run pztsim fmu-tables --out {out}", file=sys.stderr)
-            return 1
-        print(f"{out} is up to date ({len(fmus)} FMUs)")
-        return 0
-    if out is None:
-        sys.stdout.write(text)
-        return 0
-    with atomic_file(out) as staged:
-        staged.write_text(text)
-    print(f"wrote {out} ({len(fmus)} FMUs)")
-    return 0
-
-
-def _default_dir():
-    from .build import DEFAULT_OUT
-
-    return DEFAULT_OUT
-
-
-def register(sub, add):
-    p = add(sub, "validate", _cmd_validate, "Validate FMUs with fmpy plus this project's checks (units, "
-                                            "needsExecutionTool, InitialUnknowns, capability flags).")
-    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: fmus/)")
-
-    p = add(sub, "fmu-tables", _cmd_tables, "Write the variable tables of the FMUs (Markdown), generated "
-                                            "from their modelDescription.xml.")
-    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: fmus/)")
-    p.add_argument("--out", metavar="FILE.md", help="write here (default: standard output)")
-    p.add_argument("--update", metavar="FILE", help="rewrite the block between <!-- fmu-tables:begin --> and "
-                                                    "<!-- fmu-tables:end --> of FILE (the README)")
-    p.add_argument("--check", action="store_true", help="compare with --out instead of writing; exit 1 if it "
-                                                        "differs")

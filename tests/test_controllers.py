@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.signal import cont2discrete
 
-from pztctl import paper
+from fmu_common import paper
 from pztctl.base import ControllerParameterError
 from pztctl.fat import N_BASIS, FATLaw, fourier_basis, lyapunov_P
 from pztctl.observer import LUGRE, SATURATED, STICK, LuGreObserver, karnopp

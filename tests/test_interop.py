@@ -24,7 +24,8 @@ from pztsim.cli import main
 from pztsim.master import run_closed_loop, trajectory_parameters
 from pztsim.fmi import FmuModel
 from pztsim.scenario import load_scenario
-from pztsim.ssp import NAMESPACES, read_ssp_info
+from pztsim.ssp_export import NAMESPACES
+from pztsim.ssp_run import read_ssp_info
 from pztsim.validate import own_checks
 
 pytestmark = pytest.mark.fmu

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from pztstage_model import paper
+from fmu_common import paper
 from pztstage_model.model import PZTStageModel
 from pztstage_model.presets import PRESETS
 

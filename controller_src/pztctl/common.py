@@ -21,7 +21,7 @@ In the stuck branches the total friction compensation F_hat - f_hat is set to th
 Kc u(t_k-1) that static friction is currently balancing (clipped to f_max), see observer.py.
 """
 
-from . import paper
+from fmu_common import paper
 from .base import Param, clip, merge_params, require, validate
 from .observer import KARNOPP_PARAMS, LUGRE, OBSERVER_PARAMS, LuGreObserver, check_observer, karnopp
 from .velocity import VelocityFilter

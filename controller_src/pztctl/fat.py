@@ -25,7 +25,7 @@ import math
 
 from scipy.linalg import solve_continuous_lyapunov
 
-from . import paper
+from fmu_common import paper
 from .base import Param
 from .common import COMMON_PARAMS, KARNOPP_MODEL, V_REFERENCE, SampledLaw
 

@@ -31,7 +31,7 @@ return to the LuGre branch is bumpless.
 
 import math
 
-from . import lugre, paper
+from fmu_common import lugre, paper
 from .base import Param
 
 LUGRE = 0

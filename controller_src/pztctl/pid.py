@@ -8,7 +8,7 @@ over each step, frozen while the command is saturated in the direction of e (ant
 Gains default to the paper's (paper.PID_GAINS: 1e4 V/m, 7 V s/m, 0.2 V/(m s)).
 """
 
-from . import paper
+from fmu_common import paper
 from .base import Param
 from .common import COMMON_PARAMS, KARNOPP_MODEL, V_ESTIMATE, SampledLaw
 

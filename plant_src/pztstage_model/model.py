@@ -26,7 +26,7 @@ per-call overhead.
 
 import math
 
-from . import lugre
+from fmu_common import lugre
 from .presets import DEFAULTS, PARAMETERS
 
 TWO_PI = 2.0 * math.pi

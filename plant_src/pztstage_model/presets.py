@@ -6,7 +6,7 @@ paper leaves open are justified here and in docs/plant.md; tests/test_plant_rig.
 x preset reproduces the paper's measured dead-zone band and velocity-per-voltage slope.
 """
 
-from . import paper
+from fmu_common import paper
 
 # name: (unit, description).  Order = the FMU's variable order.
 PARAMETERS = {

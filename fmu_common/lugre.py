@@ -8,8 +8,8 @@
 The paper's eq (1) drops sigma0 and eq (4) then contradicts it; this is the canonical form (NOTES.md).
 Per-direction parameters (Fc, Fs, vs, sigma2 for v > 0 and v < 0) are chosen by the caller from the
 sign of v.  Plain floats in, floats out: these functions sit in the plant's inner loop and in the
-controllers' observer.  This file is shared by the plant and controller FMUs (the controller package
-holds a symbolic link to it), so the equations exist once.
+controllers' observer.  This module is part of ``fmu_common``, bundled into
+the plant and the controller FMUs, so the equations exist once.
 """
 
 import math

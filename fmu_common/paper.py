@@ -6,9 +6,9 @@ how to read it).  The paper prints its identified friction table and its gains w
 consistent reading (NOTES.md) is: forces in volts of command with Kf = Kc = 1 N/V (so 1 V == 1 N),
 lengths in mm, time in s.  Every value below is given twice: as printed, and in SI.
 
-This file is shared by the plant and the controller FMUs (``controller_src/pztctl/paper.py`` is a
-symbolic link to it) and by the ``pztsim`` package, so that the conversion exists exactly once.
-It must stay dependency-free: it is bundled into each FMU.
+This module is part of ``fmu_common``, the package bundled into every FMU (and installed with pztsim),
+so that the conversion exists exactly once.  It must stay dependency-free.  The paper's reported
+results (report data, not model data) are in ``pztsim/paper_results.py``.
 """
 
 MM = 1e-3  # m per mm
@@ -61,18 +61,3 @@ FAT_TABLE1 = {
 CUBIC_SPEEDS = (2.0 * MM, 5.0 * MM)  # m/s, average speed of the cubic moves
 SINE_AMPLITUDE = 1.0 * MM  # m
 SINE_FREQUENCY = 0.5  # Hz
-
-# --- The paper's reported results (real hardware): reference columns, never test literals --------------
-PAPER_RESULTS = {
-    "x_sine_1mm_0p5hz": {
-        "pid-lugre": "error peaks at velocity reversals, about 80 um",
-        "pid-karnopp": "reversal peaks down to about 30 um",
-    },
-    "x_cubic_2mms": {"pid-karnopp": "steady state < 5 um, mid-move lag 18 um, 12 um start-up oscillation"},
-    "x_cubic_5mms": {
-        "pid-karnopp": "mid-move lag 70 um, 20 um oscillation at start and settling",
-        "fat": "steady state < 0.3 um, learning-period error < 20 um, mid-move lag < 10 um",
-    },
-    "y_sine_1mm_0p5hz": {"fat": "error within 35 um, steady state 0.5 um"},
-    "y_cubic_5mms": {"fat": "tracking error within 20 um, final error < 0.3 um (conclusion, both axes)"},
-}

@@ -1,0 +1,176 @@
+"""The controller and trajectory FMUs as co-simulation components (fmu_common/component.py).
+
+Controllers (FATController.fmu, PIDController.fmu: fat_component.py, pid_component.py) map FMI onto
+a plain law (fat.py, pid.py); this module imports neither law, so an FMU loads only its own:
+  - an output read calls ``law.compute(t, inputs...)`` with the inputs as set now, so ``u`` at a
+    communication point answers the inputs set at that point (direct feedthrough, declared by each
+    script's OUTPUT_DEPENDENCIES); computing commits nothing, so any number of reads is harmless;
+  - ``step(t, h)`` computes the sample at t from the inputs set at t and calls ``law.advance(h)``;
+  - parameters are checked in ``initialize`` (``law.reset``): ControllerParameterError names the bad one;
+  - the FMU state is the parameters, the inputs, the time and ``law.get_state()``.
+
+The trajectory generator (TrajectoryGenerator.fmu) outputs x_ref, v_ref, a_ref at the communication
+point t: the reference at t - t_start (t_start = the experiment's start time).  No inputs.  kind = 0:
+cubic moves (eqs 16-19) through waypoints[1..n_waypoints] at ``speed`` with ``dwell``; kind = 1: a
+sinusoid (amplitude, frequency, cycles, offset, dwell).
+"""
+
+import math
+
+from fmu_common.component import Component, Var, inputs, outputs
+
+from .trajectory import CubicTrajectory, SineTrajectory, TrajectoryError
+
+CONTROLLER_INPUTS = {
+    "x_meas": ("m", "Measured position (encoder reading)"),
+    "x_ref": ("m", "Reference position"),
+    "v_ref": ("m/s", "Reference velocity"),
+    "a_ref": ("m/s2", "Reference acceleration"),
+}
+DIAGNOSTICS = {
+    "u": ("V", "Command voltage, clipped to +-u_max"),
+    "e": ("m", "Tracking error x_ref - x_meas"),
+    "F_hat": ("N", "Friction estimate in use (LuGre or eq (8))"),
+    "f_hat": ("N", "Learned model error W'Z(t) (FAT)"),
+}
+INTEGER_RULES = ("model", "velocity")
+
+
+def law_variables(law, output_names):
+    params = [Var(n, "parameter", "Integer" if s.rule in INTEGER_RULES else "Real",
+                  "" if s.rule in INTEGER_RULES else s.unit, s.description, "fixed", s.default)
+              for n, s in law.PARAMS.items()]
+    return [*inputs(CONTROLLER_INPUTS), *outputs({n: DIAGNOSTICS[n] for n in output_names}), *params]
+
+
+class ControllerComponent(Component):
+    """Base of the controller components; a subclass sets LAW and VARIABLES."""
+
+    LAW = None
+
+    def __init__(self, log=None):
+        super().__init__(log)
+        self._u = None  # u of the current sample, until an input, the time or the state changes
+        self.law = self.LAW(**self.params)
+        self.law.reset(self.t0)
+
+    def _changed(self):
+        self._u = None
+
+    def _sample(self):
+        """law.compute for the inputs and time as they are now; computed once per sample (it commits
+        nothing, so reading several outputs, or reading them again, gives the same values)."""
+        if self._u is None:
+            i = self.inputs
+            self._u = self.law.compute(self.time, i["x_meas"], i["x_ref"], i["v_ref"], i["a_ref"])
+        return self._u
+
+    def _get(self, name):
+        u = self._sample()
+        return u if name == "u" else getattr(self.law, name)
+
+    def _initialize(self):
+        law = self.LAW(**self.params)
+        law.reset(self.t0)  # ControllerParameterError (a ValueError) names the parameter
+        self.law = law
+        self._u = None
+
+    def _step(self, t, h):
+        if float(t) != self.time:
+            self.time = float(t)
+            self._u = None
+        self._sample()
+        self.law.advance(h)
+        self.time = float(t) + float(h)
+        self._u = None
+        return True
+
+    def _state(self):
+        return {"law": self.law.get_state()}
+
+    def _load(self, state):
+        law = self.LAW(**self.params)
+        law.set_state(state["law"])
+        self.law = law
+        self._u = None
+
+
+MAX_WAYPOINTS = 16
+KIND_CUBIC, KIND_SINE = 0, 1
+
+
+def _trajectory_variables():
+    par = lambda n, k, u, d, default: Var(n, "parameter", k, u, d, "fixed", default)  # noqa: E731
+    return [
+        *outputs({"x_ref": ("m", "Reference position"), "v_ref": ("m/s", "Reference velocity"),
+                  "a_ref": ("m/s2", "Reference acceleration"),
+                  "moving": ("1", "1 while the reference moves, else 0")}, discrete=("moving",)),
+        par("kind", "Integer", "", "0 = cubic moves, 1 = sinusoid", KIND_CUBIC),
+        par("n_waypoints", "Integer", "", f"Number of waypoints used (2..{MAX_WAYPOINTS})", 2),
+        *(par(f"waypoints[{i + 1}]", "Real", "m", f"Cubic: waypoint {i + 1}", 0.005 if i == 1 else 0.0)
+          for i in range(MAX_WAYPOINTS)),
+        par("speed", "Real", "m/s", "Cubic: average speed of each move", 0.005),
+        par("dwell", "Real", "s", "Rest before the first move and after each move (cubic), before and after "
+            "the sinusoid (sine)", 0.5),
+        par("amplitude", "Real", "m", "Sine: amplitude", 0.001),
+        par("frequency", "Real", "Hz", "Sine: frequency", 0.5),
+        par("offset", "Real", "m", "Sine: centre position", 0.0),
+        par("cycles", "Integer", "", "Sine: number of whole cycles", 2),
+    ]
+
+
+class TrajectoryComponent(Component):
+    NAME = "TrajectoryGenerator"
+    VARIABLES = _trajectory_variables()
+
+    def __init__(self, log=None):
+        super().__init__(log)
+        self.traj = None
+        self._ref_at = None
+        self._ref_value = None
+
+    def _changed(self):
+        self._ref_at = None
+
+    def _make(self):
+        p = self.params
+        if p["kind"] == KIND_CUBIC:
+            n = p["n_waypoints"]
+            if not 2 <= n <= MAX_WAYPOINTS:
+                raise TrajectoryError(f"n_waypoints: expected 2..{MAX_WAYPOINTS}, got {n!r}")
+            return CubicTrajectory([p[f"waypoints[{i + 1}]"] for i in range(n)], p["speed"], p["dwell"])
+        if p["kind"] == KIND_SINE:
+            return SineTrajectory(p["amplitude"], p["frequency"], p["cycles"], p["offset"], p["dwell"])
+        raise TrajectoryError(f"kind: expected 0 (cubic) or 1 (sine), got {p['kind']!r}")
+
+    def _traj(self):
+        if self.traj is None:
+            self.traj = self._make()
+        return self.traj
+
+    def _ref(self):
+        """(x_ref, v_ref, a_ref) at the current time, evaluated once per communication point."""
+        if self._ref_at != self.time:
+            self._ref_value = self._traj()(self.time - self.t0)
+            self._ref_at = self.time
+        return self._ref_value
+
+    def _get(self, name):
+        if name == "moving":
+            return 1.0 if self._traj().moving(self.time - self.t0) else 0.0
+        return self._ref()[("x_ref", "v_ref", "a_ref").index(name)]
+
+    def _initialize(self):
+        self.traj = self._make()  # TrajectoryError (a ValueError) names the parameter
+        self._ref_at = None
+
+    def _step(self, t, h):
+        self.time = t + h
+        return math.isfinite(self.time)
+
+    def _state(self):
+        return {}
+
+    def _load(self, state):
+        self.traj = self._make()
+        self._ref_at = None

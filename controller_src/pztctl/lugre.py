@@ -1,1 +1,0 @@
-../../plant_src/pztstage_model/lugre.py

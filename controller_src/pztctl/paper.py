@@ -1,1 +1,0 @@
-../../plant_src/pztstage_model/paper.py

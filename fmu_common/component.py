@@ -1,0 +1,129 @@
+"""The small contract every pztsim FMU implements, and what all of them share.
+
+A ``Component`` is a plain Python co-simulation unit: no pythonfmu, no FMI.  ``facade.Facade`` turns any
+subclass into an FMI 2.0 co-simulation slave; ``pztsim``'s plain back end drives the same class directly,
+so the FMU and the plain run execute the same code.  A subclass declares its variables in tables and
+implements four methods:
+
+    VARIABLES       list of ``Var`` in the order of the FMU's value references
+    _initialize()   build the model from ``self.params`` (exitInitializationMode); raise ValueError
+                    naming the parameter to refuse them
+    _get(name)      the value of an output
+    _step(t, h)     advance over [t, t + h] with the inputs held; True, or False after logging why
+    _state()/_load(state)  the internal state, as a JSON-able dict (FMU get/set state)
+
+What the base class does for every FMU:
+  - parameters and inputs are stored in ``self.params`` / ``self.inputs`` by the tables, with the
+    table's type (float or int);
+  - the input latch: a non-finite input is recorded by its setter, and the next ``step`` logs an error
+    naming the input and returns False (fmi2Discard) without touching the states;
+  - ``log(message, level)`` with level "ok", "info", "warning", "error": the facade maps it onto the
+    FMU's logger; the plain back end keeps the lines.
+Units: every Real carries one; the facade writes it into the description as "[unit]", which
+``pztsim build`` turns into the unit attribute and UnitDefinitions of modelDescription.xml.
+"""
+
+import math
+from collections import namedtuple
+
+# causality: "input" | "output" | "parameter"; kind: "Real" | "Integer"; variability: "continuous" |
+# "discrete" | "fixed"; unit: "" for an Integer
+Var = namedtuple("Var", "name causality kind unit description variability default")
+
+
+def inputs(table):
+    """``Var``s of continuous Real inputs from {name: (unit, description)} (default 0)."""
+    return [Var(n, "input", "Real", u, d, "continuous", 0.0) for n, (u, d) in table.items()]
+
+
+def outputs(table, discrete=()):
+    """``Var``s of Real outputs from {name: (unit, description)}; names in ``discrete`` are discrete."""
+    return [Var(n, "output", "Real", u, d, "discrete" if n in discrete else "continuous", None)
+            for n, (u, d) in table.items()]
+
+
+class Component:
+    """Base class of the plain co-simulation units (see the module docstring)."""
+
+    NAME = "Component"
+    VARIABLES = []
+
+    def __init__(self, log=None):
+        self.log = log or (lambda message, level="info": None)
+        self.params = {v.name: v.default for v in self.VARIABLES if v.causality == "parameter"}
+        self.inputs = {v.name: float(v.default) for v in self.VARIABLES if v.causality == "input"}
+        self._kinds = {v.name: (int if v.kind == "Integer" else float) for v in self.VARIABLES}
+        self.bad_input = None
+        self.t0 = 0.0
+        self.time = 0.0
+
+    # -- variables --------------------------------------------------------------------------------------
+    def set_parameter(self, name, value):
+        self.params[name] = self._kinds[name](value)
+        self._changed()
+
+    def get_parameter(self, name):
+        return self.params[name]
+
+    def set_input(self, name, value):
+        value = float(value)
+        if not math.isfinite(value) and self.bad_input is None:
+            self.bad_input = (name, value)
+        self.inputs[name] = value
+        self._changed()
+
+    def get_input(self, name):
+        return self.inputs[name]
+
+    def get_output(self, name):
+        return self._get(name)
+
+    def _changed(self):
+        """Hook: an input or a parameter changed (a component caching its outputs drops the cache)."""
+
+    # -- life cycle -------------------------------------------------------------------------------------
+    def setup(self, start_time):
+        self.t0 = float(start_time)
+        self.time = self.t0
+
+    def initialize(self):
+        """Check the parameters and build the model (exitInitializationMode); ValueError refuses them."""
+        self._initialize()
+        self.time = self.t0
+
+    def step(self, t, h):
+        """Advance over [t, t + h]; False (after logging the reason) refuses the step."""
+        if self.bad_input is not None:
+            name, value = self.bad_input
+            self.bad_input = None
+            self.log(f"input {name} is not finite ({value!r}) at t = {t!r} s; step refused", "error")
+            return False
+        return self._step(t, h)
+
+    def get_state(self):
+        return {"params": dict(self.params), "inputs": dict(self.inputs), "t0": self.t0, "time": self.time,
+                "bad_input": list(self.bad_input) if self.bad_input is not None else None, "own": self._state()}
+
+    def set_state(self, state):
+        self.params = dict(state["params"])
+        self.inputs = dict(state["inputs"])
+        self.t0 = state["t0"]
+        self.time = state["time"]
+        self.bad_input = tuple(state["bad_input"]) if state["bad_input"] is not None else None
+        self._load(state["own"])
+
+    # -- the contract -----------------------------------------------------------------------------------
+    def _initialize(self):
+        raise NotImplementedError
+
+    def _get(self, name):
+        raise NotImplementedError
+
+    def _step(self, t, h):
+        raise NotImplementedError
+
+    def _state(self):
+        return {}
+
+    def _load(self, state):
+        pass

@@ -1,0 +1,73 @@
+"""The PZT stage as a co-simulation component (fmu_common/component.py): what PZTStage.fmu runs.
+
+Inputs u [V] and F_ext [N] are held over each communication step; outputs depend on the state only (no
+direct feedthrough).  The physics is ``model.PZTStageModel``; this only maps variables onto it.
+"""
+
+import math
+
+from fmu_common.component import Component, Var, inputs, outputs
+
+from .model import PZTStageModel
+from .presets import DEFAULTS, PARAMETERS
+
+INPUTS = {"u": ("V", "Driver command voltage"), "F_ext": ("N", "External force on the slide")}
+OUTPUTS = {
+    "x": ("m", "Encoder reading of the position (quantized)"),
+    "x_true": ("m", "True position of the slide"),
+    "v": ("m/s", "Velocity of the slide"),
+    "F_friction": ("N", "LuGre friction force on the slide (opposes motion)"),
+    "z": ("m", "LuGre bristle deflection"),
+    "substeps": ("1", "Integrator substeps taken in the last communication step"),
+}
+
+
+class StageComponent(Component):
+    NAME = "PZTStage"
+    VARIABLES = [*inputs(INPUTS), *outputs(OUTPUTS, discrete=("substeps",)),
+                 *(Var(n, "parameter", "Real", u, d, "fixed", float(DEFAULTS[n])) for n, (u, d) in PARAMETERS.items())]
+
+    def __init__(self, log=None):
+        super().__init__(log)
+        self.model = PZTStageModel(**self.params)
+        self._last_substeps = 0
+        self._stop_events = 0
+        m = lambda: self.model  # noqa: E731
+        self._outputs = {"x": lambda: m().x_meas(), "x_true": lambda: m().x, "v": lambda: m().v,
+                         "F_friction": lambda: m().friction_now(), "z": lambda: m().z,
+                         "substeps": lambda: self._last_substeps}
+
+    def _get(self, name):
+        return self._outputs[name]()
+
+    def _initialize(self):
+        model = PZTStageModel(**self.params)  # ParameterError (a ValueError) names the parameter
+        model.reset(self.t0)
+        self.model = model
+        self._last_substeps = 0
+        self._stop_events = 0
+
+    def _step(self, t, h):
+        m = self.model
+        m.t = t  # the master's (integer-derived) time, not an accumulated sum of steps
+        m.u = self.inputs["u"]
+        m.F_ext = self.inputs["F_ext"]
+        self._last_substeps = m.step(h)
+        if m.stop_events != self._stop_events:
+            self._stop_events = m.stop_events
+            side = "x_max" if m.at_stop > 0 else "x_min"
+            self.log(f"hard stop: the slide hit {side} = {m.p[side]!r} m at t = {m.t!r} s and is held there", "warning")
+        if not (math.isfinite(m.x) and math.isfinite(m.v) and math.isfinite(m.z)):
+            self.log(f"state became non-finite at t = {m.t!r} s (x={m.x!r}, v={m.v!r}, z={m.z!r})", "error")
+            return False
+        return True
+
+    def _state(self):
+        return {"model": self.model.get_state(), "last_substeps": self._last_substeps,
+                "stop_events": self._stop_events}
+
+    def _load(self, state):
+        self.model = PZTStageModel(**self.params)
+        self.model.set_state(state["model"])
+        self._last_substeps = state["last_substeps"]
+        self._stop_events = state["stop_events"]

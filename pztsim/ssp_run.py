@@ -1,0 +1,213 @@
+"""Running an SSP archive (e.g. from `pztsim export-ssp`) in another master: OSP libcosim or fmpy.ssp.
+
+``run_ssp(archive, tool, observe)`` returns the observed variables at every communication point;
+``write_observations(out, times, columns)`` writes them as a CSV atomically.  These are the "second
+masters" of the interoperability tests (tests/test_interop.py, docs/other_tools.md).
+"""
+
+from __future__ import annotations
+
+import csv
+import xml.etree.ElementTree as ET
+import zipfile
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+from .atomic import atomic_file
+from .errors import FmuError, UserError
+from .ssp_export import qname
+
+TOOLS = ("libcosim", "fmpy")
+
+
+# --- reading an archive back -----------------------------------------------------------------------------
+
+@dataclass
+class SspInfo:
+    name: str
+    start: float
+    stop: float
+    step: float
+    elements: dict  # element name -> FMU resource path in the archive
+    parameters: dict  # element name -> {parameter: (type, text)}
+
+
+def read_ssp_info(ssp: Path) -> SspInfo:
+    ssp = Path(ssp)
+    try:
+        with zipfile.ZipFile(ssp) as z:
+            root = ET.fromstring(z.read("SystemStructure.ssd"))
+            elements, parameters = {}, {}
+            for comp in root.iter(qname("ssd", "Component")):
+                elements[comp.get("name")] = comp.get("source")
+                params = parameters.setdefault(comp.get("name"), {})
+                for pb in comp.iter(qname("ssd", "ParameterBinding")):
+                    ps = ET.fromstring(z.read(pb.get("source"))) if pb.get("source") else pb.find(
+                        f"{qname('ssd', 'ParameterValues')}/{qname('ssv', 'ParameterSet')}")
+                    for p in ps.iter(qname("ssv", "Parameter")):
+                        typed = p[0]
+                        params[p.get("name")] = (typed.tag.split("}")[1], typed.get("value"))
+    except (OSError, zipfile.BadZipFile, KeyError, ET.ParseError) as exc:
+        raise UserError(f"{ssp}: not a readable SSP archive with SystemStructure.ssd ({exc})") from None
+    de = root.find(qname("ssd", "DefaultExperiment"))
+    fixed = root.find(f".//{qname('osp', 'FixedStepAlgorithm')}")
+    if de is None or de.get("stopTime") is None or fixed is None:
+        raise UserError(f"{ssp}: expected a DefaultExperiment with stopTime and an osp:FixedStepAlgorithm")
+    return SspInfo(root.get("name"), float(de.get("startTime", 0.0)), float(de.get("stopTime")),
+                   float(fixed.get("baseStepSize")), elements, parameters)
+
+
+# --- second masters --------------------------------------------------------------------------------------
+
+def _split(observe):
+    out = []
+    for item in observe:
+        element, sep, var = item.partition(".")
+        if not sep or not element or not var:
+            raise UserError(f"--observe {item!r}: expected ELEMENT.VARIABLE, e.g. plant.x_true")
+        out.append((element, var))
+    return out
+
+
+def run_libcosim(ssp: Path, observe, n_steps: int | None = None) -> tuple[list, dict]:
+    """Run an SSP archive in OSP libcosim (libcosimpy) with its fixed-step algorithm.
+
+    Returns (times in s, {"element.var": [values]}), one sample per communication point k = 0..n:
+    sample k is what libcosim's time-series observer holds at step k (the outputs at t_k; see
+    docs/other_tools.md).  The observed variables may be outputs or parameters (Real or Integer).
+    """
+    try:
+        from ctypes import POINTER, c_double, c_int, c_int64, c_size_t, c_uint32
+
+        from libcosimpy.CosimEnums import CosimVariableType
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimObserver import CosimObserver
+        from libcosimpy._internal import get_last_error_message, libcosimc, wrap_function
+    except ImportError as exc:
+        raise UserError(f"libcosimpy is not installed ({exc}); pip install libcosimpy") from None
+    info = read_ssp_info(ssp)
+    wanted = _split(observe)
+    if n_steps is None:
+        n_steps = int(round((info.stop - info.start) / info.step))
+    log_output_level(CosimLogLevel.WARNING)
+    try:
+        execution = CosimExecution.from_ssp_file(str(Path(ssp).resolve()))
+    except AssertionError:  # libcosimpy asserts on a null execution
+        raise UserError(f"{ssp}: libcosim cannot load it: {get_last_error_message()}") from None
+    refs = {}
+    for element, var in wanted:
+        index = execution.slave_index_from_instance_name(element)
+        if index is None:
+            raise UserError(f"{ssp}: no element {element!r}; expected one of {sorted(info.elements)}")
+        found = {v.name.decode(): v for v in execution.slave_variables(index)}
+        if var not in found:
+            raise UserError(f"{ssp}: element {element!r} has no variable {var!r}")
+        v = found[var]
+        vtype = CosimVariableType(v.type)
+        if vtype not in (CosimVariableType.REAL, CosimVariableType.INTEGER):
+            raise UserError(f"{element}.{var}: only Real and Integer variables can be observed over time")
+        refs[(element, var)] = (index, v.reference, vtype)
+    observer = CosimObserver.create_time_series()
+    execution.add_observer(observer)
+    for index, ref, vtype in refs.values():
+        observer.start_time_series(index, ref, vtype)
+    if not execution.step(n_steps):
+        t = execution.status().current_time * 1e-9
+        raise FmuError("libcosim", "cosim_execution_step", t, "error", [get_last_error_message()])
+    n = n_steps + 1
+    results, times = {}, None
+    # libcosimpy 0.0.6's time_series_real_samples trims away the sample of step 0 (it counts step
+    # numbers equal to 0 as unfilled), so the samples are read through libcosimc directly
+    for (element, var), (index, ref, vtype) in refs.items():
+        ctype = c_double if vtype is CosimVariableType.REAL else c_int
+        fname = ("cosim_observer_slave_get_real_samples" if vtype is CosimVariableType.REAL
+                 else "cosim_observer_slave_get_integer_samples")
+        values, steps, tps = (ctype * n)(), (c_int64 * n)(), (c_int64 * n)()
+        get = wrap_function(lib=libcosimc(), funcname=fname,
+                            argtypes=[POINTER(CosimObserver), c_int, c_uint32, c_int64, c_size_t, ctype * n,
+                                      c_int64 * n, c_int64 * n], restype=c_int64)
+        got = get(observer.ptr(), index, ref, 0, n, values, steps, tps)
+        if got != n or list(steps) != list(range(n)):
+            raise RuntimeError(f"libcosim returned {got} samples of {element}.{var} (steps "
+                               f"{list(steps[:3])}...), expected steps 0..{n - 1}")
+        results[f"{element}.{var}"] = list(values)
+        if times is None:
+            times = [t * 1e-9 for t in tps]
+    del observer, execution
+    return times, results
+
+
+def run_fmpy_ssp(ssp: Path, observe, n_steps: int | None = None) -> tuple[list, dict]:
+    """Run an SSP archive in fmpy.ssp.simulation.simulate_ssp, with the archive's parameter bindings.
+
+    fmpy.ssp ignores an archive's ParameterBindings, so they are read here and passed as its
+    ``parameter_set`` (names prefixed with the element), with Booleans as 1.0/0.0 (fmpy.ssp tests
+    ``value != 0.0``).  fmpy.ssp does not propagate initial values (every connected input is 0.0 during
+    the first step) and labels each row with the time at the *start* of the step whose outputs it
+    holds; the times returned here are the ends of the steps (t_1 .. t_n), so that a row holds the
+    outputs at its time as libcosim's do.
+    """
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    info = read_ssp_info(ssp)
+    wanted = _split(observe)
+    if n_steps is None:
+        n_steps = int(round((info.stop - info.start) / info.step))
+    params = []
+    for element, ps in info.parameters.items():
+        for name, (kind, text) in ps.items():
+            value = {"Real": float, "Integer": int, "Boolean": lambda s: 1.0 if s in ("true", "1") else 0.0}[kind](text)
+            params.append(Parameter(name=f"{element}.{name}", type=kind, value=value))
+    # stop half a step early of the n-th step's end: fmpy.ssp accumulates time by addition
+    stop = info.start + (n_steps - 0.5) * info.step
+    with _fmpy_ssp_parameter_names_fixed():
+        res = simulate_ssp(str(ssp), start_time=info.start, stop_time=stop, step_size=info.step,
+                           parameter_set=ParameterSet(name="bindings", parameters=params))
+    missing = [f"{e}.{v}" for e, v in wanted if f"{e}.{v}" not in res.dtype.names]
+    if missing:
+        raise UserError(f"{ssp}: fmpy.ssp recorded no {missing} (only the connectors of the .ssd are recorded)")
+    times = [info.start + (k + 1) * info.step for k in range(len(res))]
+    return times, {f"{e}.{v}": [float(x) for x in res[f"{e}.{v}"]] for e, v in wanted}
+
+
+@contextmanager
+def _fmpy_ssp_parameter_names_fixed():
+    """fmpy.ssp.simulation.set_parameters matches parameter names by bare prefix ("plant.M" also starts
+    with a component named "p"); for the duration of the block it matches them with the dot."""
+    from fmpy.ssp import simulation
+
+    def set_parameters(component, parameter_set):
+        prefix = component.name + "."
+        for parameter in parameter_set.parameters:
+            if parameter.name.startswith(prefix):
+                simulation.set_value(component, parameter.name[len(prefix):], parameter.value)
+
+    original = simulation.set_parameters
+    simulation.set_parameters = set_parameters
+    try:
+        yield
+    finally:
+        simulation.set_parameters = original
+
+
+def run_ssp(ssp, tool: str = "libcosim", observe=("plant.x_true",), n_steps: int | None = None) -> tuple[list, dict]:
+    """Run an SSP archive in ``tool`` ("libcosim" or "fmpy"); returns (times [s], {"element.var": values})."""
+    if tool not in TOOLS:
+        raise UserError(f"--with {tool!r}: expected one of {TOOLS}")
+    runner = run_libcosim if tool == "libcosim" else run_fmpy_ssp
+    return runner(Path(ssp), list(observe), n_steps)
+
+
+def write_observations(out, times, columns: dict) -> Path:
+    """Write ``time`` and the observed columns as a CSV, atomically (repr: every digit kept)."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_file(out) as staged, open(staged, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["time", *columns])
+        for k, t in enumerate(times):
+            w.writerow([repr(t), *(repr(float(v[k])) for v in columns.values())])
+    return out
