@@ -1,12 +1,10 @@
 """The plain control laws (pztctl): Lyapunov solution, error dynamics, learning, eq (8), the LuGre
-observer against the plant, parameter checks, the sampled API, and one short closed loop.
-
-Run as a script to print the closed-loop table of docs/controllers.md:
-    python tests/test_controllers.py
-"""
+observer against the plant, parameter checks, the sampled API, and one closed loop on the master's plain
+back end."""
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,11 +15,11 @@ from pztctl.base import ControllerParameterError
 from pztctl.fat import N_BASIS, FATLaw, fourier_basis, lyapunov_P
 from pztctl.observer import LUGRE, SATURATED, STICK, LuGreObserver, karnopp
 from pztctl.pid import PIDLaw
-from pztctl.trajectory import CubicTrajectory, SineTrajectory
 from pztctl.velocity import VelocityFilter
 from pztstage_model.model import PZTStageModel
 from pztstage_model.presets import PRESETS
 
+ROOT = Path(__file__).resolve().parents[1]
 OBSERVER_NAMES = ("sigma0", "sigma1", "Fc_pos", "Fs_pos", "vs_pos", "sigma2_pos",
                   "Fc_neg", "Fs_neg", "vs_neg", "sigma2_neg")
 
@@ -43,63 +41,6 @@ def mass_loop(law, h, n, force, m=0.1425, c=0.0, x_ref=0.0, x0=0.0):
         x = Ad @ x + bd * (law.p["Kc"] * u + force(t + 0.5 * h))
         law.advance(h)
     return ts, es
-
-
-def axis_parameters(axis):
-    """Controller parameters of an axis: x = the defaults (the paper's identification); y = the plant's
-    y preset friction and mass as a stand-in for the y identification."""
-    if axis == "x":
-        return {}, {}
-    y = PRESETS["y"]
-    common = {k: y[k] for k in OBSERVER_NAMES} | {"f_max": max(y["Fs_pos"], y["Fs_neg"])}
-    return common | {"m": y["M"]}, common
-
-
-def closed_loop(law, traj, axis="x", h=paper.SAMPLE_TIME, plant_overrides=None):
-    """Feedthrough loop on the plain classes (the master's order): x_meas(t_k) -> u(t_k) over [t_k, t_k+h]."""
-    plant = PZTStageModel(**(PRESETS[axis] | (plant_overrides or {})))
-    plant.reset(0.0)
-    law.reset(0.0)
-    n = int(round(traj.duration / h))
-    t_, e_, mv_, vr_ = [], [], [], []
-    for k in range(n + 1):
-        t = k * h
-        xr, vr, ar = traj(t)
-        u = law.compute(t, plant.x_meas(), xr, vr, ar)
-        t_.append(t), e_.append(xr - plant.x), mv_.append(traj.moving(t)), vr_.append(vr)
-        if k == n:
-            break
-        plant.u = u
-        plant.step(h)
-        law.advance(h)
-    e = np.array(e_)
-    moving = np.array(mv_)
-    vr = np.array(vr_)
-    n_rest = int(round(0.25 / h))
-    rev = np.nonzero(vr[:-1] * vr[1:] < 0.0)[0] + 1
-    w = int(round(0.05 / h))
-    return {"moving": float(np.abs(e[moving]).max()), "steady": float(np.abs(e[-n_rest:]).max()),
-            "max": float(np.abs(e).max()),
-            "reversal": float(max((np.abs(e[k:k + w]).max() for k in rev), default=math.nan))}
-
-
-SCENARIOS = {
-    "x_cubic_2mms": ("x", lambda: CubicTrajectory([0.0, 5e-3, 0.0], 2e-3, 0.5)),
-    "x_cubic_5mms": ("x", lambda: CubicTrajectory([0.0, 5e-3, 0.0], 5e-3, 0.5)),
-    "y_cubic_5mms": ("y", lambda: CubicTrajectory([0.0, 5e-3, 0.0], 5e-3, 0.5)),
-    "x_sine": ("x", lambda: SineTrajectory(1e-3, 0.5, 3, 0.0, 0.5)),
-    "y_sine": ("y", lambda: SineTrajectory(1e-3, 0.5, 3, 0.0, 0.5)),
-}
-
-
-def run_scenario(name, controller):
-    axis, make = SCENARIOS[name]
-    fat_p, pid_p = axis_parameters(axis)
-    if controller == "fat":
-        law = FATLaw(**fat_p)
-    else:
-        law = PIDLaw(**pid_p, friction_model={"pid-lugre": 1, "pid-karnopp": 2}[controller])
-    return closed_loop(law, make(), axis)
 
 
 # --- Lyapunov, error dynamics, learning -------------------------------------------------------------------
@@ -344,27 +285,13 @@ def test_output_is_clipped():
 
 # --- one closed loop on the plain classes -----------------------------------------------------------------
 def test_closed_loop_x_cubic_5mms():
-    """The paper's x run: 0 -> 5 mm -> 0 at 5 mm/s against the plant's x preset (which differs from the
-    controller's model: ripple, Kfv, droop, quantized encoder).  FAT within the paper's bounds, and better
-    than the Karnopp PID with the same friction model."""
-    fat = run_scenario("x_cubic_5mms", "fat")
-    pid = run_scenario("x_cubic_5mms", "pid-karnopp")
-    assert fat["moving"] <= 5e-6  # paper: mid-move lag < 10 um; the master's bound is 10 um
-    assert fat["steady"] <= 0.3e-6
-    assert fat["moving"] < 0.5 * pid["moving"]
+    """The paper's x run (scenarios/x_cubic_5mms.toml) on the master's plain back end: the plant's x preset
+    differs from the controller's model (ripple, Kfv, droop, drift, quantized encoder).  FAT within the
+    paper's bounds, and better than the Karnopp PID with the same friction model."""
+    import pztsim
 
-
-def main():
-    rows = []
-    for name in SCENARIOS:
-        for controller in ("fat", "pid-karnopp", "pid-lugre"):
-            r = run_scenario(name, controller)
-            rows.append(f"| {name} | {controller} | {r['moving'] * 1e6:.2f} | {r['steady'] * 1e6:.2f} | "
-                        f"{r['reversal'] * 1e6:.2f} |")
-    print("| scenario | controller | max moving e (um) | steady e (um) | reversal peak (um) |")
-    print("|---|---|---|---|---|")
-    print("\n".join(rows))
-
-
-if __name__ == "__main__":
-    main()
+    res = pztsim.run(ROOT / "scenarios" / "x_cubic_5mms.toml", backend="plain")
+    fat, pid = res.runs["fat"].metrics, res.runs["pid-karnopp"].metrics
+    assert fat["max_moving_error_m"] <= 5e-6  # paper: mid-move lag < 10 um
+    assert fat["steady_state_error_m"] <= 0.3e-6
+    assert fat["max_moving_error_m"] < 0.5 * pid["max_moving_error_m"]

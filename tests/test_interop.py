@@ -22,7 +22,7 @@ from conftest import ROOT
 from pztsim.build import FMUS
 from pztsim.cli import main
 from pztsim.master import run_closed_loop, trajectory_parameters
-from pztsim.fmi import FmuModel
+from pztsim.fmi import FmuInstance, FmuModel
 from pztsim.scenario import load_scenario
 from pztsim.ssp_export import NAMESPACES
 from pztsim.ssp_run import read_ssp_info
@@ -383,12 +383,13 @@ def test_libcosim_conventions_with_a_feedthrough_controller(pgain_case, pgain_fm
                  "--fmu-dir", str(project_fmus)]) == 0
     theirs = run_ssp(ssp, ["plant.x_true", "plant.u", "p.u"], tmp_path / "libcosim.csv")
     scn = load_scenario(pgain_case)
-    res = run_closed_loop(plant_fmu=FmuModel(project_fmus / "PZTStage.fmu"),
-                          traj_fmu=FmuModel(project_fmus / "TrajectoryGenerator.fmu"), ctrl_fmu=FmuModel(pgain_fmu),
+    res = run_closed_loop(plant=FmuInstance(FmuModel(project_fmus / "PZTStage.fmu"), "plant"),
+                          traj=FmuInstance(FmuModel(project_fmus / "TrajectoryGenerator.fmu"), "trajectory"),
+                          ctrl=FmuInstance(FmuModel(pgain_fmu), "p"),
                           plant_params=scn.plant, traj_params=trajectory_parameters(scn.trajectory_kind,
                                                                                     scn.trajectory),
                           ctrl_params=scn.controllers[0].parameters, step=scn.step, n_steps=scn.n_steps,
-                          coupling="jacobi", label="p")
+                          coupling="jacobi")
     assert len(theirs["time"]) == scn.n_steps + 1
     np.testing.assert_allclose(theirs["time"], res.column("time"), rtol=0, atol=1e-12)
     # an input observed at sample k holds what the FMU stepped with over [t_(k-1), t_k]; the master's

@@ -144,9 +144,9 @@ def test_coupling_semantics_known_answer(project_fmus, pgain_fmu, coupling, dela
     Kp, M, h, n = 200.0, 0.1425, 0.0025, 160
     traj = {"waypoints": [0.0, 1e-3], "speed": 5e-3, "dwell": 0.25}
     ref = CubicTrajectory(**traj)
-    res = run_closed_loop(plant_fmu=FmuModel(project_fmus / "PZTStage.fmu"),
-                          traj_fmu=FmuModel(project_fmus / "TrajectoryGenerator.fmu"),
-                          ctrl_fmu=FmuModel(pgain_fmu), plant_params=dict(FRICTIONLESS, M=M),
+    res = run_closed_loop(plant=FmuInstance(FmuModel(project_fmus / "PZTStage.fmu"), "plant"),
+                          traj=FmuInstance(FmuModel(project_fmus / "TrajectoryGenerator.fmu"), "trajectory"),
+                          ctrl=FmuInstance(FmuModel(pgain_fmu), "controller"), plant_params=dict(FRICTIONLESS, M=M),
                           traj_params=trajectory_parameters("cubic", traj), ctrl_params={"Kp": Kp}, step=h,
                           n_steps=n, coupling=coupling, delay_steps=delay)
     x_exp, u_exp = double_integrator_reference(coupling, delay, Kp, M, h, n, ref)
