@@ -139,6 +139,7 @@ def stick_slip_reference():
     return commands, radau_held(dict(X_PRESET), commands, H_CMD)
 
 
+@pytest.mark.slow
 def test_reference_run_sticks_slips_and_reverses(stick_slip_reference):
     _, ys = stick_slip_reference
     v = ys[:, 1]
@@ -147,6 +148,7 @@ def test_reference_run_sticks_slips_and_reverses(stick_slip_reference):
     assert np.count_nonzero(np.diff(np.sign(v[np.abs(v) > 1e-3])) != 0) >= 4  # in both directions
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("h", [1e-4, 5e-4, 2.5e-3, 1e-2], ids=["0.1ms", "0.5ms", "2.5ms", "10ms"])
 def test_position_within_10nm_of_radau_for_any_communication_step(stick_slip_reference, h):
     commands, ys = stick_slip_reference
@@ -282,6 +284,7 @@ def test_unknown_parameter_is_refused():
 
 
 # -- a long run ---------------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_one_hour_closed_loop_run_at_400_hz_stays_finite():
     # 1.44 million steps of 2.5 ms: a PI position loop on the encoder tracks 1 mm at 0.5 Hz (the
     # paper's sine) while the friction level drifts up 3.6 % over the hour (~40 s on one core)

@@ -24,7 +24,8 @@ import pytest
 
 from pztsim.build import FMUS
 
-pytestmark = pytest.mark.fmu
+# a fresh virtual environment (~20 s) and a compiled C host
+pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 
 HOST_PACKAGES = ("fmpy", "pythonfmu", "numpy", "scipy")
 T_END, H = 1.0, 0.0025

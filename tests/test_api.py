@@ -1,0 +1,97 @@
+"""The Python API (README "Python API"): pztsim.run returns the data, writes only when asked, and runs
+the same code on its two back ends; library modules never print or exit."""
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pztsim
+from pztsim.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+X5 = ROOT / "scenarios" / "x_cubic_5mms.toml"
+
+
+@pytest.mark.fmu
+def test_run_returns_the_data_and_writes_nothing(project_fmus, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    res = pztsim.run(X5, fmu_dir=project_fmus)
+    assert list(tmp_path.iterdir()) == []  # nothing written (no results/ folder either)
+    assert capsys.readouterr() == ("", "")  # and nothing printed
+    assert res.folder is None
+    assert set(res.runs) == {"pid-karnopp", "fat"}
+    fat = res.runs["fat"]
+    assert fat.data.dtype.names[:4] == ("time", "x_ref", "v_ref", "a_ref")
+    assert len(fat.data) == res.scenario.n_steps + 1
+    np.testing.assert_array_equal(fat.data["x_ref"] - fat.data["x"], -(fat.data["x"] - fat.data["x_ref"]))
+    assert fat.metrics["max_abs_error_m"] == pytest.approx(np.abs(fat.data["x_ref"] - fat.data["x"]).max(),
+                                                          rel=0, abs=0)
+
+
+@pytest.mark.fmu
+def test_run_with_out_writes_exactly_what_the_cli_writes(project_fmus, tmp_path):
+    api = pztsim.run(X5, fmu_dir=project_fmus, out=tmp_path / "api", plots=True)
+    assert api.folder == tmp_path / "api" / "x_cubic_5mms"
+    assert main(["run", str(X5), "--out", str(tmp_path / "cli"), "--fmu-dir", str(project_fmus),
+                 "--no-progress"]) == 0
+    a, c = tmp_path / "api" / "x_cubic_5mms", tmp_path / "cli" / "x_cubic_5mms"
+    assert sorted(p.name for p in a.iterdir()) == sorted(p.name for p in c.iterdir())
+    for label in ("fat", "pid-karnopp"):
+        assert (a / f"{label}.csv").read_bytes() == (c / f"{label}.csv").read_bytes()
+        header = (a / f"{label}.csv").read_text().splitlines()[0].split(",")
+        assert header == list(api.runs[label].data.dtype.names)
+    summary_api, summary_cli = (json.loads((d / "summary.json").read_text()) for d in (a, c))
+    for label, m in summary_api["runs"].items():
+        assert {k: v for k, v in m.items() if k != "wall_s"} == \
+               {k: v for k, v in summary_cli["runs"][label].items() if k != "wall_s"}
+        assert {k: v for k, v in m.items() if k != "wall_s"} == \
+               {k: v for k, v in api.runs[label].metrics.items() if k != "wall_s"}
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_the_plain_back_end_runs_the_same_code_as_the_fmus(project_fmus, path):
+    """One stepping loop, two back ends: the components as plain classes give the FMUs' samples exactly
+    (same code, same operations, same process)."""
+    fmu = pztsim.run(path, fmu_dir=project_fmus)
+    plain = pztsim.run(path, backend="plain")
+    for label, r in fmu.runs.items():
+        np.testing.assert_array_equal(plain.runs[label].result.data, r.result.data, err_msg=label)
+
+
+def test_a_bad_scenario_raises_the_project_error(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(X5.read_text().replace("speed = 0.005", "speed = -1.0"))
+    with pytest.raises(pztsim.ScenarioError, match=r"bad\.toml: \[trajectory\] speed: expected > 0"):
+        pztsim.run(bad, backend="plain")
+    with pytest.raises(pztsim.ScenarioError, match=r"no such scenario file"):
+        pztsim.load_scenario(tmp_path / "missing.toml")
+
+
+def test_with_overrides_revalidates_and_names_the_key():
+    scn = pztsim.load_scenario(X5)
+    s2 = scn.with_overrides(plant={"Fc_pos": 0.6}, trajectory={"speed": 0.004}, controllers={"fat": {"Q11": 1e6}})
+    assert s2.plant["Fc_pos"] == 0.6 and scn.plant["Fc_pos"] != 0.6
+    assert s2.trajectory["speed"] == 0.004 and s2.stop > scn.stop  # a slower move lasts longer
+    assert next(c for c in s2.controllers if c.label == "fat").parameters == {"Q11": 1e6}
+    with pytest.raises(pztsim.ScenarioError, match=r"\[plant\] M: expected > 0"):
+        scn.with_overrides(plant={"M": -1.0})
+    with pytest.raises(pztsim.ScenarioError, match=r"\[\[controller\]\] nope: no controller"):
+        scn.with_overrides(controllers={"nope": {}})
+    assert [c.label for c in scn.only("fat").controllers] == ["fat"]
+
+
+def test_library_modules_neither_print_nor_exit():
+    """Only the CLI prints and exits (README "Python API")."""
+    offenders = []
+    for path in sorted((ROOT / "pztsim").rglob("*.py")):
+        if path.name == "cli.py":
+            continue
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if re.search(r"\bprint\(|sys\.exit\(|__import__\(|\bexit\(", line.split("#")[0]):
+                offenders.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
+    assert offenders == []
