@@ -91,60 +91,105 @@ def controller_interface(names, where) -> list:
     return [n for n in CONTROLLER_DIAGNOSTICS if n in outputs]
 
 
+@dataclass
+class Axis:
+    """One axis of a multi-axis loop: its controller and plant instances and their parameters.
+
+    ``refs`` names the trajectory outputs that are this axis's (x_ref, v_ref, a_ref); ``prefix`` is put
+    before this axis's column names (None: the single-axis names)."""
+
+    name: str
+    ctrl: object
+    plant: object
+    ctrl_params: dict
+    plant_params: dict
+    refs: tuple = TRAJ_OUTPUTS
+    prefix: str | None = None
+
+
+def axis_columns(prefix, diag) -> list:
+    """The column names of one axis: the single-axis names, or with ``prefix`` "x": x_ref, x_v_ref, x_a_ref,
+    x (the encoder), x_true, x_v, x_F_friction, x_z, x_u, x_u_plant, x_F_hat, ..."""
+    names = [*TRAJ_OUTPUTS, *PLANT_OUTPUTS, "u", "u_plant", *diag]
+    if prefix is None:
+        return names
+    rename = {"x_ref": f"{prefix}_ref", "x": prefix, "x_true": f"{prefix}_true"}
+    return [rename.get(n, f"{prefix}_{n}") for n in names]
+
+
 def run_closed_loop(*, traj, ctrl, plant, plant_params: dict, traj_params: dict, ctrl_params: dict, step: float,
                     n_steps: int, coupling: str = "feedthrough", delay_steps: int = 0, progress=None,
                     t0: float = 0.0) -> RunResult:
     """Step the three instances ``traj``, ``ctrl``, ``plant`` (not yet instantiated) over n_steps of ``step`` s.
 
     ``progress(n)``, when given, is called with the number of steps done since its last call."""
+    return run_axes(traj=traj, traj_params=traj_params, axes=[Axis("x", ctrl, plant, ctrl_params, plant_params)],
+                    step=step, n_steps=n_steps, coupling=coupling, delay_steps=delay_steps, progress=progress, t0=t0)
+
+
+def run_axes(*, traj, traj_params: dict, axes: list, step: float, n_steps: int, coupling: str = "feedthrough",
+             delay_steps: int = 0, progress=None, t0: float = 0.0) -> RunResult:
+    """The one stepping loop: one trajectory instance and, per ``Axis``, a controller and a plant.
+
+    Every axis is coupled as the module docstring says; the axes share the trajectory and the time grid.
+    Columns: time, then each axis's block (``axis_columns``)."""
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling: expected one of {COUPLINGS}, got {coupling!r}")
-    diag = controller_interface(ctrl.names, ctrl.where)
-    columns = ["time", *TRAJ_OUTPUTS, *PLANT_OUTPUTS, "u", "u_plant", *diag]
+    diags = [controller_interface(a.ctrl.names, a.ctrl.where) for a in axes]
+    columns = ["time"]
+    for a, diag in zip(axes, diags):
+        columns += axis_columns(a.prefix, diag)
     data = np.empty((n_steps + 1, len(columns)))
     stop = t0 + n_steps * step
-    instances = (traj, ctrl, plant)
+    instances = [traj] + [inst for a in axes for inst in (a.ctrl, a.plant)]
     try:
         traj.instantiate(t0, traj_params, stop)
-        ctrl.instantiate(t0, ctrl_params, stop)
-        plant.instantiate(t0, plant_params, stop)
-        p_traj = traj.real_port(TRAJ_OUTPUTS)
-        p_plant_out = plant.real_port(PLANT_OUTPUTS)
-        p_plant_u = plant.real_port(["u"])
-        p_ctrl_in = ctrl.real_port(CONTROLLER_INPUTS)
-        p_ctrl_out = ctrl.real_port(["u", *diag])
-        fifo = deque([0.0] * delay_steps)
+        for a in axes:
+            a.ctrl.instantiate(t0, a.ctrl_params, stop)
+            a.plant.instantiate(t0, a.plant_params, stop)
+        refs = [n for a in axes for n in a.refs]
+        p_traj = traj.real_port(refs)
+        loops = []  # per axis: (ctrl, plant, ports, slice of the reference, first column)
+        col = 1
+        for i, (a, diag) in enumerate(zip(axes, diags)):
+            ports = (a.plant.real_port(PLANT_OUTPUTS), a.plant.real_port(["u"]), a.ctrl.real_port(CONTROLLER_INPUTS),
+                     a.ctrl.real_port(["u", *diag]))
+            loops.append((a.ctrl, a.plant, ports, 3 * i, col, deque([0.0] * delay_steps)))
+            col += 10 + len(diag)
         h = step
         every = max(1, n_steps // 200)
-
-        def delayed(u):
-            """The computation delay line: the plant gets u(t_{k-d}), 0 V before the first command."""
-            if not delay_steps:
-                return u
-            fifo.append(u)
-            return fifo.popleft()
-
-        def exchange():
-            """Feedthrough: u answers the inputs just set.  Jacobi: every output is read before any input
-            is set (the controller's u is the one it held over the last step)."""
-            ref = traj.get_port(p_traj)
-            y = plant.get_port(p_plant_out)
-            if jacobi:
-                c = ctrl.get_port(p_ctrl_out)
-            ctrl.set_port(p_ctrl_in, (y[0], ref[0], ref[1], ref[2]))
-            if not jacobi:
-                c = ctrl.get_port(p_ctrl_out)
-            u_plant = delayed(c[0])
-            plant.set_port(p_plant_u, (u_plant,))
-            return ref, y, c, u_plant
-
         jacobi = coupling == "jacobi"
+
+        def exchange(k):
+            """Feedthrough: u answers the inputs just set.  Jacobi: every output is read before any input
+            is set (the controller's u is the one it held over the last step).  Records row k."""
+            ref = traj.get_port(p_traj)
+            row = data[k]
+            for ctrl, plant, (p_out, p_u, p_in, p_c), r0, c0, fifo in loops:
+                y = plant.get_port(p_out)
+                if jacobi:
+                    c = ctrl.get_port(p_c)
+                ctrl.set_port(p_in, (y[0], ref[r0], ref[r0 + 1], ref[r0 + 2]))
+                if not jacobi:
+                    c = ctrl.get_port(p_c)
+                u_plant = c[0]
+                if delay_steps:  # the computation delay line: u(t_{k-d}), 0 V before the first command
+                    fifo.append(u_plant)
+                    u_plant = fifo.popleft()
+                plant.set_port(p_u, (u_plant,))
+                row[c0:c0 + 3] = ref[r0:r0 + 3]
+                row[c0 + 3:c0 + 8] = y
+                row[c0 + 8] = c[0]
+                row[c0 + 9] = u_plant
+                row[c0 + 10:c0 + 10 + len(c) - 1] = c[1:]
+
         if jacobi:
             # libcosim's initialization: N rounds of exchange in initialization mode before exiting it
             for _ in instances:
-                exchange()
-            fifo.clear()
-            fifo.extend([0.0] * delay_steps)  # the initialization rounds are not commands
+                exchange(0)
+            for *_, fifo in loops:
+                fifo.clear()
+                fifo.extend([0.0] * delay_steps)  # the initialization rounds are not commands
         for inst in instances:
             inst.exit_initialization()
         begin = _time.perf_counter()
@@ -152,18 +197,14 @@ def run_closed_loop(*, traj, ctrl, plant, plant_params: dict, traj_params: dict,
             t = t0 + k * h
             # feedthrough: the sample at t_k; jacobi: the copy after the step that ended at t_k (k = 0: the
             # one after exitInitializationMode)
-            ref, y, c, u_plant = exchange()
+            exchange(k)
             data[k, 0] = t
-            data[k, 1:4] = ref
-            data[k, 4:9] = y
-            data[k, 9] = c[0]
-            data[k, 10] = u_plant
-            data[k, 11:] = c[1:]
             if k == n_steps:
                 break
             traj.step(t, h)
-            ctrl.step(t, h)
-            plant.step(t, h)
+            for ctrl, plant, *_ in loops:
+                ctrl.step(t, h)
+                plant.step(t, h)
             if progress and k % every == 0:
                 progress(every)
         wall = _time.perf_counter() - begin
@@ -172,4 +213,8 @@ def run_closed_loop(*, traj, ctrl, plant, plant_params: dict, traj_params: dict,
     finally:
         for inst in instances:
             inst.close()
-    return RunResult(columns, data, n_steps, wall, plant.log_lines, ctrl.log_lines)
+    if len(axes) == 1:
+        return RunResult(columns, data, n_steps, wall, axes[0].plant.log_lines, axes[0].ctrl.log_lines)
+    logs_p = [f"{a.name}: {line}" for a in axes for line in a.plant.log_lines]
+    logs_c = [f"{a.name}: {line}" for a in axes for line in a.ctrl.log_lines]
+    return RunResult(columns, data, n_steps, wall, logs_p, logs_c)
