@@ -42,6 +42,36 @@ def outputs(table, discrete=()):
             for n, (u, d) in table.items()]
 
 
+class Clock:
+    """Communication-point time as t = base + n h from an integer n (never a sum of steps).
+
+    ``advance(t, h)`` after a step over [t, t + h]: while the master keeps the step size and its own
+    times agree (t == the clock's time), n counts on; otherwise the count restarts at t.  With the
+    master's t_k = t0 + k h (pztsim's) the clock gives exactly t_k + h = t0 + (k + 1) h."""
+
+    def __init__(self, t0=0.0):
+        self.reset(t0)
+
+    def reset(self, t0):
+        self.base = float(t0)
+        self.h = None
+        self.n = 0
+        self.time = self.base
+
+    def advance(self, t, h):
+        if h != self.h or t != self.time:
+            self.base, self.h, self.n = float(t), float(h), 0
+        self.n += 1
+        self.time = self.base + self.n * self.h
+        return self.time
+
+    def get_state(self):
+        return [self.base, self.h, self.n, self.time]
+
+    def set_state(self, s):
+        self.base, self.h, self.n, self.time = s
+
+
 class Component:
     """Base class of the plain co-simulation units (see the module docstring)."""
 

@@ -57,6 +57,8 @@ FMUS = {
                              (ROOT / "controller_src" / "pztctl", COMMON)),
     "TrajectoryGenerator": FmuSpec("TrajectoryGenerator", ROOT / "controller_src" / "TrajectoryGenerator.py",
                                    (ROOT / "controller_src" / "pztctl", COMMON)),
+    "PathGenerator": FmuSpec("PathGenerator", ROOT / "controller_src" / "PathGenerator.py",
+                             (ROOT / "controller_src" / "pztctl", COMMON)),
 }
 
 # --- units ----------------------------------------------------------------------------------------------

@@ -32,8 +32,12 @@ def component_class(fmu_name: str):
         from pztctl.component import TrajectoryComponent
 
         return TrajectoryComponent
+    if fmu_name == "PathGenerator":
+        from pztctl.component import PathComponent
+
+        return PathComponent
     raise UserError(f"no plain back end for {fmu_name!r}: expected a project FMU (PZTStage, FATController, "
-                    "PIDController, TrajectoryGenerator)")
+                    "PIDController, TrajectoryGenerator, PathGenerator)")
 
 
 class PlainInstance:

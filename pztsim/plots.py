@@ -65,3 +65,68 @@ def plot_comparison(results: dict, title: str, path: Path | None = None) -> Figu
     if path is not None:
         fig.savefig(path, dpi=110)
     return fig
+
+
+# --- the X-Y table ---------------------------------------------------------------------------------------
+def contour_scale(path, results) -> float:
+    """A round magnification (1, 2, 5 x 10^n) that draws the largest contour error at about 15 % of the
+    path's size."""
+    import math
+
+    import numpy as np
+
+    size = max(np.ptp([p[0] for p in path.points]) if hasattr(path, "points") else 2 * path.R,
+               np.ptp([p[1] for p in path.points]) if hasattr(path, "points") else 2 * path.R)
+    worst = max(float(r.column("contour_error").max()) for r in results.values())
+    if worst <= 0.0:
+        return 1.0
+    raw = 0.15 * size / worst
+    exp = math.floor(math.log10(raw))
+    return max(1.0, max(m * 10 ** exp for m in (1, 2, 5) if m * 10 ** exp <= raw))
+
+
+def _magnified(path, r, scale):
+    x, y = r.column("x"), r.column("y")
+    nx, ny = path.nearest(x, y)
+    return nx + scale * (x - nx), ny + scale * (y - ny)
+
+
+def plot_xy(results: dict, path, title: str, file: Path | None = None) -> Figure:
+    """The X-Y path with each controller's contour error magnified (scale printed), the contour error
+    against time, and both axes' commands."""
+    import numpy as np
+
+    fig = Figure(figsize=(11, 9), layout="constrained")
+    grid = fig.add_gridspec(3, 2, width_ratios=(1.1, 1.0))
+    ax_xy = fig.add_subplot(grid[:, 0])
+    ax_c = fig.add_subplot(grid[0, 1])
+    ax_ux = fig.add_subplot(grid[1, 1], sharex=ax_c)
+    ax_uy = fig.add_subplot(grid[2, 1], sharex=ax_c)
+    first = next(iter(results.values()))
+    t = first.column("time")
+    ts = np.linspace(0.0, path.duration, 4000)
+    ref = np.array([path(tk) for tk in ts])
+    ax_xy.plot(ref[:, 0] / MM, ref[:, 3] / MM, "k--", lw=1, label="commanded path")
+    scale = contour_scale(path, results)
+    for i, (label, r) in enumerate(results.items()):
+        c = f"C{i}"
+        mx, my = _magnified(path, r, scale)
+        ax_xy.plot(mx / MM, my / MM, c, lw=0.8, label=f"{label} (error x{scale:g})")
+        ax_c.plot(t, r.column("contour_error") / UM, c, lw=0.8, label=label)
+        ax_ux.plot(t, r.column("x_u"), c, lw=0.8, label=label)
+        ax_uy.plot(t, r.column("y_u"), c, lw=0.8, label=label)
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.set_xlabel("x [mm]")
+    ax_xy.set_ylabel("y [mm]")
+    ax_xy.set_title(f"contour error magnified x{scale:g}")
+    ax_xy.legend(loc="best", fontsize="small")
+    ax_c.set_ylabel("contour error [um]")
+    ax_ux.set_ylabel("x command [V]")
+    ax_uy.set_ylabel("y command [V]")
+    ax_uy.set_xlabel("time [s]")
+    for a in (ax_c, ax_ux, ax_uy):
+        a.legend(loc="best", fontsize="small")
+    fig.suptitle(title)
+    if file is not None:
+        fig.savefig(file, dpi=110)
+    return fig

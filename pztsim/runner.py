@@ -26,10 +26,11 @@ from .atomic import atomic_folder
 from .build import DEFAULT_OUT, FMUS, ensure_built
 from .errors import ScenarioError, UserError
 from .fmi import FmuInstance, FmuModel
-from .master import RunResult, controller_interface, run_closed_loop, trajectory_parameters
+from .master import Axis, RunResult, controller_interface, run_axes, run_closed_loop, trajectory_parameters
 from .metrics import compute_metrics
 from .scenario import Scenario, check_fmu_parameters, check_project_controller, load_scenario
 from .units import UM
+from .xy import XYScenario
 
 BACKENDS = ("fmu", "plain")
 
@@ -52,7 +53,8 @@ class RunData:
     result: RunResult
 
     def plot(self, title=None, path=None):
-        """The run's figure (position, error, command, friction); saved to ``path`` when given."""
+        """The run's figure (position, error, command, friction); saved to ``path`` when given.
+        (Two-axis runs: ``ScenarioResult.plot``.)"""
         from .plots import plot_run
 
         return plot_run(self.result, title or self.label, path)
@@ -75,10 +77,12 @@ class ScenarioResult:
 
     def plot(self, path=None):
         """All controllers' errors and commands compared; saved to ``path`` when given."""
-        from .plots import plot_comparison
+        from .plots import plot_comparison, plot_xy
 
-        return plot_comparison({k: r.result for k, r in self.runs.items()}, f"{self.scenario.name}: controllers "
-                               "compared", path)
+        results = {k: r.result for k, r in self.runs.items()}
+        if isinstance(self.scenario, XYScenario):
+            return plot_xy(results, self.scenario.make_path(), f"{self.scenario.name}: contours", path)
+        return plot_comparison(results, f"{self.scenario.name}: controllers compared", path)
 
 
 # --- FMUs ----------------------------------------------------------------------------------------------
@@ -111,12 +115,18 @@ def resolve_controller_fmu(scn: Scenario, fmu: str, fmu_dir: Path) -> Path:
 
 
 class Prepared:
-    """A scenario with its FMUs loaded and every controller's interface and parameters checked."""
+    """A scenario with its FMUs loaded and every controller's interface and parameters checked.
 
-    def __init__(self, scn: Scenario, fmu_dir: Path, backend: str):
+    Single-axis scenarios step TrajectoryGenerator, the controller and PZTStage; two-axis scenarios
+    (pztsim/xy.py) PathGenerator and, per axis, the controller and a PZTStage."""
+
+    def __init__(self, scn, fmu_dir: Path, backend: str):
         self.scn = scn
         self.backend = backend
+        self.xy = isinstance(scn, XYScenario)
+        self.ref_fmu = "PathGenerator" if self.xy else "TrajectoryGenerator"
         self.controllers = []
+        params_of = (lambda spec: list(spec.parameters.values())) if self.xy else (lambda spec: [spec.parameters])
         if backend == "plain":
             from .plain import component_class
 
@@ -125,31 +135,38 @@ class Prepared:
                     raise UserError(f"{scn.path}: [[controller]] {spec.label}: the plain back end runs project "
                                     f"controllers only, got fmu = {spec.fmu!r}")
                 component_class(spec.fmu)
-                check_project_controller(scn, spec.label, spec.fmu, spec.parameters)
+                for params in params_of(spec):
+                    check_project_controller(scn, spec.label, spec.fmu, params)
                 self.controllers.append((spec, spec.fmu))
             return
         self.plant = load_model(Path(fmu_dir) / "PZTStage.fmu")
-        self.traj = load_model(Path(fmu_dir) / "TrajectoryGenerator.fmu")
+        self.traj = load_model(Path(fmu_dir) / f"{self.ref_fmu}.fmu")
         for spec in scn.controllers:
             model = load_model(resolve_controller_fmu(scn, spec.fmu, fmu_dir))
             controller_interface(model.names, model.path)
-            check_fmu_parameters(scn, spec.label, model, spec.parameters)
-            check_project_controller(scn, spec.label, spec.fmu, spec.parameters)
+            for params in params_of(spec):
+                check_fmu_parameters(scn, spec.label, model, params)
+                check_project_controller(scn, spec.label, spec.fmu, params)
             self.controllers.append((spec, model))
         plant_known = set(self.plant.names("parameter"))
-        for k in scn.plant:
-            if k not in plant_known:
-                raise ScenarioError(f"{scn.path}: [plant] {k}: not a parameter of {self.plant.path.name}; "
-                                    "rebuild the FMUs (pztsim build)")
+        for plant in (scn.plants.values() if self.xy else [scn.plant]):
+            for k in plant:
+                if k not in plant_known:
+                    raise ScenarioError(f"{scn.path}: plant parameter {k}: not a parameter of {self.plant.path.name}; "
+                                        "rebuild the FMUs (pztsim build)")
 
-    def instances(self, ctrl, label):
-        """(trajectory, controller, plant) instances of this back end for one run."""
+    def instance(self, what, name):
         if self.backend == "plain":
             from .plain import PlainInstance
 
-            return (PlainInstance("TrajectoryGenerator", "trajectory"), PlainInstance(ctrl, label),
-                    PlainInstance("PZTStage", "plant"))
-        return FmuInstance(self.traj, "trajectory"), FmuInstance(ctrl, label), FmuInstance(self.plant, "plant")
+            return PlainInstance(what, name)
+        return FmuInstance(what, name)
+
+    def instances(self, ctrl, label):
+        """(trajectory, controller, plant) instances of this back end for one single-axis run."""
+        traj = self.ref_fmu if self.backend == "plain" else self.traj
+        plant = "PZTStage" if self.backend == "plain" else self.plant
+        return self.instance(traj, "trajectory"), self.instance(ctrl, label), self.instance(plant, "plant")
 
 
 def writable_dir(path: Path, what: str) -> Path:
@@ -164,8 +181,8 @@ def writable_dir(path: Path, what: str) -> Path:
     return path
 
 
-def _as_scenario(s) -> Scenario:
-    return s if isinstance(s, Scenario) else load_scenario(s)
+def _as_scenario(s):
+    return s if isinstance(s, (Scenario, XYScenario)) else load_scenario(s)
 
 
 def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True, log=None) -> list[Prepared]:
@@ -183,8 +200,8 @@ def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True
             for c in s.controllers:
                 resolve_controller_fmu(s, c.fmu, fmu_dir)
         if build:
-            needed = {"PZTStage", "TrajectoryGenerator"} | {c.fmu for s in scenarios for c in s.controllers
-                                                            if c.fmu in FMUS}
+            refs = {"PathGenerator" if isinstance(s, XYScenario) else "TrajectoryGenerator" for s in scenarios}
+            needed = {"PZTStage", *refs} | {c.fmu for s in scenarios for c in s.controllers if c.fmu in FMUS}
             writable_dir(fmu_dir, "--fmu-dir")
             ensure_built(sorted(needed), fmu_dir, log=log)
     return [Prepared(s, fmu_dir, backend) for s in scenarios]
@@ -193,28 +210,55 @@ def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True
 def run_prepared(prep: Prepared, progress=None) -> ScenarioResult:
     """Run every controller of a prepared scenario.  ``progress(desc=..., total=...)`` makes a bar."""
     scn = prep.scn
-    traj = scn.make_trajectory()
     result = ScenarioResult(scn)
     for spec, ctrl in prep.controllers:
         bar = progress(desc=f"{scn.name}/{spec.label}", total=scn.n_steps) if progress else None
-        traj_i, ctrl_i, plant_i = prep.instances(ctrl, spec.label)
         try:
-            res = run_closed_loop(traj=traj_i, ctrl=ctrl_i, plant=plant_i, plant_params=scn.plant,
-                                  traj_params=trajectory_parameters(scn.trajectory_kind, scn.trajectory),
-                                  ctrl_params=spec.parameters, step=scn.step, n_steps=scn.n_steps,
-                                  coupling=scn.coupling, delay_steps=scn.delay_steps,
-                                  progress=bar.update if bar is not None else None)
+            run = _run_xy(prep, spec, ctrl, bar) if prep.xy else _run_single(prep, spec, ctrl, bar)
         finally:
             if bar is not None:
                 bar.close()
-        warnings = [f"plant: {line}" for line in res.plant_log if not line.startswith("[ok]")]
-        warnings += [f"{spec.label}: {line}" for line in res.controller_log if not line.startswith("[ok]")]
-        t = res.column("time")
-        moving = np.array([traj.moving(tk) for tk in t])
-        metrics = compute_metrics(t, res.column("x_ref"), res.column("v_ref"), res.column("x"), res.column("u"),
-                                  moving, res.steps, res.wall_s)
-        result.runs[spec.label] = RunData(spec.label, metrics, res.structured(), warnings, res)
+        result.runs[spec.label] = run
     return result
+
+
+def _warnings(res, label):
+    return ([f"plant: {line}" for line in res.plant_log if not line.startswith("[ok]")]
+            + [f"{label}: {line}" for line in res.controller_log if not line.startswith("[ok]")])
+
+
+def _run_single(prep, spec, ctrl, bar) -> RunData:
+    scn = prep.scn
+    traj_i, ctrl_i, plant_i = prep.instances(ctrl, spec.label)
+    res = run_closed_loop(traj=traj_i, ctrl=ctrl_i, plant=plant_i, plant_params=scn.plant,
+                          traj_params=trajectory_parameters(scn.trajectory_kind, scn.trajectory),
+                          ctrl_params=spec.parameters, step=scn.step, n_steps=scn.n_steps, coupling=scn.coupling,
+                          delay_steps=scn.delay_steps, progress=bar.update if bar is not None else None)
+    traj = scn.make_trajectory()
+    t = res.column("time")
+    moving = np.array([traj.moving(tk) for tk in t])
+    metrics = compute_metrics(t, res.column("x_ref"), res.column("v_ref"), res.column("x"), res.column("u"),
+                              moving, res.steps, res.wall_s)
+    return RunData(spec.label, metrics, res.structured(), _warnings(res, spec.label), res)
+
+
+def _run_xy(prep, spec, ctrl, bar) -> RunData:
+    from .xy import contour_metrics
+
+    scn = prep.scn
+    plant = "PZTStage" if prep.backend == "plain" else prep.plant
+    axes = [Axis(a, prep.instance(ctrl, f"{spec.label}_{a}"), prep.instance(plant, f"plant_{a}"),
+                 spec.parameters[a], scn.plants[a], (f"{a}_ref", f"v{a}_ref", f"a{a}_ref"), a) for a in ("x", "y")]
+    traj = prep.instance(prep.ref_fmu if prep.backend == "plain" else prep.traj, "path")
+    res = run_axes(traj=traj, traj_params=scn.path_parameters(), axes=axes, step=scn.step, n_steps=scn.n_steps,
+                   coupling=scn.coupling, delay_steps=scn.delay_steps,
+                   progress=bar.update if bar is not None else None)
+    c = res.column
+    metrics, contour = contour_metrics(c("time"), c("x_ref"), c("y_ref"), c("x_v_ref"), c("y_v_ref"), c("x"), c("y"),
+                                       c("x_u"), c("y_u"), scn.make_path(), res.steps, res.wall_s)
+    res.columns.append("contour_error")
+    res.data = np.column_stack([res.data, contour])
+    return RunData(spec.label, metrics, res.structured(), _warnings(res, spec.label), res)
 
 
 def write_results(result: ScenarioResult, out: Path, plots=True) -> Path:
@@ -225,7 +269,15 @@ def write_results(result: ScenarioResult, out: Path, plots=True) -> Path:
             np.savetxt(tmp / f"{label}.csv", r.result.data, delimiter=",", header=",".join(r.result.columns),
                        comments="", fmt="%.12g")
         (tmp / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
-        if plots:
+        if plots and isinstance(scn, XYScenario):
+            from .plots import plot_xy
+
+            path = scn.make_path()
+            for label, r in result.runs.items():
+                plot_xy({label: r.result}, path, f"{scn.name}: {label}", tmp / f"{label}.png")
+            plot_xy({k: r.result for k, r in result.runs.items()}, path, f"{scn.name}: contours compared",
+                    tmp / "comparison.png")
+        elif plots:
             from .plots import plot_comparison, plot_run
 
             for label, r in result.runs.items():
@@ -280,6 +332,9 @@ def run(scenario, *, fmu_dir=None, out=None, plots=False, progress=None, backend
 
 
 def format_table(name: str, metrics: dict) -> str:
+    """The terminal table of one scenario's runs (um, V/s, s)."""
+    if metrics and "max_contour_error_m" in next(iter(metrics.values())):
+        return _format_xy_table(name, metrics)
     head = (f"{'scenario':<18} {'controller':<14} {'max|e| um':>10} {'rms um':>8} {'steady um':>10} "
             f"{'moving um':>10} {'reversal um':>12} {'TV(u) V/s':>10} {'wall s':>7}")
     lines = [head, "-" * len(head)]
@@ -288,4 +343,18 @@ def format_table(name: str, metrics: dict) -> str:
         lines.append(f"{name:<18} {label:<14} {m['max_abs_error_m'] / UM:10.2f} {m['rms_error_m'] / UM:8.2f} "
                      f"{m['steady_state_error_m'] / UM:10.3f} {m['max_moving_error_m'] / UM:10.2f} {rev} "
                      f"{m['control_tv_V_per_s']:10.2f} {m['wall_s']:7.2f}")
+    return "\n".join(lines)
+
+
+def _format_xy_table(name: str, metrics: dict) -> str:
+    um = lambda v: f"{v / UM:.2f}" if v is not None else "-"  # noqa: E731
+    head = (f"{'scenario':<20} {'controller':<14} {'contour max um':>14} {'rms um':>7} {'glitch um':>9} "
+            f"{'corner um':>9} {'x max um':>9} {'y max um':>9} {'steady x/y um':>14} {'wall s':>7}")
+    lines = [head, "-" * len(head)]
+    for label, m in metrics.items():
+        steady = f"{um(m['steady_state_error_m']['x'])}/{um(m['steady_state_error_m']['y'])}"
+        lines.append(f"{name:<20} {label:<14} {um(m['max_contour_error_m']):>14} {um(m['rms_contour_error_m']):>7} "
+                     f"{um(m['quadrant_glitch_m']):>9} {um(m['corner_error_m']):>9} "
+                     f"{um(m['max_axis_error_m']['x']):>9} {um(m['max_axis_error_m']['y']):>9} {steady:>14} "
+                     f"{m['wall_s']:7.2f}")
     return "\n".join(lines)

@@ -121,26 +121,32 @@ def load_toml(path: Path) -> dict:
         raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
 
 
-def plant_parameters(doc: dict, path: Path) -> tuple[str, dict, dict]:
-    """(preset name, all PZTStage parameters, the overrides) from a scenario's [plant] table."""
+def plant_parameters(doc: dict, path: Path, *, key: str = "plant", default_preset: str = "x") -> tuple[str, dict, dict]:
+    """(preset name, all PZTStage parameters, the overrides) from a scenario's [plant] table (``doc[key]``;
+    errors name it as ``[key]``, e.g. ``[axes.x.plant]`` when ``key`` is that dotted path)."""
     c = Checker(path)
-    plant = c.table(doc, "plant")
-    preset = plant.get("preset", "x")
+    plant = doc
+    for part in key.split("."):
+        plant = plant.get(part, {}) if isinstance(plant, dict) else None
+    if not isinstance(plant, dict):
+        c.fail(f"[{key}]", "a table", plant)
+    where = f"[{key}]"
+    preset = plant.get("preset", default_preset)
     if preset not in PRESETS:
-        c.fail("[plant] preset", f"one of {sorted(PRESETS)}", preset)
+        c.fail(f"{where} preset", f"one of {sorted(PRESETS)}", preset)
     overrides = {}
     for k, v in plant.items():
         if k == "preset":
             continue
         if k not in PLANT_PARAMETERS:
-            c.fail(f"[plant] {k}", f"a PZTStage parameter (one of {', '.join(PLANT_PARAMETERS)})", k)
-        overrides[k] = c.number(v, f"[plant] {k}")
+            c.fail(f"{where} {k}", f"a PZTStage parameter (one of {', '.join(PLANT_PARAMETERS)})", k)
+        overrides[k] = c.number(v, f"{where} {k}")
     params = dict(PRESETS[preset])
     params.update(overrides)
     try:
         validate_parameters(dict(params, x0=min(max(params["x0"], params["x_min"]), params["x_max"])))
     except ParameterError as exc:
-        raise ScenarioError(f"{path}: [plant] {str(exc).removeprefix('parameter ')}") from None
+        raise ScenarioError(f"{path}: {where} {str(exc).removeprefix('parameter ')}") from None
     return preset, params, overrides
 
 
@@ -209,10 +215,18 @@ def _controllers(doc, c: Checker):
     return out
 
 
-def load_scenario(path) -> Scenario:
-    """Read and validate a scenario file; raise ScenarioError naming the file and the key."""
+def load_scenario(path):
+    """Read and validate a scenario file; raise ScenarioError naming the file and the key.
+
+    A single-axis file gives a ``Scenario``; a file with ``[axes.x]``/``[axes.y]`` and ``[path]`` an
+    ``XYScenario`` (pztsim/xy.py)."""
     path = Path(path)
-    return scenario_from_document(load_toml(path), path)
+    doc = load_toml(path)
+    if "axes" in doc:
+        from .xy import xy_scenario_from_document
+
+        return xy_scenario_from_document(doc, path)
+    return scenario_from_document(doc, path)
 
 
 def scenario_from_document(doc: dict, path: Path) -> Scenario:

@@ -17,8 +17,9 @@ sinusoid (amplitude, frequency, cycles, offset, dwell).
 
 import math
 
-from fmu_common.component import Component, Var, inputs, outputs
+from fmu_common.component import Clock, Component, Var, inputs, outputs
 
+from .path import CirclePath, PolylinePath
 from .trajectory import CubicTrajectory, SineTrajectory, TrajectoryError
 
 CONTROLLER_INPUTS = {
@@ -173,4 +174,101 @@ class TrajectoryComponent(Component):
 
     def _load(self, state):
         self.traj = self._make()
+        self._ref_at = None
+
+
+KIND_CIRCLE, KIND_POLYLINE = 0, 1
+MAX_POINTS = 16
+PATH_OUTPUTS = ("x_ref", "vx_ref", "ax_ref", "y_ref", "vy_ref", "ay_ref")
+
+
+def _path_variables():
+    par = lambda n, k, u, d, default: Var(n, "parameter", k, u, d, "fixed", default)  # noqa: E731
+    return [
+        *outputs({"x_ref": ("m", "Reference position, x axis"), "vx_ref": ("m/s", "Reference velocity, x axis"),
+                  "ax_ref": ("m/s2", "Reference acceleration, x axis"), "y_ref": ("m", "Reference position, y axis"),
+                  "vy_ref": ("m/s", "Reference velocity, y axis"), "ay_ref": ("m/s2", "Reference acceleration, y axis"),
+                  "moving": ("1", "1 while the reference moves, else 0")}, discrete=("moving",)),
+        par("kind", "Integer", "", "0 = circle, 1 = polyline", KIND_CIRCLE),
+        par("centre_x", "Real", "m", "Circle: centre, x", 0.0),
+        par("centre_y", "Real", "m", "Circle: centre, y", 0.0),
+        par("radius", "Real", "m", "Circle: radius", 0.001),
+        par("frequency", "Real", "Hz", "Circle: turns per second at full speed (0: use speed)", 0.5),
+        par("speed", "Real", "m/s", "Circle: tangential speed when frequency = 0; polyline: average speed of each "
+            "segment", 0.005),
+        par("cycles", "Real", "1", "Circle: number of turns", 2.0),
+        par("start_angle", "Real", "rad", "Circle: angle of the start point", 0.0),
+        par("dwell", "Real", "s", "Rest before and after the motion, and at every polyline corner", 0.5),
+        par("n_points", "Integer", "", f"Polyline: number of points used (2..{MAX_POINTS})", 2),
+        *(par(f"points_x[{i + 1}]", "Real", "m", f"Polyline: point {i + 1}, x", 0.0) for i in range(MAX_POINTS)),
+        *(par(f"points_y[{i + 1}]", "Real", "m", f"Polyline: point {i + 1}, y", 0.0) for i in range(MAX_POINTS)),
+    ]
+
+
+def make_path(p):
+    """The path object of a PathGenerator parameter dict (TrajectoryError names a bad parameter)."""
+    if p["kind"] == KIND_CIRCLE:
+        f = p["frequency"]
+        return CirclePath((p["centre_x"], p["centre_y"]), p["radius"], p["cycles"],
+                          frequency=f if f > 0.0 else None, speed=p["speed"] if not f > 0.0 else None,
+                          start_angle=p["start_angle"], dwell=p["dwell"])
+    if p["kind"] == KIND_POLYLINE:
+        n = p["n_points"]
+        if not 2 <= n <= MAX_POINTS:
+            raise TrajectoryError(f"n_points: expected 2..{MAX_POINTS}, got {n!r}")
+        return PolylinePath([(p[f"points_x[{i + 1}]"], p[f"points_y[{i + 1}]"]) for i in range(n)], p["speed"],
+                            p["dwell"])
+    raise TrajectoryError(f"kind: expected 0 (circle) or 1 (polyline), got {p['kind']!r}")
+
+
+class PathComponent(Component):
+    """PathGenerator.fmu: both axes' references of a circle or polyline (pztctl/path.py) at the
+    communication point t - t_start, on an exact time grid (fmu_common.component.Clock)."""
+
+    NAME = "PathGenerator"
+    VARIABLES = _path_variables()
+
+    def __init__(self, log=None):
+        super().__init__(log)
+        self.path = None
+        self.clock = Clock(self.t0)
+        self._ref_at = None
+        self._ref_value = None
+
+    def _changed(self):
+        self._ref_at = None
+        self.path = None
+
+    def setup(self, start_time):
+        super().setup(start_time)
+        self.clock.reset(start_time)
+
+    def _path(self):
+        if self.path is None:
+            self.path = make_path(self.params)
+        return self.path
+
+    def _get(self, name):
+        if name == "moving":
+            return 1.0 if self._path().moving(self.time - self.t0) else 0.0
+        if self._ref_at != self.time:
+            self._ref_value = self._path()(self.time - self.t0)
+            self._ref_at = self.time
+        return self._ref_value[PATH_OUTPUTS.index(name)]
+
+    def _initialize(self):
+        self.path = make_path(self.params)  # TrajectoryError (a ValueError) names the parameter
+        self._ref_at = None
+        self.clock.reset(self.t0)
+
+    def _step(self, t, h):
+        self.time = self.clock.advance(t, h)
+        return math.isfinite(self.time)
+
+    def _state(self):
+        return {"clock": self.clock.get_state()}
+
+    def _load(self, state):
+        self.path = make_path(self.params)
+        self.clock.set_state(state["clock"])
         self._ref_at = None
