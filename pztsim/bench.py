@@ -221,6 +221,35 @@ def format_closed_loop(r: dict) -> str:
         f"  |x_true(end) fmi - direct| = {r['final_x_difference_m']:.3g} m (same code both ways)"])
 
 
+XY_SCENARIO = ROOT / "scenarios" / "xy_circle_1mm_0p5hz.toml"
+ONE_AXIS_SCENARIO = ROOT / "scenarios" / "x_sine_1mm_0p5hz.toml"
+
+
+def bench_two_axes(fmu_dir: Path, label: str = "fat", repeats: int = 3) -> dict:
+    """Cost of a two-axis step (PathGenerator + 2 controllers + 2 plants) against a one-axis step
+    (TrajectoryGenerator + controller + plant), through the FMUs, side by side in one process: the
+    circle of xy_circle_1mm_0p5hz against the 1 mm, 0.5 Hz sine of x_sine_1mm_0p5hz (the circle's x
+    projection).  Best of ``repeats`` per stepping loop."""
+    from .runner import run
+    from .scenario import load_scenario
+
+    one, two = load_scenario(ONE_AXIS_SCENARIO).only(label), load_scenario(XY_SCENARIO).only(label)
+    per_one, per_two = [], []
+    for _ in range(repeats):
+        r1 = run(one, fmu_dir=fmu_dir).runs[label].metrics
+        per_one.append(r1["wall_s"] / r1["steps"])
+        r2 = run(two, fmu_dir=fmu_dir).runs[label].metrics
+        per_two.append(r2["wall_s"] / r2["steps"])
+    a, b = min(per_one), min(per_two)
+    return {"controller": label, "one_axis_us": a * 1e6, "two_axes_us": b * 1e6, "ratio": b / a, "target": 2.2}
+
+
+def format_two_axes(r: dict) -> str:
+    return (f"two axes ({XY_SCENARIO.stem}) against one ({ONE_AXIS_SCENARIO.stem}), {r['controller']}, via fmpy:\n"
+            f"  one-axis step {r['one_axis_us']:.1f} us, two-axis step {r['two_axes_us']:.1f} us: ratio "
+            f"{r['ratio']:.2f} (target <= {r['target']:g})")
+
+
 def bench_fmi_calls(fmu_dir: Path, n: int = 3000) -> dict:
     """Cost of single FMI calls into the plant FMU through the master's fast path (us per call)."""
     paths = ensure_built(["PZTStage"], fmu_dir)

@@ -69,6 +69,8 @@ def _cmd_bench(args) -> int:
     print()
     print(bench.format_closed_loop(bench.bench_closed_loop(Path(args.fmu_dir))))
     print()
+    print(bench.format_two_axes(bench.bench_two_axes(Path(args.fmu_dir))))
+    print()
     print(bench.format_fmi_calls(bench.bench_fmi_calls(Path(args.fmu_dir))))
     return 0
 

@@ -39,7 +39,7 @@ NAMESPACES = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS}
 for _prefix, _uri in NAMESPACES.items():
     ET.register_namespace(_prefix, _uri)
 
-TRAJECTORY, PLANT = "trajectory", "plant"
+TRAJECTORY, PLANT, PATH = "trajectory", "plant", "path"
 # (start element, start connector, end element, end connector); None = the controller's label
 LOOP = (
     (TRAJECTORY, "x_ref", None, "x_ref"),
@@ -74,13 +74,16 @@ class SspComponent:
 
 # --- the system ------------------------------------------------------------------------------------------
 
-def closed_loop_components(scenario_path, label: str, fmu_dir) -> tuple[object, list[SspComponent]]:
-    """(scenario, [trajectory, controller, plant]) for one controller of a scenario, validated the way
-    ``pztsim run`` validates it (and with the project FMUs built when missing or stale)."""
+def closed_loop_components(scenario, label: str, fmu_dir) -> tuple[object, list[SspComponent], list]:
+    """(scenario, components, connections) for one controller of a scenario, validated the way
+    ``pztsim run`` validates it (and with the project FMUs built when missing or stale).
+
+    Single-axis: [trajectory, <label>, plant].  Two-axis (pztsim/xy.py): [path, <label>_x, plant_x,
+    <label>_y, plant_y], each axis's controller fed by the path's outputs of that axis."""
     from .master import trajectory_parameters
     from .runner import prepare
 
-    prep = prepare([scenario_path], fmu_dir)[0]
+    prep = prepare([scenario], fmu_dir)[0]
     scn = prep.scn
     labels = [spec.label for spec, _ in prep.controllers]
     if label not in labels:
@@ -89,17 +92,29 @@ def closed_loop_components(scenario_path, label: str, fmu_dir) -> tuple[object, 
         raise UserError(f"{scn.path}: [run] delay_steps = {scn.delay_steps}: an SSP archive cannot express a "
                         "computation delay; expected delay_steps = 0 for export-ssp")
     spec, ctrl = next((s, m) for s, m in prep.controllers if s.label == label)
-    comps = [
-        SspComponent(TRAJECTORY, prep.traj.path, prep.traj.md,
-                     trajectory_parameters(scn.trajectory_kind, scn.trajectory)),
-        SspComponent(label, ctrl.path, ctrl.md, dict(spec.parameters)),
-        SspComponent(PLANT, prep.plant.path, prep.plant.md, dict(scn.plant)),
-    ]
-    names = [c.fmu.name for c in comps]
-    if len(set(names)) != len(names):
-        raise UserError(f"{scn.path}: [[controller]] {label} fmu: its file name {ctrl.path.name!r} collides with a "
-                        "project FMU inside the archive's resources/; rename the controller's .fmu")
-    return scn, comps
+    if prep.xy:
+        comps = [SspComponent(PATH, prep.traj.path, prep.traj.md, scn.path_parameters())]
+        conns = []
+        for a in ("x", "y"):
+            c_name, p_name = f"{label}_{a}", f"{PLANT}_{a}"
+            comps += [SspComponent(c_name, ctrl.path, ctrl.md, dict(spec.parameters[a])),
+                      SspComponent(p_name, prep.plant.path, prep.plant.md, dict(scn.plants[a]))]
+            conns += [(PATH, f"{a}_ref", c_name, "x_ref"), (PATH, f"v{a}_ref", c_name, "v_ref"),
+                      (PATH, f"a{a}_ref", c_name, "a_ref"), (p_name, "x", c_name, "x_meas"), (c_name, "u", p_name, "u")]
+    else:
+        comps = [
+            SspComponent(TRAJECTORY, prep.traj.path, prep.traj.md,
+                         trajectory_parameters(scn.trajectory_kind, scn.trajectory)),
+            SspComponent(label, ctrl.path, ctrl.md, dict(spec.parameters)),
+            SspComponent(PLANT, prep.plant.path, prep.plant.md, dict(scn.plant)),
+        ]
+        conns = _connections(label)
+    by_name = {}
+    for c in comps:
+        if by_name.setdefault(c.fmu.name, c.fmu) != c.fmu:
+            raise UserError(f"{scn.path}: [[controller]] {label} fmu: its file name {ctrl.path.name!r} collides with "
+                            "a project FMU inside the archive's resources/; rename the controller's .fmu")
+    return scn, comps, conns
 
 
 def _typed_value(comp: SspComponent, name, value):
@@ -136,15 +151,13 @@ def _connections(label):
     return [(a or label, ac, b or label, bc) for a, ac, b, bc in LOOP]
 
 
-def system_structure_xml(name: str, comps: list[SspComponent], step: float, start: float, stop: float) -> bytes:
-    label = comps[1].name
-    conns = _connections(label)
+def system_structure_xml(name: str, comps: list[SspComponent], conns: list, step: float, start: float, stop: float,
+                         description: str = "") -> bytes:
     connected_inputs = {(b, bc) for _, _, b, bc in conns}
     units = {}
     root = ET.Element(qname("ssd", "SystemStructureDescription"),
                       {"version": "1.0", "name": name, "generationTool": "pztsim export-ssp"})
-    system = ET.SubElement(root, qname("ssd", "System"), {"name": name,
-                                                       "description": f"closed loop of scenario {name}, {label}"})
+    system = ET.SubElement(root, qname("ssd", "System"), {"name": name, "description": description})
     elements = ET.SubElement(system, qname("ssd", "Elements"))
     for comp in comps:
         el = ET.SubElement(elements, qname("ssd", "Component"), {"name": comp.name, "source": comp.resource,
@@ -206,15 +219,16 @@ def check_step(step: float, where: str):
                         "time resolution)")
 
 
-def write_ssp(out: Path, name: str, comps: list[SspComponent], step: float, start: float, stop: float) -> Path:
+def write_ssp(out: Path, name: str, comps: list[SspComponent], conns: list, step: float, start: float, stop: float,
+              description: str = "") -> Path:
     """Write the archive atomically: a staged file renamed into place; nothing is left on failure."""
     out = Path(out)
-    ssd = system_structure_xml(name, comps, step, start, stop)
+    ssd = system_structure_xml(name, comps, conns, step, start, stop, description)
     ssvs = {f"resources/{c.name}.ssv": parameter_set_xml(c) for c in comps if c.parameters}
     with atomic_file(out) as staged, zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ssd)
-        for comp in comps:
-            z.write(comp.fmu, comp.resource)
+        for resource, fmu in {c.resource: c.fmu for c in comps}.items():
+            z.write(fmu, resource)
         for arc, data in ssvs.items():
             z.writestr(arc, data)
     return out
@@ -223,12 +237,13 @@ def write_ssp(out: Path, name: str, comps: list[SspComponent], step: float, star
 def export_ssp(scenario, label: str, out, fmu_dir=None) -> Path:
     """Write the closed loop of ``scenario`` (a path or a Scenario) with controller ``label`` as the SSP
     archive ``out`` (a file name ending in .ssp); FMUs from ``fmu_dir`` (default: the project's fmus/,
-    built when missing or stale).  Returns the archive's path; raises UserError for the user's mistakes."""
+    built when missing or stale).  Two-axis scenarios give the five-component system.  Returns the
+    archive's path; raises UserError for the user's mistakes."""
     out = Path(out)
     if out.suffix != ".ssp":
         raise UserError(f"--out {out}: expected a file name ending in .ssp (libcosim opens archives by that suffix)")
     if out.is_dir():
         raise UserError(f"--out {out}: is a directory; expected a file name ending in .ssp")
-    scn, comps = closed_loop_components(scenario, label, fmu_dir)
+    scn, comps, conns = closed_loop_components(scenario, label, fmu_dir)
     check_step(scn.step, str(scn.path))
-    return write_ssp(out, scn.name, comps, scn.step, 0.0, scn.stop)
+    return write_ssp(out, scn.name, comps, conns, scn.step, 0.0, scn.stop, f"closed loop of scenario {scn.name}, {label}")

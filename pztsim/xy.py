@@ -217,17 +217,13 @@ def xy_scenario_from_document(doc: dict, path: Path) -> XYScenario:
         p = scn.make_path()
     except TrajectoryError as exc:
         raise ScenarioError(f"{path}: [path] {exc}") from None
-    overrides_x0 = {}
     for i, axis in enumerate(AXES):
         preset, plant, overrides = plant_parameters(doc, path, key=f"axes.{axis}.plant", default_preset=axis)
         if "x0" not in overrides:
             plant["x0"] = p.start[i]
-        overrides_x0[axis] = overrides
         scn.presets[axis], scn.plants[axis] = preset, plant
         lo, hi = plant["x_min"], plant["x_max"]
-        if not lo < plant["x0"] < hi:
-            c.fail(f"[axes.{axis}.plant] x0", f"a start inside the travel [{lo}, {hi}] m", plant["x0"])
-        # the path's extent on this axis (sampled finely; exact for polylines, within 1e-4 R for circles)
+        # the path's extent on this axis (a circle's whole circle)
         if kind == "polyline":
             coords = [pt[i] for pt in table["points"]]
         else:
@@ -235,6 +231,8 @@ def xy_scenario_from_document(doc: dict, path: Path) -> XYScenario:
             coords = [centre - table["radius"], centre + table["radius"]]
         if not (lo < min(coords) and max(coords) < hi):
             c.fail("[path]", f"a path inside the {axis} travel [{lo}, {hi}] m", [min(coords), max(coords)])
+        if not lo < plant["x0"] < hi:
+            c.fail(f"[axes.{axis}.plant] x0", f"a start inside the travel [{lo}, {hi}] m", plant["x0"])
     if "stop" in run:
         stop = c.number(run["stop"], "[run] stop", positive=True)
         n = stop / step

@@ -48,7 +48,8 @@ def test_scenario_runs_and_fat_settles(path, scenario_results):
     doc = tomllib.loads(path.read_text())
     assert set(runs) == {c["label"] for c in doc["controller"]}
     if "fat" in runs:
-        assert runs["fat"]["steady_state_error_m"] <= 0.3 * UM
+        steady = runs["fat"]["steady_state_error_m"]  # two-axis scenarios: per axis
+        assert max(steady.values() if isinstance(steady, dict) else [steady]) <= 0.3 * UM
 
 
 @pytest.mark.parametrize("stem", [s for s in PAPER_RUNS if "cubic" in s])

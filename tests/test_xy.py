@@ -1,0 +1,244 @@
+"""The X-Y table (pztsim/xy.py, pztctl/path.py, PathGenerator.fmu): exact contour distances, the metrics on
+constructed traces, the paths' kinematics, the FMU against the plain path, two-axis scenario files, and
+the two committed contours."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pztsim
+from pztctl.path import CirclePath, PolylinePath
+from pztctl.trajectory import TrajectoryError
+from pztsim.xy import contour_metrics, reversal_times
+
+ROOT = Path(__file__).resolve().parents[1]
+CIRCLE = ROOT / "scenarios" / "xy_circle_1mm_0p5hz.toml"
+SQUARE = ROOT / "scenarios" / "xy_square_5mm_5mms.toml"
+UM = 1e-6
+SQUARE_PTS = [(0.0, 0.0), (5e-3, 0.0), (5e-3, 5e-3), (0.0, 5e-3), (0.0, 0.0)]
+
+
+# --- exact contour distances ------------------------------------------------------------------------------
+def test_circle_distance_is_the_radial_offset():
+    c = CirclePath((1e-3, -2e-3), 1e-3, 2, frequency=0.5)
+    th = np.linspace(0.0, 2 * np.pi, 37)
+    for d in (-3e-6, 0.0, 5e-6):
+        px, py = 1e-3 + (1e-3 + d) * np.cos(th), -2e-3 + (1e-3 + d) * np.sin(th)
+        np.testing.assert_allclose(c.distance(px, py), abs(d), rtol=0, atol=1e-15)
+        nx, ny = c.nearest(px, py)
+        np.testing.assert_allclose(np.hypot(nx - 1e-3, ny + 2e-3), 1e-3, rtol=1e-12)
+
+
+def test_polyline_distance_inside_along_and_beyond_corners():
+    p = PolylinePath(SQUARE_PTS, 5e-3)
+    # on a side, offset perpendicular by d: d (inside or outside the square)
+    assert p.distance(2.5e-3, 4e-6) == pytest.approx(4e-6, abs=1e-15)
+    assert p.distance(2.5e-3, -4e-6) == pytest.approx(4e-6, abs=1e-15)
+    # beyond a corner, outside on the diagonal: the distance to the corner point
+    assert p.distance(5e-3 + 3e-6, -4e-6) == pytest.approx(5e-6, abs=1e-15)
+    # just inside a corner: the nearer side
+    assert p.distance(5e-3 - 1e-6, 3e-6) == pytest.approx(1e-6, abs=1e-15)
+    # a point far in the square's middle: 2.5 mm from every side
+    assert p.distance(2.5e-3, 2.5e-3) == pytest.approx(2.5e-3, rel=1e-12)
+
+
+# --- the metrics on constructed traces --------------------------------------------------------------------
+def _trace(path, h=0.0025):
+    t = np.arange(0.0, path.duration + h / 2, h)
+    ref = np.array([path(tk) for tk in t])
+    return t, ref
+
+
+def test_contour_metrics_of_a_known_offset_path():
+    """The measured point on a circle of radius R + d (same angle): contour error d everywhere, though the
+    axis errors are up to d; the glitch is d at any reversal."""
+    path = CirclePath((0.0, 0.0), 1e-3, 1, frequency=0.5)
+    t, ref = _trace(path)
+    d = 2e-6
+    k = (1e-3 + d) / 1e-3
+    x, y = ref[:, 0] * k, ref[:, 3] * k
+    m, contour = contour_metrics(t, ref[:, 0], ref[:, 3], ref[:, 1], ref[:, 4], x, y, 0 * t, 0 * t, path, len(t) - 1, 0.0)
+    assert m["max_contour_error_m"] == pytest.approx(d, rel=1e-9)
+    assert m["rms_contour_error_m"] == pytest.approx(d, rel=1e-9)
+    assert m["max_axis_error_m"]["x"] == pytest.approx(d, rel=1e-6)
+    assert m["quadrant_glitch_m"] == pytest.approx(d, rel=1e-9)
+    assert m["corner_error_m"] is None
+    np.testing.assert_allclose(contour, d, rtol=1e-9)
+
+
+def test_glitch_metric_counts_only_errors_near_an_axis_reversal():
+    """A constructed case: a 7 um contour spike 30 ms after the x axis reverses is the glitch; a 9 um spike
+    200 ms from every reversal is not (it is the max contour error)."""
+    path = CirclePath((0.0, 0.0), 1e-3, 1, frequency=0.5)
+    t, ref = _trace(path)
+    x, y = ref[:, 0].copy(), ref[:, 3].copy()
+    revs = reversal_times(t, ref[:, 1]) + reversal_times(t, ref[:, 4])
+    tr = min(revs)
+    i_near = int(np.argmin(np.abs(t - (tr + 0.030))))
+    far = [tk for tk in t if all(abs(tk - r) > 0.2 for r in revs) and path.moving(tk)]
+    i_far = int(np.argmin(np.abs(t - far[len(far) // 2])))
+    for i, spike in ((i_near, 7e-6), (i_far, 9e-6)):
+        r = math.hypot(x[i], y[i])
+        x[i], y[i] = x[i] * (r + spike) / r, y[i] * (r + spike) / r
+    m, _ = contour_metrics(t, ref[:, 0], ref[:, 3], ref[:, 1], ref[:, 4], x, y, 0 * t, 0 * t, path, len(t) - 1, 0.0)
+    assert m["quadrant_glitch_m"] == pytest.approx(7e-6, rel=1e-6)
+    assert m["max_contour_error_m"] == pytest.approx(9e-6, rel=1e-6)
+
+
+def test_a_stop_and_go_is_not_a_reversal():
+    t = np.arange(10) * 0.01
+    assert reversal_times(t, [1, 1, 1, 0, 0, 0, 0, -1, -1, -1]) == []  # at rest in between: a corner
+    assert reversal_times(t, [1, 1, 1, 0, -1, -1, -1, -1, -1, -1]) == [pytest.approx(0.03)]  # through zero
+    assert reversal_times(t, [1, 1, 1, -1, -1, 1, 1, 1, 1, 1]) == [pytest.approx(0.025), pytest.approx(0.045)]
+
+
+def test_corner_metrics_of_the_square():
+    """Measured = reference, but 1 um past the first corner in x while the reference rests there: the
+    corner error is that 1 um (the distance from the corner point), and so is the x corner rest error."""
+    path = PolylinePath(SQUARE_PTS, 5e-3)
+    t, ref = _trace(path)
+    first = (t >= path.corner_times[0]) & (t < path.corner_times[0] + path.dwell)
+    x = ref[:, 0] + np.where(first, 1e-6, 0.0)
+    y = ref[:, 3].copy()
+    m, _ = contour_metrics(t, ref[:, 0], ref[:, 3], ref[:, 1], ref[:, 4], x, y, 0 * t, 0 * t, path, len(t) - 1, 0.0)
+    assert m["corner_error_m"] == pytest.approx(1e-6, rel=1e-9)
+    assert m["max_contour_error_m"] == pytest.approx(1e-6, rel=1e-9)
+    assert m["corner_steady_state_m"]["x"] == pytest.approx(1e-6, rel=1e-9)
+    assert m["corner_steady_state_m"]["y"] == 0.0
+    assert m["quadrant_glitch_m"] is None  # no axis reverses while moving
+
+
+# --- the paths --------------------------------------------------------------------------------------------
+def test_circle_kinematics_are_consistent_and_start_and_end_at_rest():
+    c = CirclePath((0.0, 0.0), 1e-3, 2, frequency=0.5, dwell=0.5)
+    t = np.linspace(0.0, c.duration, 20001)
+    h = t[1] - t[0]
+    r = np.array([c(tk) for tk in t])
+    np.testing.assert_allclose(np.hypot(r[:, 0], r[:, 3]), 1e-3, rtol=1e-12)  # always on the circle
+    for pos, vel, acc in ((0, 1, 2), (3, 4, 5)):
+        np.testing.assert_allclose(np.gradient(r[:, pos], h), r[:, vel], atol=2e-3 * np.abs(r[:, vel]).max())
+        np.testing.assert_allclose(np.gradient(r[:, vel], h), r[:, acc], atol=2e-3 * np.abs(r[:, acc]).max())
+    assert r[0, 1] == r[0, 4] == r[-1, 1] == r[-1, 4] == 0.0
+    np.testing.assert_allclose(r[-1, [0, 3]], r[0, [0, 3]], atol=1e-15)  # two whole turns
+    full = np.hypot(r[:, 1], r[:, 4]).max()
+    assert full == pytest.approx(2 * np.pi * 0.5 * 1e-3, rel=1e-6)  # the tangential speed at 0.5 Hz
+
+
+def test_polyline_sides_are_cubics_in_arc_length():
+    p = PolylinePath(SQUARE_PTS, 5e-3, dwell=0.5)
+    ts, T, *_ = p.segments[0]
+    assert T == pytest.approx(1.0)
+    x, vx, ax, y, vy, ay = p(ts + T / 2)
+    assert (x, y) == (pytest.approx(2.5e-3), 0.0)
+    assert vx == pytest.approx(1.5 * 5e-3)  # a cubic with zero end velocities peaks at 1.5 x the average
+    assert p.corner_times == pytest.approx([1.5, 3.0, 4.5, 6.0])
+    assert p.duration == pytest.approx(6.5)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(radius=-1e-3, cycles=2, frequency=0.5), "radius: expected > 0"),
+    (dict(radius=1e-3, cycles=2), "exactly one of them"),
+    (dict(radius=1e-3, cycles=2, frequency=0.5, speed=1e-3), "exactly one of them"),
+    (dict(radius=1e-3, cycles=2, frequency=0.5, dwell=0.1), "dwell: expected >= 0.25"),
+])
+def test_bad_circles_are_refused(kwargs, match):
+    with pytest.raises(TrajectoryError, match=match):
+        CirclePath((0.0, 0.0), **kwargs)
+
+
+# --- the FMU -----------------------------------------------------------------------------------------------
+@pytest.mark.fmu
+@pytest.mark.parametrize("scenario", [CIRCLE, SQUARE], ids=["circle", "square"])
+def test_path_generator_fmu_gives_the_plain_path_on_the_exact_time_grid(project_fmus, scenario):
+    from pztsim.fmi import FmuInstance, FmuModel
+
+    scn = pztsim.load_scenario(scenario)
+    path = scn.make_path()
+    inst = FmuInstance(FmuModel(project_fmus / "PathGenerator.fmu"), "path")
+    names = ["x_ref", "vx_ref", "ax_ref", "y_ref", "vy_ref", "ay_ref"]
+    try:
+        inst.instantiate(0.0, scn.path_parameters())
+        inst.exit_initialization()
+        port = inst.real_port(names)
+        h = scn.step
+        for k in range(scn.n_steps + 1):
+            assert inst.get_port(port) == list(path(k * h)), f"sample {k}"
+            inst.step(k * h, h)
+        state = inst.get_state()
+        after = inst.get_port(port)
+        inst.step(scn.n_steps * h + h, h)
+        inst.set_state(state)
+        assert inst.get_port(port) == after  # state replay
+    finally:
+        inst.close()
+
+
+# --- scenario files --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("edit, match", [
+    (lambda s: s.replace("[axes.y.plant]", "[axes.z.plant]"), r"\[axes\] z: expected one of the keys"),
+    (lambda s: s.replace("frequency = 0.5", "frequency = 0.5\nspeed = 0.003"), r"\[path\] frequency: expected exactly one"),
+    (lambda s: s.replace("radius = 0.001 ", "radius = 0.2 "), r"\[path\]: expected a path inside the x travel"),
+    (lambda s: s.replace("[axes.y.controllers.fat]", "[axes.y.controllers.fast]"),
+     r"\[axes.y.controllers.fast\]: expected the label of a \[\[controller\]\]"),
+    (lambda s: s.replace('offset_drift_rate = 0.002\n\n[axes.y', 'offset_drift_rate = "a lot"\n\n[axes.y'),
+     r"\[axes.x.plant\] offset_drift_rate: expected a finite number"),
+])
+def test_bad_two_axis_files_name_file_and_key(tmp_path, edit, match):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(edit(CIRCLE.read_text()))
+    with pytest.raises(pztsim.ScenarioError, match=r"bad\.toml: " + match):
+        pztsim.load_scenario(bad)
+
+
+def test_per_axis_controller_parameters_override_the_common_ones():
+    scn = pztsim.load_scenario(CIRCLE)
+    fat = next(c for c in scn.controllers if c.label == "fat")
+    assert "Fc_pos" not in fat.parameters["x"]  # the x axis: the FMU's defaults (the paper's x table)
+    assert fat.parameters["y"]["Fc_pos"] == pytest.approx(1.79524)
+    assert scn.plants["x"]["x0"] == pytest.approx(1e-3) and scn.plants["y"]["x0"] == 0.0  # the path's start
+
+
+# --- the committed contours ---------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def contours(project_fmus):
+    return {p.stem: pztsim.run(p, fmu_dir=project_fmus).runs for p in (CIRCLE, SQUARE)}
+
+
+@pytest.mark.fmu
+@pytest.mark.scenario
+def test_fat_halves_the_contour_error_of_the_circle(contours):
+    runs = contours["xy_circle_1mm_0p5hz"]
+    fat, pid = runs["fat"].metrics, runs["pid-karnopp"].metrics
+    assert fat["max_contour_error_m"] <= 0.5 * pid["max_contour_error_m"]
+    assert fat["quadrant_glitch_m"] < pid["quadrant_glitch_m"]
+
+
+@pytest.mark.fmu
+@pytest.mark.scenario
+def test_square_contour_and_corner_rest(contours):
+    """On the square one axis moves at a time and both controllers keep the contour within a few encoder
+    counts (the corners' overshoot); FAT is no worse than the PID there, and at rest at every corner both
+    axes are within 0.3 um."""
+    runs = contours["xy_square_5mm_5mms"]
+    fat, pid = runs["fat"].metrics, runs["pid-karnopp"].metrics
+    assert fat["max_contour_error_m"] <= pid["max_contour_error_m"] + 1e-7  # one encoder count
+    assert fat["max_contour_error_m"] <= 2 * UM
+    assert max(fat["corner_steady_state_m"].values()) <= 0.3 * UM
+    assert max(fat["steady_state_error_m"].values()) <= 0.3 * UM
+
+
+@pytest.mark.fmu
+def test_the_two_axis_system_exports_and_runs_in_libcosim_as_the_jacobi_master(project_fmus, tmp_path):
+    from pztsim.ssp_run import run_ssp
+
+    scn = pztsim.load_scenario(CIRCLE).only("fat").with_overrides(run={"coupling": "jacobi", "stop": 1.5})
+    archive = pztsim.export_ssp(scn, "fat", tmp_path / "xy.ssp", project_fmus)
+    times, cols = run_ssp(archive, "libcosim", ["plant_x.x_true", "plant_y.x_true", "path.y_ref"])
+    ours = pztsim.run(scn, fmu_dir=project_fmus).runs["fat"].data
+    assert len(times) == len(ours)
+    np.testing.assert_allclose(cols["path.y_ref"], ours["y_ref"], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(cols["plant_x.x_true"], ours["x_true"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cols["plant_y.x_true"], ours["y_true"], rtol=0, atol=1e-9)
+    assert np.ptp(ours["y_true"]) > 5e-4  # it moved
