@@ -26,18 +26,31 @@ def _um(v, digits=1):
 
 
 def table(results_dir: Path) -> str:
+    """The Markdown results table of every ``*/summary.json`` under ``results_dir``: the single-axis runs
+    beside the paper's results, then the two-axis contours (if any)."""
     summaries = sorted(Path(results_dir).glob("*/summary.json"))
     if not summaries:
         raise UserError(f"{results_dir}: no */summary.json; run `pztsim run scenarios/*.toml` first")
     lines = ["| scenario | controller | paper (real rig) | max abs e [um] | max moving e [um] | reversal peak [um] "
              "| steady-state e [um] | TV(u) [V/s] |", "|---|---|---|---|---|---|---|---|"]
+    xy = ["| scenario | controller | max contour e [um] | rms contour e [um] | quadrant glitch [um] | corner e [um] "
+          "| max x / y e [um] | steady x / y [um] | corner rest x / y [um] |", "|---|---|---|---|---|---|---|---|---|"]
+    pair = lambda d, digits=1: "-" if d is None else f"{_um(d['x'], digits)} / {_um(d['y'], digits)}"  # noqa: E731
     for path in summaries:
         s = json.loads(path.read_text())
         for label, m in s["runs"].items():
+            if "max_contour_error_m" in m:
+                xy.append(f"| {s['scenario']} | {label} | {_um(m['max_contour_error_m'])} | "
+                          f"{_um(m['rms_contour_error_m'], 2)} | {_um(m['quadrant_glitch_m'])} | "
+                          f"{_um(m['corner_error_m'])} | {pair(m['max_axis_error_m'])} | "
+                          f"{pair(m['steady_state_error_m'], 2)} | {pair(m['corner_steady_state_m'], 2)} |")
+                continue
             paper = PAPER_RESULTS.get(s["scenario"], {}).get(label, "")
             lines.append(f"| {s['scenario']} | {label} | {paper} | {_um(m['max_abs_error_m'])} | "
                          f"{_um(m['max_moving_error_m'])} | {_um(m['reversal_peak_m'])} | "
                          f"{_um(m['steady_state_error_m'], 2)} | {m['control_tv_V_per_s']:.1f} |")
+    if len(xy) > 2:
+        lines += ["", "Two axes together (X-Y contours; the paper tests each axis alone):", "", *xy]
     return "\n".join(lines)
 
 
