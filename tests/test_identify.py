@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pztsim import identify as ident
-from pztsim.cli import main
+from pztsim import identification as ident
+from pztsim.errors import ScenarioError, UserError
 
 ROOT = Path(__file__).resolve().parents[1]
 MM = 1e-3
@@ -78,12 +78,11 @@ def fmu_dir(tmp_path_factory):
 
 
 def run_identify(path: Path, out: Path, fmu_dir: Path, plots=False) -> dict:
-    argv = ["identify", str(path), "--out", str(out), "--fmu-dir", str(fmu_dir), "--no-progress"]
-    if not plots:
-        argv.append("--no-plots")
-    assert main(argv) == 0
-    name = path.stem
-    return json.loads((out / name / "identified.json").read_text())
+    result = ident.identify(path, fmu_dir=fmu_dir, out=out, plots=plots)
+    assert result.folder == out / result.name
+    written = json.loads((result.folder / "identified.json").read_text())
+    assert written["pos"] == result.summary["pos"]
+    return written
 
 
 # --- the fit alone (fast) ------------------------------------------------------------------------------------
@@ -201,9 +200,8 @@ def test_a_paper_scenario_file_is_identified_as_it_is(tmp_path, fmu_dir):
     plan = {"positions": [0.0], "speeds": [0.3e-3, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3], "dead_zone_positions": [],
             "average": 0.5}
     path = write_toml(tmp_path / "scenario.toml", TRUTHS["x_like"], plan, extra=extra)
-    assert main(["identify", str(path), "--out", str(tmp_path / "out"), "--fmu-dir", str(fmu_dir), "--no-progress",
-                 "--no-plots"]) == 0
-    result = json.loads((tmp_path / "out" / "paper_like" / "identified.json").read_text())
+    result = ident.identify(path, fmu_dir=fmu_dir).summary  # out=None: nothing written
+    assert not (tmp_path / "out").exists()
     assert set(result["pos"]) == set(result["neg"]) == {"alpha0", "alpha1", "sigma2", "vs"}
     assert result["dead_zone"]["pos"] is None
 
@@ -249,15 +247,15 @@ BAD_PLANS = [
 
 
 @pytest.mark.parametrize("case,plant,plan,message", BAD_PLANS, ids=[c[0] for c in BAD_PLANS])
-def test_impossible_plans_are_refused_before_anything_runs(case, plant, plan, message, tmp_path, capsys):
+def test_impossible_plans_are_refused_before_anything_runs(case, plant, plan, message, tmp_path):
     path = write_toml(tmp_path / f"{case}.toml", dict({"preset": "x"}, **plant), plan)
     empty_fmu_dir = tmp_path / "fmus"  # refused before any build: it stays empty
     out = tmp_path / "out"
-    code = main(["identify", str(path), "--out", str(out), "--fmu-dir", str(empty_fmu_dir), "--no-progress"])
-    err = capsys.readouterr().err.strip()
-    assert code == 2
+    with pytest.raises(ScenarioError) as info:
+        ident.identify(path, fmu_dir=empty_fmu_dir, out=out)
+    err = str(info.value)
     assert len(err.splitlines()) == 1
-    assert str(path) in err
+    assert err.startswith(str(path))
     assert re_search(message, err)
     assert not out.exists()
     assert not empty_fmu_dir.exists()
@@ -270,7 +268,7 @@ def re_search(pattern, text):
 
 
 @pytest.mark.fmu
-def test_a_failed_run_leaves_nothing(tmp_path, fmu_dir, capsys):
+def test_a_failed_run_leaves_nothing(tmp_path, fmu_dir):
     """A plant whose friction level grows without bound (offset_drift_rate) never breaks away: the plan looked
     feasible, the run fails half-way with exit 2 and one line, and no result or temporary folder is left."""
     plant = dict(TRUTHS["x_like"], offset_drift_rate=2.0)
@@ -279,9 +277,10 @@ def test_a_failed_run_leaves_nothing(tmp_path, fmu_dir, capsys):
     path = write_toml(tmp_path / "stuck.toml", plant, plan)
     out = tmp_path / "out"
     out.mkdir()
-    code = main(["identify", str(path), "--out", str(out), "--fmu-dir", str(fmu_dir), "--no-progress"])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert code == 2
+    with pytest.raises(ident.IdentificationError) as info:
+        ident.identify(path, fmu_dir=fmu_dir, out=out, plots=True)
+    err = str(info.value).splitlines()
+    assert isinstance(info.value, UserError)
     assert len(err) == 1 and "the stage did not move in direction pos" in err[0]
     assert list(out.iterdir()) == []
 
