@@ -21,24 +21,25 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .experiment import BreakAway, IdentificationError, Point, run_experiment
-from .fit import fit_direction, stribeck_curve
+from .fit import Creep, fit_constrained, fit_creep, fit_direction, static_friction, stribeck_curve
 from .plan import DEFAULT_SPEEDS, DIRECTIONS, Job, Plan, load_job, make_plan
 from .report import DEAD_ZONE_COLUMNS, POINT_COLUMNS, format_summary, summarize, write_results
 
 __all__ = ["identify", "format_summary", "IdentificationResult", "IdentificationError", "load_job", "make_plan",
-           "Plan", "Job", "Point", "BreakAway", "fit_direction", "stribeck_curve", "DEFAULT_SPEEDS", "DIRECTIONS",
+           "Plan", "Job", "Point", "BreakAway", "Creep", "fit_creep", "static_friction", "fit_constrained", "fit_direction", "stribeck_curve", "DEFAULT_SPEEDS", "DIRECTIONS",
            "POINT_COLUMNS", "DEAD_ZONE_COLUMNS"]
 
 
 @dataclass
 class IdentificationResult:
     """One identification: ``summary`` is identified.json's dict; ``points`` the constant-speed runs,
-    ``break_aways`` the ramps (dead zone); ``folder`` the written folder, or None when nothing was written."""
+    ``break_aways`` the ramps (dead zone) and ``creeps`` their creep-law fits; ``folder`` the written folder, or None when nothing was written."""
 
     job: Job
     summary: dict
     points: list
     break_aways: list
+    creeps: list  # the creep-law fit of each break-away ramp (fit.Creep), same order
     folder: Path | None = None
 
     @property
@@ -65,8 +66,9 @@ def identify(scenario_or_path, *, fmu_dir=None, out=None, plots=False, progress=
     t0 = _time.perf_counter()
     tick = (lambda: progress(1)) if progress is not None else None
     exp = run_experiment(job, fmu, progress=tick)
-    summary = summarize(job, exp, _time.perf_counter() - t0)
-    result = IdentificationResult(job, summary, exp.points, exp.break_aways)
+    creeps = [fit_creep(job.plant["Kf"] * b.u, b.x, job.plan.creep_range) for b in exp.break_aways]
+    summary = summarize(job, exp, creeps, _time.perf_counter() - t0)
+    result = IdentificationResult(job, summary, exp.points, exp.break_aways, creeps)
     if out is not None:
         result.folder = write_results(result, Path(out), plots=plots)
     return result

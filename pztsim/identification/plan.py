@@ -20,7 +20,8 @@ and an optional ``[identify]`` table (the plan, every key optional, SI):
     dead_zone_rate    V/s of the slow voltage ramp from 0 (default 0.2)
     dead_zone_criterion   m the encoder must have left the start by (default 10 um, as presets.py argues)
     creep_range       m of the ramp's creep, from its start, fitted with the LuGre presliding law to give
-                      the static friction Fs and sigma0 (default 5 um; at most the dead-zone criterion)
+                      the static friction Fs and sigma0 (default 7 um, about two presliding lengths Fs/sigma0 on both presets; at most the
+                      dead-zone criterion)
 
 Other tables of a scenario file ([run], [trajectory], [[controller]]) are ignored, so a paper scenario
 can be identified as it is.  Every problem raises ScenarioError naming the file and the key.
@@ -41,7 +42,8 @@ H = paper.SAMPLE_TIME  # 400 Hz, the paper's PC controller
 M_REF = paper.FAT_TABLE1["m"]  # kg: the default gains are tuned for this mass and scale with M
 # Decimal literals (not np.geomspace): the plan, and so the run, is the same on every CPU and numpy build.
 # About 16 log-spaced speeds from 0.1 to 20 mm/s, three significant digits.
-DEFAULT_SPEEDS = tuple(float(v) for v in __import__("numpy").geomspace(0.1 * MM, 20.0 * MM, 16))
+DEFAULT_SPEEDS = (0.0001, 0.000142, 0.000203, 0.000289, 0.000411, 0.000585, 0.000833, 0.00119, 0.00169,
+                  0.0024, 0.00342, 0.00487, 0.00693, 0.00987, 0.014, 0.02)
 TRAVEL_MARGIN = 2.0 * MM  # m kept free at each travel limit
 DIRECTIONS = ("pos", "neg")
 SIGN = {"pos": 1.0, "neg": -1.0}
@@ -157,8 +159,8 @@ def make_plan(path, table: dict, plant: dict) -> Plan:
     Ki = c.optional_number(table, "Ki", 1.2e4 * scale, positive=True)
     window = c.whole(table.get("window", 1), "window", minimum=1)
     lo, hi = plant["x_min"] + TRAVEL_MARGIN, plant["x_max"] - TRAVEL_MARGIN
-    tol = c.optional_number(table, "steady_tolerance", 0.02, positive=True)
-    probe = Plan(speeds, settle, settle_distance, average, Kp, Ki, window, (), tol, (), 0.2, 10 * UM, 5 * UM)
+    tol = c.optional_number(table, "steady_tolerance", 0.005, positive=True)
+    probe = Plan(speeds, settle, settle_distance, average, Kp, Ki, window, (), tol, (), 0.2, 10 * UM, 7 * UM)
     reach, v_reach = max((probe.segment_length(v), v) for v in speeds)
     if hi - lo < reach:
         c.fail("speeds", f"speeds that fit the travel: {v_reach!r} m/s for settle + average covers {reach!r} m, "
@@ -188,7 +190,7 @@ def make_plan(path, table: dict, plant: dict) -> Plan:
     crit = c.optional_number(table, "dead_zone_criterion", 10 * UM, positive=True)
     if q > 0 and crit < 2 * q:
         c.fail("dead_zone_criterion", f"at least 2 encoder counts ({2 * q!r} m)", crit)
-    creep = c.optional_number(table, "creep_range", min(5 * UM, crit), positive=True)
+    creep = c.optional_number(table, "creep_range", min(7 * UM, crit), positive=True)
     if creep > crit:
         c.fail("creep_range", f"at most the dead_zone_criterion ({crit!r} m): the ramp stops there", creep)
     if q > 0 and creep < 10 * q:

@@ -15,29 +15,43 @@ import numpy as np
 
 from ..atomic import atomic_folder
 from ..units import MM
-from .fit import fit_direction, speed_means, stribeck_curve
+from .fit import fit_constrained, fit_direction, speed_means, static_friction, stribeck_curve
 from .plan import DIRECTIONS, H, SIGN, Job
 
 POINT_COLUMNS = ("direction", "speed_ref_m_per_s", "speed_m_per_s", "force_N", "force_std_N", "spread", "steady",
                  "sweep_position_m", "x_start_m", "x_end_m", "t_start_s")
-DEAD_ZONE_COLUMNS = ("direction", "position_m", "break_away_V", "t_start_s")
+DEAD_ZONE_COLUMNS = ("direction", "position_m", "break_away_V", "t_start_s", "static_friction_N", "sigma0_N_per_m",
+                     "creep_samples", "creep_rms_m")
 
 
-def summarize(job: Job, exp, wall_s: float) -> dict:
-    """identified.json: {"pos": {alpha0, alpha1, sigma2, vs}, "neg": {...}} in SI, plus the rest."""
+def summarize(job: Job, exp, creeps, wall_s: float) -> dict:
+    """identified.json: {"pos": {alpha0, alpha1, sigma2, vs}, "neg": {...}} in SI, plus the rest.
+
+    ``creeps``: the creep-law fit of each of ``exp.break_aways`` (same order)."""
     out = {}
-    extra = {"ci95": {}, "residual_rms_N": {}, "n_points": {}, "n_unsteady": {}, "fit": {}}
+    extra = {"ci95": {}, "residual_rms_N": {}, "n_points": {}, "n_unsteady": {}, "n_runs": {}, "fit": {},
+             "static_friction": {}}
     for d in DIRECTIONS:
         v, F = speed_means(exp.points, d)
-        params, ci, rms, status = fit_direction(v, F)
+        mine = [c for b, c in zip(exp.break_aways, creeps) if b.direction == d]
+        if mine:
+            st = static_friction(mine)
+            params, ci, rms, status = fit_constrained(v, F, st["Fs"], st["Fs_ci95"])
+            status["method"] = "constrained: alpha1 = Fs - alpha0, Fs from the break-away ramps' creep"
+            extra["static_friction"][d] = st
+        else:
+            params, ci, rms, status = fit_direction(v, F)
+            status["method"] = "free: all four parameters of eq (5) (no break-away ramps in the plan)"
+            extra["static_friction"][d] = None
         out[d] = params
         extra["ci95"][d] = ci
         extra["residual_rms_N"][d] = rms
         extra["n_points"][d] = len(v)
         extra["n_unsteady"][d] = sum(1 for p in exp.points if p.direction == d and not p.steady)
-        extra.setdefault("n_runs", {})[d] = sum(1 for p in exp.points if p.direction == d)
+        extra["n_runs"][d] = sum(1 for p in exp.points if p.direction == d)
         extra["fit"][d] = status
     out.update(extra)
+    out["sigma0"] = {d: (st["sigma0"] if st else None) for d, st in extra["static_friction"].items()}
     dz = {}
     for d in DIRECTIONS:
         volts = [b.voltage for b in exp.break_aways if b.direction == d]
@@ -47,9 +61,10 @@ def summarize(job: Job, exp, wall_s: float) -> dict:
     dz["criterion_m"] = job.plan.dead_zone_criterion
     dz["rate_V_per_s"] = job.plan.dead_zone_rate
     out["dead_zone"] = dz
-    out["units"] = {"alpha0": "N", "alpha1": "N", "sigma2": "N.s/m", "vs": "m/s"}
-    out["meaning"] = ("eq (5) per direction, magnitudes, fitted to Kf * (steady command) at constant speeds: sigma2 "
-                      "includes the driver's damping Kfv and droop Kf*|u|/v_max (docs/identification.md)")
+    out["units"] = {"alpha0": "N", "alpha1": "N", "sigma2": "N.s/m", "vs": "m/s", "sigma0": "N/m"}
+    out["meaning"] = ("eq (5) per direction, magnitudes, fitted to Kf * (steady command) at constant speeds, with "
+                      "alpha0 + alpha1 = Fs from the creep of the break-away ramps: sigma2 includes the driver's "
+                      "damping Kfv and droop Kf*|u|/v_max (docs/identification.md)")
     out["source"] = {"file": str(job.path), "name": job.name, "preset": job.preset, "overrides": job.overrides}
     plan = asdict(job.plan)
     for k in ("speeds", "dead_zone_positions", "positions"):
@@ -71,12 +86,13 @@ def points_csv(points) -> str:
     return buf.getvalue()
 
 
-def dead_zone_csv(break_aways) -> str:
+def dead_zone_csv(break_aways, creeps) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(DEAD_ZONE_COLUMNS)
-    for b in break_aways:
-        w.writerow([b.direction, f"{b.position:.9g}", f"{b.voltage:.6g}", f"{b.time:.6g}"])
+    for b, c in zip(break_aways, creeps):
+        w.writerow([b.direction, f"{b.position:.9g}", f"{b.voltage:.6g}", f"{b.time:.6g}", f"{c.g:.9g}",
+                    f"{c.sigma0:.6g}", c.n, f"{c.rms:.3g}"])
     return buf.getvalue()
 
 
@@ -87,7 +103,7 @@ def write_results(result, out: Path, plots: bool = True) -> Path:
     with atomic_folder(out, name) as tmp:
         (tmp / "identified.json").write_text(json.dumps(result.summary, indent=2) + "\n")
         (tmp / "points.csv").write_text(points_csv(result.points))
-        (tmp / "dead_zone.csv").write_text(dead_zone_csv(result.break_aways))
+        (tmp / "dead_zone.csv").write_text(dead_zone_csv(result.break_aways, result.creeps))
         if plots:
             plot_identification(result, f"{name}: steady-state friction (eq 5)", tmp / "friction_velocity.png")
     return out / name
@@ -98,16 +114,18 @@ def format_summary(result) -> str:
     the points kept and the dead-zone band."""
     summary = result.summary if hasattr(result, "summary") else result
     lines = [f"{'dir':<4} {'alpha0 N':>10} {'alpha1 N':>10} {'sigma2 N.s/m':>13} {'vs mm/s':>9} {'rms mN':>7} "
-             f"{'steady':>8} {'dead zone V':>13}"]
+             f"{'steady':>8} {'dead zone V':>13} {'Fs N':>8} {'sigma0 N/m':>11}"]
     for d in DIRECTIONS:
         p, ci = summary[d], summary["ci95"][d]
         dz = summary["dead_zone"][d]
+        st = summary.get("static_friction", {}).get(d)
         band = f"{dz['min_V']:.3f}..{dz['max_V']:.3f}" if dz else "-"
         lines.append(f"{d:<4} {p['alpha0']:10.4f} {p['alpha1']:10.4f} {p['sigma2']:13.3f} {p['vs'] / MM:9.4f} "
                      f"{summary['residual_rms_N'][d] * 1e3:7.2f} "
                      f"{summary['n_runs'][d] - summary['n_unsteady'][d]:4d}/{summary['n_runs'][d]:<3d}"
-                     f"{band:>14}")
-        lines.append(f"{'+-':<4} {ci['alpha0']:10.4f} {ci['alpha1']:10.4f} {ci['sigma2']:13.3f} {ci['vs'] / MM:9.4f}")
+                     f"{band:>14}" + (f" {st['Fs']:8.4f} {st['sigma0']:11.4g}" if st else ""))
+        lines.append(f"{'+-':<4} {ci['alpha0']:10.4f} {ci['alpha1']:10.4f} {ci['sigma2']:13.3f} {ci['vs'] / MM:9.4f}"
+                     + (f"{'':38} {st['Fs_ci95']:8.4f} {st['sigma0_ci95']:11.3g}" if st else ""))
     return "\n".join(lines)
 
 
