@@ -1,4 +1,4 @@
-"""The presets against the paper's rig (Section III): dead-zone band and speed past the dead zone.
+"""The presets against the paper's rig (Section III): dead-zone band and the slope past the dead zone.
 
 The experiment is the paper's: raise the command slowly from zero, at 400 Hz, and note the voltage
 "when it begins to move", here the command at which the encoder has left its start by 10 um
@@ -6,7 +6,8 @@ The experiment is the paper's: raise the command slowly from zero, at 400 Hz, an
 level's ripple, in both directions.  Two independent references:
   - LuGre's quasi-static creep law x(F) = -(g/sigma0) ln(1 - F/g), which gives the 10 um voltage
     F = g (1 - exp(-10 um sigma0 / g)) with g = Fs (1 + ripple sin(2 pi x0 / period)), in closed form;
-  - the paper's measured band and slope (paper.py), which the presets must reproduce.
+  - the paper's measured band and slope (paper.py), which the presets must reproduce; the slope is the
+    incremental one (the paper's own x table, 1/sigma2, gives it), averaged over the two directions.
 """
 
 import math
@@ -48,12 +49,23 @@ def creep_law_dead_zone(p, x0, side):
     return g * (1 - math.exp(-D * p["sigma0"] / g))
 
 
-def steady_speed(p, u, x, side):
-    """Stable steady sliding speed at |u| (v >> vs): Kf u (1 - v/v_max) = L(x) g(v) + (sigma2 + Kfv) v."""
+def steady_speed(p, u, x, side, accel=0.0):
+    """Sliding speed at |u| (v >> vs) with the bristles in steady state:
+    Kf u (1 - v/v_max) = L(x) g(v) + (sigma2 + Kfv) v + M a  (a = 0: the steady line; else the slide's
+    acceleration as it follows the friction level along the travel)."""
     Fc, Fs, vs, s2 = (p[f"{k}_{side}"] for k in ("Fc", "Fs", "vs", "sigma2"))
     L = level(p, x)
     return brentq(lambda v: p["Kf"] * u * (1 - v / p["v_max"]) - L * (Fc + (Fs - Fc) * math.exp(-(v / vs) ** 2))
-                  - (s2 + p["Kfv"]) * v, 5 * vs, 0.2)
+                  - (s2 + p["Kfv"]) * v - p["M"] * accel, 5 * vs, 0.2)
+
+
+def hold(m, n):
+    """n steps at the present command; returns (|v| at the end, |dv/dt| over the last step)."""
+    for _ in range(n - 1):
+        m.step(H)
+    v_prev = abs(m.v)
+    m.step(H)
+    return abs(m.v), (abs(m.v) - v_prev) / H
 
 
 @pytest.fixture(scope="module", params=["x", "y"])
@@ -68,13 +80,11 @@ def rig(request):
             x0 = j * p["offset_ripple_period"] / 8
             u_dz, m = ramp_to_dead_zone(p, x0, sign, RAMP[axis])
             m.u = sign * (u_dz + 0.1)
-            for _ in range(60):  # 0.15 s, twenty time constants M / (sigma2 + Kfv + droop)
-                m.step(H)
-            row = {"x0": x0, "u_dz": u_dz, "v": abs(m.v), "x_end": m.x, "u": u_dz + 0.1}
-            m.u = sign * (u_dz + 0.2)  # and 0.1 V more: the incremental slope
-            for _ in range(60):
-                m.step(H)
-            rows.append(dict(row, v2=abs(m.v), x_end2=m.x))
+            v, a = hold(m, 60)  # 0.15 s, ten time constants M / (sigma2 + Kfv + droop)
+            row = {"x0": x0, "u_dz": u_dz, "v": v, "a": a, "x_end": m.x, "u": u_dz + 0.1}
+            m.u = sign * (u_dz + 0.2)  # and 0.1 V more
+            v2, a2 = hold(m, 60)
+            rows.append(dict(row, v2=v2, a2=a2, x_end2=m.x))
         runs[side] = rows
     return axis, p, runs
 
@@ -97,19 +107,55 @@ def test_dead_zone_band_reproduces_the_papers(rig):
         assert max(u) - min(u) >= 0.4 * (hi - lo)  # it varies with position (one ripple serves both bands)
 
 
-def test_speed_past_the_dead_zone_is_the_papers(rig):
+def test_speed_past_the_dead_zone_is_the_steady_line(rig):
     axis, p, runs = rig
-    target = paper.SPEED_PER_0P1V[axis]
-    speeds = []
     for side, rows in runs.items():
         v = [r["v"] for r in rows]
-        print(f"{axis} {side}: 0.1 V past the dead zone: {min(v) * 1e3:.2f}..{max(v) * 1e3:.2f} mm/s "
-              f"(paper about {target * 1e3:g})")
+        print(f"{axis} {side}: 0.1 V past the dead zone: {min(v) * 1e3:.2f}..{max(v) * 1e3:.2f} mm/s")
         for r in rows:  # a steady slide, where the force balance says it must be
-            assert r["v"] == pytest.approx(steady_speed(p, r["u"], r["x_end"], side), rel=0.01), (side, r)
-            assert r["v"] == pytest.approx(target, rel=0.2), (side, r)
-        speeds += v
-    assert np.mean(speeds) == pytest.approx(target, rel=0.1)
+            assert r["v"] == pytest.approx(steady_speed(p, r["u"], r["x_end"], side, r["a"]), rel=0.002), (side, r)
+
+
+SLOPE_TOL = 1.5e-3  # m/s per 0.1 V: the issue's band about the paper's "about 7" / "about 4.6"
+
+
+@pytest.fixture(scope="module", params=["x", "y"])
+def slope(request):
+    """Per direction, the incremental slope past the dead zone: the steady speeds 0.1 V and 0.2 V past it,
+    0.3 s each, averaged over 8 starts.  The friction level's variation along the travel is taken out
+    (offset_ripple = 0): along the 2-4 mm the slide covers it moves the speed by up to (L - 1) g / 10.8 N s/m
+    = +-2 mm/s on x, which is a position effect (the dead-zone band), not the slope of the steady line."""
+    axis = request.param
+    p = dict(PRESETS[axis], offset_ripple=0.0)
+    out = {}
+    for side, sign in SIDES.items():
+        rows = []
+        for j in range(8):
+            u_dz, m = ramp_to_dead_zone(p, j * 1e-3, sign, RAMP[axis])
+            m.u = sign * (u_dz + 0.1)
+            v1, _ = hold(m, 120)
+            m.u = sign * (u_dz + 0.2)
+            v2, a2 = hold(m, 120)
+            assert v2 == pytest.approx(steady_speed(p, u_dz + 0.2, m.x, side), rel=1e-3)  # steady
+            rows.append(v2 - v1)
+        out[side] = float(np.mean(rows))
+    return axis, out
+
+
+def test_incremental_slope_is_the_papers(slope):
+    """The paper: "each 0.1 V extra control voltage will cause about 7 mm/sec velocity change in axis x, and
+    about 4.6 mm/sec ... in axis y": the incremental slope past the dead zone, averaged over the directions.
+    On x the paper's own table gives 1/sigma2 = 9.3 / 5.3 mm/s per 0.1 V (7.3 on average), and the preset's
+    steady-state curve is the paper's (presets.py), so each direction is also checked against that (within
+    10 %: the droop makes the speed a little concave in the command, and 0.1 V is a secant)."""
+    axis, per_side = slope
+    mean = np.mean(list(per_side.values()))
+    print(f"{axis}: incremental slope {per_side['pos'] * 1e3:.2f} / {per_side['neg'] * 1e3:.2f} mm/s per 0.1 V, "
+          f"mean {mean * 1e3:.2f} (paper about {paper.SPEED_PER_0P1V[axis] * 1e3:g})")
+    assert mean == pytest.approx(paper.SPEED_PER_0P1V[axis], abs=SLOPE_TOL)
+    if axis == "x":
+        for side, value in per_side.items():
+            assert value == pytest.approx(0.1 / paper.X_IDENTIFIED[side]["sigma2"], rel=0.1), side
 
 
 @pytest.mark.parametrize("axis", ["x", "y"])
@@ -126,11 +172,7 @@ def test_incremental_slope_past_the_dead_zone_is_the_linear_damping(rig):
     # the dead zone (divided by 0.1 V), because the steady line extrapolates to Fc, below the dead zone
     axis, p, runs = rig
     for side, rows in runs.items():
-        slope = [(r["v2"] - r["v"]) / 0.1 for r in rows]
-        linear = [p["Kf"] * (1 - r["v2"] / p["v_max"]) / (p[f"sigma2_{side}"] + p["Kfv"] + p["Kf"] * (r["u"] + 0.1)
-                                                          / p["v_max"]) for r in rows]
-        print(f"{axis} {side}: incremental slope {np.mean(slope) * 0.1e3:.2f} mm/s per 0.1 V")
         for r in rows:
-            assert r["v2"] == pytest.approx(steady_speed(p, r["u"] + 0.1, r["x_end2"], side), rel=0.01)
-        assert np.mean(slope) == pytest.approx(np.mean(linear), rel=0.1)
+            assert r["v2"] == pytest.approx(steady_speed(p, r["u"] + 0.1, r["x_end2"], side, r["a2"]), rel=0.002)
+        slope = [(r["v2"] - r["v"]) / 0.1 for r in rows]
         assert np.mean(slope) * 0.1 < np.mean([r["v"] for r in rows])

@@ -39,7 +39,8 @@ PARAMETERS = {
 
 _x = paper.X_IDENTIFIED
 
-# x axis, HR2 motor.  Friction Fc, Fs, vs, sigma2 = the paper's identified table (paper.py).
+# x axis, HR2 motor.  Friction Fc, Fs, vs = the paper's identified table (paper.py); sigma2 with the
+# driver's damping and droop is the paper's sigma2 (below).
 #  - M: the paper's "known mass" of Table 1.
 #  - The dead zone (docs/plant.md, "Dead zone"): the paper raises the command slowly from zero and
 #    notes the voltage "when it begins to move".  Here: a slow ramp at 400 Hz, and the dead zone is
@@ -58,16 +59,22 @@ _x = paper.X_IDENTIFIED
 #    (v > 0) and 0.691-0.731 V (v < 0) against the paper's 0.61-0.65 and 0.67-0.75 V (every edge
 #    within 0.022 V; tests/test_plant_rig.py measures it and checks it against the creep law).
 #  - sigma1 = sqrt(sigma0 M) = 169 N s/m: stuck mass-bristle mode sqrt(sigma0/M) = 1185 rad/s
-#    (189 Hz) damped to zeta = (sigma1 + sigma2 + Kfv)/(2 sqrt(sigma0 M)) ~ 0.54.  It meets the
+#    (189 Hz) damped to zeta = (sigma1 + sigma2 + Kfv)/(2 sqrt(sigma0 M)) ~ 0.52.  It meets the
 #    dissipativity bound sigma1^2 |v| <= 4 g(v) (sigma1 + sigma2) (docs/plant.md) for |v| < 15 mm/s,
 #    above every scenario speed; sigma1_vd makes it hold at all speeds.
-#  - Kfv = 4 N s/m: with the droop, 0.1 V past the dead zone gives a steady 6.9-8.3 mm/s (v > 0) and
-#    6.3-7.3 mm/s (v < 0) along the travel: "about 7 mm/s" (tests/test_plant_rig.py).  This reads the
-#    paper's "each 0.1 V extra control voltage will cause about 7 mm/s" from the dead zone, as the
-#    issue states it ("0.1 V past the dead zone gives about 7 mm/s"); the incremental slope further
-#    out is Kf/(sigma2 + Kfv + Kf u/v_max), 5.3 (v > 0) and 3.7 (v < 0) mm/s per 0.1 V, lower because
-#    the steady line extrapolates to Fc, below the dead zone (docs/plant.md, "Speed past the dead
-#    zone": with the droop on, no Kfv >= 0 brings that slope to 7 on both directions).
+#  - Kfv = 4 N s/m (the driver's velocity damping of Fig. 2; the paper gives no value) and the droop to
+#    v_max = 250 mm/s stay on, but they are part of the paper's measured sigma2, not added to it: the
+#    paper identified the total steady-state force Kf u at constant speed, so its sigma2 (10.8 / 19 N s/m)
+#    already holds the driver's damping and the droop.  The plant's own viscous friction is what is left:
+#    sigma2 = 3.57 / 11.06 N s/m, chosen so that eq (5) fitted to the plant's steady-state curve
+#    Kf u = (g(v) + (sigma2 + Kfv) v) / (1 - v/v_max) over the identification's speeds (0.14 .. 20 mm/s)
+#    gives the paper's sigma2 (first order: paper's sigma2 - Kfv - Fc/v_max = 4.35 / 12.47; the droop's
+#    slope Kf u/v_max grows with the command along the curve).  So identifying this plant gives back the
+#    paper's table (tests/test_identify.py), and past the dead zone the incremental slope
+#    Kf (1 - v/v_max) / (sigma2 + Kfv + Kf u/v_max) is 9.2 / 5.3 mm/s per 0.1 V, 7.3 on average: the
+#    paper's "each 0.1 V extra control voltage will cause about 7 mm/s" (tests/test_plant_rig.py), as its own
+#    table gives it (1/sigma2 = 9.3 / 5.3).  The loop damping the controllers see from the plant,
+#    sigma2 + Kfv + droop, is the paper's sigma2.
 X_PRESET = {
     "M": paper.FAT_TABLE1["m"],
     "Kf": paper.KF_PAPER,
@@ -80,11 +87,11 @@ X_PRESET = {
     "Fc_pos": _x["pos"]["alpha0"],
     "Fs_pos": _x["pos"]["alpha0"] + _x["pos"]["alpha1"],
     "vs_pos": _x["pos"]["vs"],
-    "sigma2_pos": _x["pos"]["sigma2"],
+    "sigma2_pos": 3.57,  # the paper's 10.8 less Kfv and the droop, above
     "Fc_neg": _x["neg"]["alpha0"],
     "Fs_neg": _x["neg"]["alpha0"] + _x["neg"]["alpha1"],
     "vs_neg": _x["neg"]["vs"],
-    "sigma2_neg": _x["neg"]["sigma2"],
+    "sigma2_neg": 11.06,  # the paper's 19 less Kfv and the droop
     "encoder_resolution": paper.ENCODER_RESOLUTION,
     "offset_ripple": 0.035,
     "offset_ripple_period": 0.010,
@@ -105,9 +112,10 @@ X_PRESET = {
 #  - offset_ripple 3 %: the two measured bands are 7 % and 3.5 % wide; one ripple for both gives
 #    1.834-1.922 V (v > 0) and 1.667-1.754 V (v < 0), every edge within 0.035 V of the paper's.
 #  - vs: not measurable from the paper; x's values are kept.
-#  - sigma2 = 27 / 35 N s/m (Kfv, droop as x): 0.1 V past the dead zone gives a steady 4.2-5.2 mm/s
-#    (v > 0) and 4.2-5.0 mm/s (v < 0): "about 4.6 mm/s" (tests/test_plant_rig.py; incremental slope
-#    2.5 / 2.1 mm/s per 0.1 V).
+#  - sigma2 = 7.35 / 11.82 N s/m, read like x: the paper's "about 4.6 mm/s" per 0.1 V is the incremental
+#    slope, and the total steady-state viscous slope (sigma2 + Kfv + droop, what an identification sees)
+#    is set to 20 / 24 N s/m (0.1 V / 20 = 5.0 and 0.1 V / 24 = 4.2 mm/s: 4.6 on average; v < 0 steeper, as
+#    on x); the plant's own sigma2 is that less Kfv and the droop, fitted as for x (first order 8.8 / 13.6).
 Y_PRESET = dict(
     X_PRESET,
     M=0.40,
@@ -115,10 +123,10 @@ Y_PRESET = dict(
     sigma1=473.0,
     Fc_pos=1.80,
     Fs_pos=2.00,
-    sigma2_pos=27.0,
+    sigma2_pos=7.35,
     Fc_neg=1.60,
     Fs_neg=1.79,
-    sigma2_neg=35.0,
+    sigma2_neg=11.82,
     offset_ripple=0.03,
 )
 
