@@ -112,10 +112,13 @@ X_PRESET = {
 #  - offset_ripple 3 %: the two measured bands are 7 % and 3.5 % wide; one ripple for both gives
 #    1.834-1.922 V (v > 0) and 1.667-1.754 V (v < 0), every edge within 0.035 V of the paper's.
 #  - vs: not measurable from the paper; x's values are kept.
-#  - sigma2 = 7.35 / 11.82 N s/m, read like x: the paper's "about 4.6 mm/s" per 0.1 V is the incremental
+#  - sigma2 = 4.66 / 17.56 N s/m, read like x: the paper's "about 4.6 mm/s" per 0.1 V is the incremental
 #    slope, and the total steady-state viscous slope (sigma2 + Kfv + droop, what an identification sees)
-#    is set to 20 / 24 N s/m (0.1 V / 20 = 5.0 and 0.1 V / 24 = 4.2 mm/s: 4.6 on average; v < 0 steeper, as
-#    on x); the plant's own sigma2 is that less Kfv and the droop, fitted as for x (first order 8.8 / 13.6).
+#    is x's identified pair 10.8 / 19 N s/m scaled by 7.3 / 4.6 (x's slope over y's): 17.1 / 30.2 N s/m,
+#    0.1 V / 17.1 = 5.8 and 0.1 V / 30.2 = 3.3 mm/s, 4.6 on average, with x's asymmetry between the
+#    directions (the only friction table the paper prints).  The plant's own sigma2 is that total less Kfv
+#    and the droop, fitted as for x (first order 5.9 / 19.8).  (A symmetric-ish 20 / 24 N s/m meets the
+#    slope as well but left the y sine's FAT 1.0 um from rest at the end: docs/plant.md.)
 Y_PRESET = dict(
     X_PRESET,
     M=0.40,
@@ -123,10 +126,10 @@ Y_PRESET = dict(
     sigma1=473.0,
     Fc_pos=1.80,
     Fs_pos=2.00,
-    sigma2_pos=7.35,
+    sigma2_pos=4.66,
     Fc_neg=1.60,
     Fs_neg=1.79,
-    sigma2_neg=11.82,
+    sigma2_neg=17.56,
     offset_ripple=0.03,
 )
 
