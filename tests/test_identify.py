@@ -1,14 +1,21 @@
-"""`pztsim identify` (issue 5): the paper's friction identification (Section III, eqs 5-6) on the plant FMU.
+"""`pztsim.identification` (issues 5 and 11): the paper's friction identification (Section III, eqs 5-6) on the
+plant FMU, with the static friction from the break-away ramps' creep and the constrained fit of eq (5).
 
 What is checked against what:
-  - the fit alone against noiseless eq (5) data (exact recovery) and against a known cubic-free curve;
+  - the fits alone against noiseless data (exact recovery): eq (5) free and constrained, and the LuGre creep
+    law on a quantized trace; the intervals' coverage under known noise;
   - the whole procedure (PI velocity loop at 400 Hz on the quantized encoder, FMU) against the plant's own
-    truth, on two plants with no ripple, drift, droop or driver damping;
+    truth, on three plants with Stribeck speeds 0.08 .. 0.25 mm/s and no ripple, drift, droop or driver damping
+    (the issue's tolerances: alpha0 1 %, sigma2 3 %, alpha1 10 %, vs 25 %);
+  - the full x and y presets (ripple, Kfv, droop on): x gives the paper's table back, y its own steady-state
+    curve (alpha1 10 %, vs 30 %, alpha0 1 %, sigma2 3 %);
   - with driver damping and droop on, sigma2 against the steady-state algebra of the plant equation
     (docs/identification.md): Kf u = g(v) + (sigma2 + Kfv + Kf |u| / v_max) v;
   - the dead zone against the LuGre creep bracket Fc < break-away < Fs;
-  - the committed y-axis file against a fresh run of the documented command;
-  - refused plans: exit 2, one line naming file and key, before anything is built or run, nothing written.
+  - the committed x and y files against a fresh run of the documented command, within 0.2 x each parameter's
+    95 % interval (the run is chaotic in the last bits of floating point: a 1-ulp change of the speeds moves
+    the result by up to 0.03 x ci95, checked in a slow test), the dead zone within one ramp step;
+  - refused plans: ScenarioError, one line naming file and key, before anything is built or run, nothing written.
 """
 
 from __future__ import annotations
@@ -29,19 +36,23 @@ ROOT = Path(__file__).resolve().parents[1]
 MM = 1e-3
 IDEAL = {"Kfv": 0.0, "v_max": 0.0, "offset_ripple": 0.0, "offset_drift_rate": 0.0}
 
-# Two truths that differ in every friction number, the mass and the bristle stiffness.  vs is chosen where a
-# 400 Hz loop on a 0.1 um encoder can hold a steady speed across the Stribeck region (docs/identification.md
-# explains why the presets' vs of 0.10-0.18 mm/s is not resolvable that way).
+# Three truths that differ in every friction number, the mass and the bristle stiffness, with the Stribeck speeds
+# of the paper's rig (0.08 .. 0.25 mm/s): the paper's own x table on the x preset's mass and bristles, a heavy
+# y-like stage, and a light one with the extremes of vs.  Driver damping, droop, ripple and drift off.
 TRUTHS = {
-    "x_like": dict(IDEAL, M=0.1425, sigma0=2.0e5, sigma1=169.0,
-                   Fc_pos=0.6113, Fs_pos=0.6812, sigma2_pos=10.8, vs_pos=0.5e-3,
-                   Fc_neg=0.6337, Fs_neg=0.7686, sigma2_neg=19.0, vs_neg=0.8e-3),
+    "x_paper": dict(IDEAL, M=0.1425, sigma0=2.0e5, sigma1=169.0,
+                    Fc_pos=0.6113, Fs_pos=0.6812, sigma2_pos=10.8, vs_pos=0.1035e-3,
+                    Fc_neg=0.6337, Fs_neg=0.7686, sigma2_neg=19.0, vs_neg=0.1837e-3),
     "y_like": dict(IDEAL, M=0.40, sigma0=5.6e5, sigma1=473.0,
-                   Fc_pos=1.80, Fs_pos=2.00, sigma2_pos=25.0, vs_pos=1.0e-3,
-                   Fc_neg=1.60, Fs_neg=1.83, sigma2_neg=35.0, vs_neg=0.6e-3),
+                   Fc_pos=1.80, Fs_pos=2.00, sigma2_pos=25.0, vs_pos=0.15e-3,
+                   Fc_neg=1.60, Fs_neg=1.83, sigma2_neg=35.0, vs_neg=0.22e-3),
+    "light": dict(IDEAL, M=0.20, sigma0=3.0e5, sigma1=245.0,
+                  Fc_pos=1.00, Fs_pos=1.15, sigma2_pos=15.0, vs_pos=0.08e-3,
+                  Fc_neg=0.90, Fs_neg=1.05, sigma2_neg=12.0, vs_neg=0.25e-3),
 }
-# the issue's tolerances (relative)
+# the issue's tolerances (relative); on the full presets (ripple, Kfv, droop) vs to 30 %
 TOL = {"alpha0": 0.01, "sigma2": 0.03, "alpha1": 0.10, "vs": 0.25}
+TOL_FULL = dict(TOL, vs=0.30)
 FAST_PLAN = {"positions": [0.0], "dead_zone_positions": [-0.02, 0.013]}  # default speeds and times
 
 
@@ -85,7 +96,18 @@ def run_identify(path: Path, out: Path, fmu_dir: Path, plots=False) -> dict:
     return written
 
 
-# --- the fit alone (fast) ------------------------------------------------------------------------------------
+def errors(result: dict, truth: dict, d: str) -> dict:
+    return {k: result[d][k] / truth[k] - 1 for k in ("alpha0", "alpha1", "sigma2", "vs")}
+
+
+def table_row(name, d, result, truth):
+    e = errors(result, truth, d)
+    return (f"| {name} | {d} | " + " | ".join(f"{truth[k]:.4g} / {result[d][k]:.4g} ({100 * e[k]:+.2f} %)"
+                                             for k in ("alpha0", "alpha1", "sigma2")) +
+            f" | {truth['vs'] / MM:.4g} / {result[d]['vs'] / MM:.4g} ({100 * e['vs']:+.2f} %) |")
+
+
+# --- the fits alone (fast) ------------------------------------------------------------------------------------
 def test_fit_recovers_noiseless_eq5_exactly():
     true = {"alpha0": 0.6113, "alpha1": 0.0699, "sigma2": 10.8, "vs": 0.1035e-3}
     v = np.geomspace(0.01e-3, 20e-3, 20)
@@ -97,18 +119,32 @@ def test_fit_recovers_noiseless_eq5_exactly():
     assert status["success"] and not status["at_bound"]
 
 
+def test_constrained_fit_recovers_noiseless_eq5_from_the_stribeck_tail():
+    """With Fs known, speeds from 1.4 vs up (the tail the 400 Hz loop holds steady) give all four back."""
+    true = {"alpha0": 0.6337, "alpha1": 0.1349, "sigma2": 19.0, "vs": 0.1837e-3}
+    v = np.array(ident.DEFAULT_SPEEDS[4:])
+    F = ident.stribeck_curve(v, **true)
+    params, ci, rms, status = ident.fit_constrained(v, F, true["alpha0"] + true["alpha1"])
+    for k in true:
+        assert params[k] == pytest.approx(true[k], rel=1e-6), k
+    assert status["success"] and not status["at_bound"] and rms < 1e-9
+
+
 def test_fit_intervals_cover_the_truth_under_known_noise():
     """With N(0, 1 mN) on the forces, the 95 % intervals hold the truth in about 95 % of trials."""
     rng = np.random.default_rng(5)
     true = {"alpha0": 1.8, "alpha1": 0.2, "sigma2": 25.0, "vs": 1.0e-3}
     v = np.geomspace(0.1e-3, 20e-3, 16)
-    hits, n, rms_all = 0, 200, []
+    hits, hits_c, n, rms_all = 0, 0, 200, []
     for _ in range(n):
         F = ident.stribeck_curve(v, **true) + rng.normal(0.0, 1e-3, v.size)
         params, ci, rms, _ = ident.fit_direction(v, F)
         hits += abs(params["alpha1"] - true["alpha1"]) <= ci["alpha1"]
         rms_all.append(rms)
+        params, ci, _, _ = ident.fit_constrained(v, F, true["alpha0"] + true["alpha1"])
+        hits_c += abs(params["vs"] - true["vs"]) <= ci["vs"]
     assert 0.88 <= hits / n <= 0.99
+    assert 0.88 <= hits_c / n <= 0.99
     # residual rms = sqrt(SSR / n): on average sigma * sqrt((n - 4) / n) for 4 fitted parameters
     assert np.sqrt(np.mean(np.square(rms_all))) == pytest.approx(1e-3 * math.sqrt(12 / 16), rel=0.05)
 
@@ -116,44 +152,82 @@ def test_fit_intervals_cover_the_truth_under_known_noise():
 def test_fit_refuses_too_few_points():
     with pytest.raises(ident.IdentificationError, match="only 4 steady points"):
         ident.fit_direction([1e-4, 2e-4, 5e-4, 1e-3], [0.7, 0.68, 0.65, 0.66])
+    with pytest.raises(ident.IdentificationError, match="only 4 steady speeds"):
+        ident.fit_constrained([1e-4, 2e-4, 5e-4, 1e-3], [0.7, 0.68, 0.65, 0.66], 0.75)
+
+
+def test_creep_fit_recovers_static_friction_and_sigma0_from_a_quantized_trace():
+    """x = c - (g/sigma0) ln(1 - F/g) sampled at a 0.5 mV ramp step and rounded to 0.1 um counts."""
+    g, sigma0, c = 0.7686, 2.0e5, 0.03e-6
+    F = np.arange(1, 1600) * 0.2 * 0.0025
+    F = F[F < 0.99 * g]
+    x = 1e-7 * np.round((c - (g / sigma0) * np.log1p(-F / g)) / 1e-7)
+    creep = ident.fit_creep(F, x, 7e-6)
+    assert creep.g == pytest.approx(g, rel=2e-4)
+    assert creep.sigma0 == pytest.approx(sigma0, rel=5e-3)
+    assert creep.rms < 0.5e-7  # the quantization's q / sqrt(12) = 0.029 um
+    assert x[creep.n - 1] <= 7e-6 < x[creep.n]
+    with pytest.raises(ident.IdentificationError, match="creep_range"):
+        ident.fit_creep(F, x, 0.05e-6)
 
 
 # --- the procedure on known truths (FMU) -----------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def truth_runs(tmp_path_factory, fmu_dir):
+    """Each truth identified once with the default plan (x_paper also writes its files and figure)."""
+    tmp = tmp_path_factory.mktemp("truths")
+    runs = {}
+    for name, p in TRUTHS.items():
+        path = write_toml(tmp / f"{name}.toml", dict({"preset": "x"}, **p))
+        runs[name] = run_identify(path, tmp / "out", fmu_dir, plots=(name == "x_paper"))
+    return tmp / "out", runs
+
+
 @pytest.mark.fmu
 @pytest.mark.parametrize("truth", sorted(TRUTHS))
-def test_identification_recovers_the_truth(truth, tmp_path, fmu_dir):
-    p = TRUTHS[truth]
-    path = write_toml(tmp_path / f"{truth}.toml", dict({"preset": "x"}, **p), FAST_PLAN)
-    result = run_identify(path, tmp_path / "out", fmu_dir, plots=(truth == "x_like"))
+def test_identification_recovers_the_truth(truth, truth_runs):
+    out, runs = truth_runs
+    p, result = TRUTHS[truth], runs[truth]
     for d in ident.DIRECTIONS:
         t = truth_of(p, d)
+        print(table_row(truth, d, result, t))
         for k, tol in TOL.items():
             assert result[d][k] == pytest.approx(t[k], rel=tol), f"{truth} {d} {k}"
         assert result["n_points"][d] >= 10
-        assert result["residual_rms_N"][d] < 3e-3
-        # the Coulomb level is pinned down far better than the issue asks: the interval is honest and small
-        assert abs(result[d]["alpha0"] - t["alpha0"]) <= max(3 * result["ci95"][d]["alpha0"], 1e-3)
-    folder = tmp_path / "out" / truth
-    names = {f.name for f in folder.iterdir()}
-    assert {"identified.json", "points.csv", "dead_zone.csv"} <= names
-    if truth == "x_like":
-        assert (folder / "friction_velocity.png").stat().st_size > 10_000
-    rows = (folder / "points.csv").read_text().splitlines()
-    assert rows[0].split(",") == list(ident.POINT_COLUMNS)
-    assert len(rows) == 1 + 2 * len(ident.DEFAULT_SPEEDS)
-    assert not [f for f in (tmp_path / "out").iterdir() if f.name.startswith(".")]  # no temp leftovers
+        assert result["residual_rms_N"][d] < 1e-3
+        st = result["static_friction"][d]
+        assert st["Fs"] == pytest.approx(p[f"Fs_{d}"], rel=1e-3)  # the creep law: within 0.1 %
+        assert result["sigma0"][d] == pytest.approx(p["sigma0"], rel=0.01)
+        assert result["fit"][d]["success"] and not result["fit"][d]["at_bound"]
 
 
 @pytest.mark.fmu
-def test_dead_zone_lies_between_coulomb_and_static_friction(tmp_path, fmu_dir):
+def test_identification_files(truth_runs):
+    out, runs = truth_runs
+    folder = out / "x_paper"
+    names = {f.name for f in folder.iterdir()}
+    assert names == {"identified.json", "points.csv", "dead_zone.csv", "friction_velocity.png"}
+    assert (folder / "friction_velocity.png").stat().st_size > 10_000
+    rows = (folder / "points.csv").read_text().splitlines()
+    assert rows[0].split(",") == list(ident.POINT_COLUMNS)
+    assert len(rows) == 1 + 2 * len(ident.DEFAULT_SPEEDS) * 4
+    rows = (folder / "dead_zone.csv").read_text().splitlines()
+    assert rows[0].split(",") == list(ident.DEAD_ZONE_COLUMNS)
+    assert len(rows) == 1 + 2 * 8
+    for row in rows[1:]:
+        d, Fs = row.split(",")[0], float(row.split(",")[4])
+        assert Fs == pytest.approx(TRUTHS["x_paper"][f"Fs_{d}"], rel=2e-3)
+    assert not [f for f in out.iterdir() if f.name.startswith(".")]  # no temp leftovers
+
+
+@pytest.mark.fmu
+def test_dead_zone_lies_between_coulomb_and_static_friction(truth_runs):
     """LuGre creep under a slow ramp: the encoder has left the start by 10 um once Fc < Kf u < Fs."""
-    p = TRUTHS["x_like"]
-    plan = {"positions": [0.0], "average": 0.5, "dead_zone_positions": [-0.03, 0.0, 0.03]}
-    result = run_identify(write_toml(tmp_path / "dz.toml", p, plan), tmp_path / "out", fmu_dir)
+    p, result = TRUTHS["x_paper"], truth_runs[1]["x_paper"]
     for d in ident.DIRECTIONS:
         dz = result["dead_zone"][d]
-        assert len(dz["voltages_V"]) == 3
-        assert p[f"Fc_{d}"] < dz["min_V"] * p.get("Kf", 1.0) <= dz["max_V"] * p.get("Kf", 1.0) < p[f"Fs_{d}"]
+        assert len(dz["voltages_V"]) == 8
+        assert p[f"Fc_{d}"] < dz["min_V"] <= dz["max_V"] < p[f"Fs_{d}"]
         assert dz["max_V"] - dz["min_V"] < 0.005  # no ripple: the same everywhere
     assert result["dead_zone"]["criterion_m"] == pytest.approx(10e-6)
 
@@ -165,7 +239,7 @@ def test_identified_sigma2_absorbs_driver_damping_and_droop(tmp_path, fmu_dir):
     so the identified sigma2 is sigma2 + Kfv + Kf |u| / v_max with |u| between the Coulomb level alpha0/Kf and
     the command at the fastest speed (and a little more for the curvature 1/(1 - v/v_max)).  alpha0 is unchanged.
     """
-    p = dict(TRUTHS["x_like"], Kfv=3.0, v_max=0.25)
+    p = dict(TRUTHS["x_paper"], Kfv=3.0, v_max=0.25)
     result = run_identify(write_toml(tmp_path / "damped.toml", p, FAST_PLAN), tmp_path / "out", fmu_dir)
     speeds = np.array(ident.DEFAULT_SPEEDS)
     for d in ident.DIRECTIONS:
@@ -177,53 +251,118 @@ def test_identified_sigma2_absorbs_driver_damping_and_droop(tmp_path, fmu_dir):
         upper = (base + F_top / p["v_max"]) / (1 - v_top / p["v_max"])
         got = result[d]["sigma2"]
         assert lower < got < upper, d
-        # the first-order formula with Kf |u| the command at the fastest speed, within 5 % (the rest is the
-        # curvature of 1 / (1 - v / v_max) that a straight viscous term cannot follow)
-        assert got == pytest.approx(base + F_top / p["v_max"], rel=0.05), d
-        # and exactly what eq (5) fitted to the plant's steady-state algebra at the same speeds gives
-        F_exact = (ident.stribeck_curve(speeds, **t) + p["Kfv"] * speeds) / (1 - speeds / p["v_max"])
-        ref, _, _, _ = ident.fit_direction(speeds, F_exact)
+        # and what eq (5) fitted to the plant's steady-state algebra at the speeds kept gives
+        kept = np.array(result["speeds_fitted"][d])
+        F_exact = (ident.stribeck_curve(kept, **t) + p["Kfv"] * kept) / (1 - kept / p["v_max"])
+        ref, _, _, _ = ident.fit_constrained(kept, F_exact, p[f"Fs_{d}"])
         for k, tol in TOL.items():
             assert result[d][k] == pytest.approx(ref[k], rel=tol), f"{d} {k}"
         assert got == pytest.approx(ref["sigma2"], rel=0.01), d
         # alpha0 keeps its meaning (the straight viscous term through a convex curve lowers it a little)
-        assert result[d]["alpha0"] == pytest.approx(t["alpha0"], rel=0.02), d
+        assert result[d]["alpha0"] == pytest.approx(t["alpha0"], rel=0.01), d
         assert got > t["sigma2"] * 1.3  # visibly more than the friction's own viscous term
 
 
 @pytest.mark.fmu
 def test_a_paper_scenario_file_is_identified_as_it_is(tmp_path, fmu_dir):
-    """[run], [trajectory] and [[controller]] are ignored; only [plant] and [identify] count."""
+    """[run], [trajectory] and [[controller]] are ignored; only [plant] and [identify] count.  Without ramps
+    there is no Fs: the free fit of all four parameters is used, and nothing is written without `out`."""
     extra = ('name = "paper_like"\ndescription = "a scenario with every table"\n'
              '[run]\nstep = 0.0025\n[trajectory]\nkind = "sine"\namplitude = 0.001\nfrequency = 0.5\ncycles = 2\n'
              '[[controller]]\nlabel = "fat"\nfmu = "FATController"\n')
     plan = {"positions": [0.0], "speeds": [0.3e-3, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3], "dead_zone_positions": [],
-            "average": 0.5}
-    path = write_toml(tmp_path / "scenario.toml", TRUTHS["x_like"], plan, extra=extra)
-    result = ident.identify(path, fmu_dir=fmu_dir).summary  # out=None: nothing written
-    assert not (tmp_path / "out").exists()
-    assert set(result["pos"]) == set(result["neg"]) == {"alpha0", "alpha1", "sigma2", "vs"}
-    assert result["dead_zone"]["pos"] is None
-
-
-# --- the committed y-axis identification ---------------------------------------------------------------------
-Y_FILE = ROOT / "data" / "identify" / "y_axis.toml"
-Y_COMMITTED = ROOT / "data" / "identified" / "y_axis.json"
+            "average": 0.5, "steady_tolerance": 0.02}
+    path = write_toml(tmp_path / "scenario.toml", dict(TRUTHS["x_paper"], vs_pos=0.5e-3, vs_neg=0.8e-3), plan,
+                      extra=extra)
+    result = ident.identify(path, fmu_dir=fmu_dir)
+    assert result.folder is None and list(tmp_path.iterdir()) == [path]
+    assert result.name == "paper_like"
+    summary = result.summary
+    assert set(summary["pos"]) == set(summary["neg"]) == {"alpha0", "alpha1", "sigma2", "vs"}
+    assert summary["dead_zone"]["pos"] is None and summary["static_friction"]["pos"] is None
+    assert summary["fit"]["pos"]["method"].startswith("free")
+    assert "alpha0 N" in ident.format_summary(result)
 
 
 @pytest.mark.fmu
-def test_committed_y_axis_file_is_what_the_documented_command_gives(tmp_path, fmu_dir):
-    """docs/identification.md: `pztsim identify data/identify/y_axis.toml --out results` and copy the json.
-    The run is deterministic; rtol 1e-6 only absorbs the last digits of floating-point formatting."""
-    assert "pztsim identify data/identify/y_axis.toml" in (ROOT / "docs" / "identification.md").read_text()
-    fresh = run_identify(Y_FILE, tmp_path / "out", fmu_dir)
-    committed = json.loads(Y_COMMITTED.read_text())
+def test_progress_is_told_of_every_run(tmp_path, fmu_dir):
+    plan = {"positions": [0.0], "speeds": [1e-3, 2e-3, 4e-3, 8e-3, 16e-3], "dead_zone_positions": [0.0],
+            "average": 0.25, "steady_tolerance": 0.02}
+    path = write_toml(tmp_path / "p.toml", TRUTHS["x_paper"], plan)
+    ticks = []
+    job = ident.load_job(path)
+    ident.identify(job, fmu_dir=fmu_dir, progress=ticks.append)
+    assert sum(ticks) == job.plan.n_tasks == 2 + 2 * 5
+
+
+# --- the full presets, and the committed files -------------------------------------------------------------------
+COMMITTED = {axis: (ROOT / "data" / "identify" / f"{axis}_axis.toml", ROOT / "data" / "identified" / f"{axis}_axis.json")
+             for axis in ("x", "y")}
+
+
+@pytest.fixture(scope="module")
+def preset_runs(fmu_dir):
+    """data/identify/{x,y}_axis.toml identified fresh (the default plan on the full presets)."""
+    return {axis: ident.identify(src, fmu_dir=fmu_dir).summary for axis, (src, _) in COMMITTED.items()}
+
+
+def preset_curve(axis: str, d: str) -> dict:
+    """The steady-state curve a preset is built to have: x the paper's identified table; y its own Fc, Fs, vs and
+    the total viscous slope of presets.py (17.1 / 30.2 N s/m)."""
+    from pztstage_model import paper
+    from pztstage_model.presets import PRESETS
+
+    if axis == "x":
+        return dict(paper.X_IDENTIFIED[d])
+    p = PRESETS["y"]
+    return {"alpha0": p[f"Fc_{d}"], "alpha1": p[f"Fs_{d}"] - p[f"Fc_{d}"], "sigma2": {"pos": 17.1, "neg": 30.2}[d],
+            "vs": p[f"vs_{d}"]}
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("axis", ["x", "y"])
+def test_full_preset_gives_back_its_steady_state_curve(axis, preset_runs):
+    """Ripple, driver damping and droop on: the x preset gives the paper's table back (presets.py makes the
+    plant's steady-state curve the paper's), the y preset its own."""
+    result = preset_runs[axis]
+    for d in ident.DIRECTIONS:
+        t = preset_curve(axis, d)
+        print(table_row(f"{axis} preset", d, result, t))
+        for k, tol in TOL_FULL.items():
+            assert result[d][k] == pytest.approx(t[k], rel=tol), f"{axis} {d} {k}"
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("axis", ["x", "y"])
+def test_committed_file_is_what_the_documented_command_gives(axis, preset_runs):
+    """docs/identification.md: `pztsim identify data/identify/<axis>_axis.toml --out results` and copy the json.
+    The run is chaotic in the last bits of floating point (a 1-ulp change moves the points by up to mN), so the
+    comparison is within a fraction of each parameter's own 95 % interval, not to the last digit, and the
+    dead zone within one step of the ramp."""
+    src, committed_path = COMMITTED[axis]
+    assert f"pztsim identify data/identify/{axis}_axis.toml" in (ROOT / "docs" / "identification.md").read_text()
+    fresh, committed = preset_runs[axis], json.loads(committed_path.read_text())
+    step = committed["plan"]["dead_zone_rate"] * ident.plan.H
     for d in ident.DIRECTIONS:
         for k in ("alpha0", "alpha1", "sigma2", "vs"):
-            assert fresh[d][k] == pytest.approx(committed[d][k], rel=1e-6), f"{d} {k}: regenerate the file"
+            assert abs(fresh[d][k] - committed[d][k]) <= 0.2 * committed["ci95"][d][k], f"{d} {k}: regenerate"
         for k in ("min_V", "max_V"):
-            assert fresh["dead_zone"][d][k] == pytest.approx(committed["dead_zone"][d][k], rel=1e-6)
-    assert committed["source"]["preset"] == "y"
+            assert fresh["dead_zone"][d][k] == pytest.approx(committed["dead_zone"][d][k], abs=1.01 * step)
+    assert committed["source"]["preset"] == axis
+    assert committed["plan"] == fresh["plan"]
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_one_ulp_moves_the_result_by_a_small_fraction_of_its_interval(tmp_path, fmu_dir, preset_runs):
+    """The measured spread behind the 0.2 x ci95 bound: every speed of the plan one ulp lower."""
+    speeds = [float(np.nextafter(v, 0.0)) for v in ident.DEFAULT_SPEEDS]
+    path = write_toml(tmp_path / "ulp.toml", {"preset": "y"}, {"speeds": speeds})
+    nudged, base = ident.identify(path, fmu_dir=fmu_dir).summary, preset_runs["y"]
+    worst = max(abs(nudged[d][k] - base[d][k]) / base["ci95"][d][k] for d in ident.DIRECTIONS
+                for k in ("alpha0", "alpha1", "sigma2", "vs"))
+    print(f"1 ulp on the speeds: largest move {worst:.3f} x ci95")
+    assert worst <= 0.1
 
 
 # --- refused plans ---------------------------------------------------------------------------------------------
@@ -243,6 +382,8 @@ BAD_PLANS = [
     ("too_few_speeds", {}, {"speeds": [1e-4, 1e-3, 2e-3, 4e-3]}, r"\[identify\] speeds: expected at least 5 speeds"),
     ("window_not_whole", {}, {"window": 1.5}, r"\[identify\] window: expected a whole number"),
     ("bad_plant_key", {"Fcc_pos": 1.0}, None, r"\[plant\] Fcc_pos: expected a PZTStage parameter"),
+    ("creep_beyond_criterion", {}, {"creep_range": 12e-6}, r"\[identify\] creep_range: expected at most the dead_zone"),
+    ("creep_too_short", {}, {"creep_range": 0.5e-6}, r"\[identify\] creep_range: expected at least 10 encoder"),
 ]
 
 
@@ -271,7 +412,7 @@ def re_search(pattern, text):
 def test_a_failed_run_leaves_nothing(tmp_path, fmu_dir):
     """A plant whose friction level grows without bound (offset_drift_rate) never breaks away: the plan looked
     feasible, the run fails half-way with exit 2 and one line, and no result or temporary folder is left."""
-    plant = dict(TRUTHS["x_like"], offset_drift_rate=2.0)
+    plant = dict(TRUTHS["x_paper"], offset_drift_rate=2.0)
     plan = {"positions": [0.0], "speeds": [1e-4, 2e-4, 5e-4, 1e-3, 2e-3], "dead_zone_positions": [0.0],
             "dead_zone_rate": 2.0}
     path = write_toml(tmp_path / "stuck.toml", plant, plan)

@@ -104,27 +104,34 @@ def test_plant_truth_differs_from_the_controllers_model_like_the_rig():
             # the bristle dynamics are never the plant's (not identifiable from steady-state runs)
             for name in ("sigma0", "sigma1"):
                 assert model[name] != pytest.approx(plant[name], rel=0.05), (stem, c["label"], name)
-            # y: the identified model (x: the paper's identified table, which the x preset's friction is)
-            if doc["plant"].get("preset") == "y":
-                for name in ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg", "sigma2_pos", "sigma2_neg"):
-                    assert model[name] != pytest.approx(plant[name], rel=1e-3), (stem, c["label"], name)
+            # the identified model, never the plant's own numbers: sigma2 holds the driver's damping and droop
+            # too; Fc and Fs come out of the identification close to the truth (within 1 % and 0.1 %) but are
+            # not copied from it
+            for name in ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg"):
+                assert model[name] != pytest.approx(plant[name], rel=1e-9), (stem, c["label"], name)
+            for name in ("sigma2_pos", "sigma2_neg"):
+                assert model[name] != pytest.approx(plant[name], rel=0.1), (stem, c["label"], name)
 
 
-def test_y_controllers_use_the_identified_model():
-    """The y scenarios' friction model is `pztsim identify data/identify/y_axis.toml` (committed file)."""
-    ident = json.loads((SCENARIOS[0].parents[1] / "data" / "identified" / "y_axis.json").read_text())
-    expected = {}
-    for d in ("pos", "neg"):
-        p = ident[d]
-        expected.update({f"Fc_{d}": p["alpha0"], f"Fs_{d}": p["alpha0"] + p["alpha1"], f"vs_{d}": p["vs"],
-                         f"sigma2_{d}": p["sigma2"]})
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_controllers_use_the_identified_model_of_their_axis(path):
+    """Every project controller of every scenario file (those added later too) gets its friction model from
+    `pztsim identify data/identify/<preset>_axis.toml` (the committed data/identified/<preset>_axis.json),
+    explicitly, so that no scenario hands a controller the plant's truth or an FMU default."""
+    from pztsim.identification import FRICTION_PARAMETERS, controller_model
+
+    doc = tomllib.loads(path.read_text())
+    preset = doc["plant"].get("preset", "x")
+    ident = json.loads((path.parents[1] / "data" / "identified" / f"{preset}_axis.json").read_text())
+    assert ident["source"]["preset"] == preset
+    expected = controller_model(ident)
     checked = 0
-    for stem, doc in _docs().items():
-        if doc["plant"].get("preset") != "y":
+    for c in doc["controller"]:
+        if c["fmu"] not in ("PIDController", "FATController"):
             continue
-        for c in doc["controller"]:
-            params = c["parameters"]
-            for name, value in expected.items():
-                assert params[name] == pytest.approx(value, rel=1e-5), (stem, c["label"], name)
-                checked += 1
-    assert checked == 5 * 8
+        params = c.get("parameters", {})
+        for name in FRICTION_PARAMETERS:
+            assert name in params, (path.stem, c["label"], name)
+            assert params[name] == pytest.approx(expected[name], rel=1e-5), (path.stem, c["label"], name)
+            checked += 1
+    assert checked > 0

@@ -86,6 +86,15 @@ def fit_direction(v, F):
             math.sqrt(ssr / n), {"success": bool(res.success), "message": res.message, "at_bound": at_bound})
 
 
+def steady_speeds(points, direction: str) -> list:
+    """The asked-for speeds of one direction that are steady at every sweep position (the ones fitted)."""
+    by_speed = {}
+    for p in points:
+        if p.direction == direction:
+            by_speed.setdefault(p.speed_ref, []).append(p.steady)
+    return sorted(k for k, flags in by_speed.items() if all(flags))
+
+
 def speed_means(points, direction: str):
     """(speeds, forces) of one direction: for each asked-for speed that is steady at every sweep position, the
     mean over the positions (the friction level may vary along the travel; the mean over all of them is what
@@ -94,7 +103,7 @@ def speed_means(points, direction: str):
     for p in points:
         if p.direction == direction:
             by_speed.setdefault(p.speed_ref, []).append(p)
-    keys = sorted(k for k, pts in by_speed.items() if all(p.steady for p in pts))
+    keys = steady_speeds(points, direction)
     return (np.array([np.mean([p.speed for p in by_speed[k]]) for k in keys]),
             np.array([np.mean([p.force for p in by_speed[k]]) for k in keys]))
 

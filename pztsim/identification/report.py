@@ -15,7 +15,7 @@ import numpy as np
 
 from ..atomic import atomic_folder
 from ..units import MM
-from .fit import fit_constrained, fit_direction, speed_means, static_friction, stribeck_curve
+from .fit import fit_constrained, fit_direction, speed_means, static_friction, steady_speeds, stribeck_curve
 from .plan import DIRECTIONS, H, SIGN, Job
 
 POINT_COLUMNS = ("direction", "speed_ref_m_per_s", "speed_m_per_s", "force_N", "force_std_N", "spread", "steady",
@@ -29,8 +29,8 @@ def summarize(job: Job, exp, creeps, wall_s: float) -> dict:
 
     ``creeps``: the creep-law fit of each of ``exp.break_aways`` (same order)."""
     out = {}
-    extra = {"ci95": {}, "residual_rms_N": {}, "n_points": {}, "n_unsteady": {}, "n_runs": {}, "fit": {},
-             "static_friction": {}}
+    extra = {"ci95": {}, "residual_rms_N": {}, "n_points": {}, "speeds_fitted": {}, "n_unsteady": {}, "n_runs": {},
+             "fit": {}, "static_friction": {}}
     for d in DIRECTIONS:
         v, F = speed_means(exp.points, d)
         mine = [c for b, c in zip(exp.break_aways, creeps) if b.direction == d]
@@ -47,6 +47,7 @@ def summarize(job: Job, exp, creeps, wall_s: float) -> dict:
         extra["ci95"][d] = ci
         extra["residual_rms_N"][d] = rms
         extra["n_points"][d] = len(v)
+        extra["speeds_fitted"][d] = steady_speeds(exp.points, d)
         extra["n_unsteady"][d] = sum(1 for p in exp.points if p.direction == d and not p.steady)
         extra["n_runs"][d] = sum(1 for p in exp.points if p.direction == d)
         extra["fit"][d] = status
