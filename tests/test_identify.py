@@ -354,15 +354,19 @@ def test_committed_file_is_what_the_documented_command_gives(axis, preset_runs):
 
 @pytest.mark.fmu
 @pytest.mark.slow
-def test_one_ulp_moves_the_result_by_a_small_fraction_of_its_interval(tmp_path, fmu_dir, preset_runs):
-    """The measured spread behind the 0.2 x ci95 bound: every speed of the plan one ulp lower."""
-    speeds = [float(np.nextafter(v, 0.0)) for v in ident.DEFAULT_SPEEDS]
-    path = write_toml(tmp_path / "ulp.toml", {"preset": "y"}, {"speeds": speeds})
-    nudged, base = ident.identify(path, fmu_dir=fmu_dir).summary, preset_runs["y"]
+@pytest.mark.parametrize("axis,towards", [("x", math.inf), ("y", 0.0)], ids=["x-up", "y-down"])
+def test_one_ulp_moves_the_result_by_a_small_fraction_of_its_interval(axis, towards, tmp_path, fmu_dir, preset_runs):
+    """The measured spread behind the 0.2 x ci95 bound: every speed of the plan one ulp up (x) or down (y)."""
+    speeds = [float(np.nextafter(v, towards)) for v in ident.DEFAULT_SPEEDS]
+    path = write_toml(tmp_path / "ulp.toml", {"preset": axis}, {"speeds": speeds})
+    nudged, base = ident.identify(path, fmu_dir=fmu_dir).summary, preset_runs[axis]
+    assert nudged["plan"]["speeds"] != base["plan"]["speeds"]
     worst = max(abs(nudged[d][k] - base[d][k]) / base["ci95"][d][k] for d in ident.DIRECTIONS
                 for k in ("alpha0", "alpha1", "sigma2", "vs"))
-    print(f"1 ulp on the speeds: largest move {worst:.3f} x ci95")
+    print(f"{axis}: 1 ulp on the speeds: largest move {worst:.3f} x ci95")
     assert worst <= 0.1
+    for d in ident.DIRECTIONS:
+        assert nudged["dead_zone"][d]["voltages_V"] == base["dead_zone"][d]["voltages_V"]
 
 
 # --- refused plans ---------------------------------------------------------------------------------------------

@@ -71,7 +71,7 @@ _x = paper.X_IDENTIFIED
 #    gives the paper's sigma2 (first order: paper's sigma2 - Kfv - Fc/v_max = 4.35 / 12.47; the droop's
 #    slope Kf u/v_max grows with the command along the curve).  So identifying this plant gives back the
 #    paper's table (tests/test_identify.py), and past the dead zone the incremental slope
-#    Kf (1 - v/v_max) / (sigma2 + Kfv + Kf u/v_max) is 9.2 / 5.3 mm/s per 0.1 V, 7.3 on average: the
+#    Kf (1 - v/v_max) / (sigma2 + Kfv + Kf u/v_max) is 8.7 / 5.1 mm/s per 0.1 V, 6.9 on average: the
 #    paper's "each 0.1 V extra control voltage will cause about 7 mm/s" (tests/test_plant_rig.py), as its own
 #    table gives it (1/sigma2 = 9.3 / 5.3).  The loop damping the controllers see from the plant,
 #    sigma2 + Kfv + droop, is the paper's sigma2.
@@ -115,7 +115,7 @@ X_PRESET = {
 #  - sigma2 = 4.66 / 17.56 N s/m, read like x: the paper's "about 4.6 mm/s" per 0.1 V is the incremental
 #    slope, and the total steady-state viscous slope (sigma2 + Kfv + droop, what an identification sees)
 #    is x's identified pair 10.8 / 19 N s/m scaled by 7.3 / 4.6 (x's slope over y's): 17.1 / 30.2 N s/m,
-#    0.1 V / 17.1 = 5.8 and 0.1 V / 30.2 = 3.3 mm/s, 4.6 on average, with x's asymmetry between the
+#    0.1 V / 17.1 = 5.8 and 0.1 V / 30.2 = 3.3 mm/s, 4.6 on average (measured 5.6 / 3.3, 4.5), with x's asymmetry between the
 #    directions (the only friction table the paper prints).  The plant's own sigma2 is that total less Kfv
 #    and the droop, fitted as for x (first order 5.9 / 19.8).  (A symmetric-ish 20 / 24 N s/m meets the
 #    slope as well but left the y sine's FAT 1.0 um from rest at the end: docs/plant.md.)
