@@ -29,8 +29,8 @@ def _progress_bar(enabled: bool):
         return None
     from tqdm import tqdm
 
-    return lambda desc, total: tqdm(total=total, desc=desc, unit="step", leave=False, disable=None,
-                                    mininterval=0.5, file=sys.stderr)
+    return lambda desc, total, unit="step": tqdm(total=total, desc=desc, unit=unit, leave=False, disable=None,
+                                                 mininterval=0.5, file=sys.stderr)
 
 
 # --- the subcommands ---------------------------------------------------------------------------------------
@@ -76,10 +76,17 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_identify(args) -> int:
-    from .identification import format_summary, identify
+    from .identification import format_summary, identify, load_job
 
-    result = identify(Path(args.scenario), fmu_dir=Path(args.fmu_dir), out=Path(args.out),
-                      plots=not args.no_plots, progress=_progress_bar(not args.no_progress))
+    job = load_job(Path(args.scenario))
+    make_bar = _progress_bar(not args.no_progress)
+    bar = make_bar(desc=f"identify {job.name}", total=job.plan.n_tasks) if make_bar else None
+    try:
+        result = identify(job, fmu_dir=Path(args.fmu_dir), out=Path(args.out), plots=not args.no_plots,
+                          progress=bar.update if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
     print(format_summary(result))
     print(f"results: {result.folder}")
     return 0
@@ -199,9 +206,9 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=_positive_int, default=4000, help="communication steps per measurement")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR")
 
-    p = _add(sub, "identify", _cmd_identify, "Identify the LuGre friction of a plant from constant-velocity runs "
-                                              "(Section III): eq (5) per direction, dead zone, static friction.")
-    p.add_argument("scenario", help="a TOML file with [plant] (and optionally [identify])")
+    p = _add(sub, "identify", _cmd_identify, "Identify the LuGre friction (eq 5; Fs from the break-away creep) and "
+                                              "the dead zone of the plant in SCENARIO's [plant] (Section III).")
+    p.add_argument("scenario", metavar="SCENARIO", help="TOML file with [plant] and an optional [identify]")
     p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -7,7 +7,7 @@
     [trajectory]  kind = "cubic": waypoints, speed, dwell | kind = "sine": amplitude, frequency, cycles,
                   offset, dwell
     [[controller]] label, fmu, [controller.parameters]
-    [identify]    read by `pztsim identify` only (pztsim/identify.py validates it)
+    [identify]    read by `pztsim identify` only (pztsim/identification/plan.py validates it)
 
 Everything is SI.  Every problem raises ScenarioError with one line: the file, the key, what was
 expected and what was found.  Unknown keys are errors.  FMU parameter names of controllers are checked

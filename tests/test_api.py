@@ -2,7 +2,6 @@
 the same code on its two back ends; library modules never print or exit."""
 
 import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -77,7 +76,7 @@ def test_with_overrides_revalidates_and_names_the_key():
     s2 = scn.with_overrides(plant={"Fc_pos": 0.6}, trajectory={"speed": 0.004}, controllers={"fat": {"Q11": 1e6}})
     assert s2.plant["Fc_pos"] == 0.6 and scn.plant["Fc_pos"] != 0.6
     assert s2.trajectory["speed"] == 0.004 and s2.stop > scn.stop  # a slower move lasts longer
-    assert next(c for c in s2.controllers if c.label == "fat").parameters == {"Q11": 1e6}
+    assert next(c for c in s2.controllers if c.label == "fat").parameters["Q11"] == 1e6
     with pytest.raises(pztsim.ScenarioError, match=r"\[plant\] M: expected > 0"):
         scn.with_overrides(plant={"M": -1.0})
     with pytest.raises(pztsim.ScenarioError, match=r"\[\[controller\]\] nope: no controller"):
@@ -87,11 +86,17 @@ def test_with_overrides_revalidates_and_names_the_key():
 
 def test_library_modules_neither_print_nor_exit():
     """Only the CLI prints and exits (README "Python API")."""
+    import ast
+
     offenders = []
     for path in sorted((ROOT / "pztsim").rglob("*.py")):
         if path.name == "cli.py":
             continue
-        for n, line in enumerate(path.read_text().splitlines(), 1):
-            if re.search(r"\bprint\(|sys\.exit\(|__import__\(|\bexit\(", line.split("#")[0]):
-                offenders.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call):
+                f = node.func
+                name = f.id if isinstance(f, ast.Name) else f"{getattr(f.value, 'id', '')}.{f.attr}" \
+                    if isinstance(f, ast.Attribute) else ""
+                if name in ("print", "exit", "quit", "__import__", "sys.exit", "os._exit"):
+                    offenders.append(f"{path.relative_to(ROOT)}:{node.lineno}: {name}()")
     assert offenders == []

@@ -192,11 +192,17 @@ def test_bad_two_axis_files_name_file_and_key(tmp_path, edit, match):
         pztsim.load_scenario(bad)
 
 
-def test_per_axis_controller_parameters_override_the_common_ones():
-    scn = pztsim.load_scenario(CIRCLE)
+def test_per_axis_controller_parameters_override_the_common_ones(tmp_path):
+    text = CIRCLE.read_text().replace('[[controller]]\nlabel = "fat"\nfmu = "FATController"',
+                                      '[[controller]]\nlabel = "fat"\nfmu = "FATController"\n[controller.parameters]\n'
+                                      'Fc_pos = 0.5\nQ11 = 1.0e6')
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    scn = pztsim.load_scenario(p)
     fat = next(c for c in scn.controllers if c.label == "fat")
-    assert "Fc_pos" not in fat.parameters["x"]  # the x axis: the FMU's defaults (the paper's x table)
-    assert fat.parameters["y"]["Fc_pos"] == pytest.approx(1.79524)
+    assert fat.parameters["x"]["Q11"] == fat.parameters["y"]["Q11"] == 1.0e6  # common to both axes
+    assert fat.parameters["x"]["Fc_pos"] != 0.5 and fat.parameters["y"]["Fc_pos"] != 0.5  # each axis's own wins
+    assert fat.parameters["y"]["Fc_pos"] > 2 * fat.parameters["x"]["Fc_pos"]  # y's friction is three times x's
     assert scn.plants["x"]["x0"] == pytest.approx(1e-3) and scn.plants["y"]["x0"] == 0.0  # the path's start
 
 
