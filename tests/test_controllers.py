@@ -109,7 +109,10 @@ def run_scenario(name, controller):
     (1.0, 1.0, 0.5, (3.0, -1.0, 1.0)),
 ])
 def test_lyapunov_solution(m, k0, k1, Q):
-    P = lyapunov_P(m, k0, k1, *Q)
+    """The closed form (no scipy in the FMUs) against the equation and against scipy's solver."""
+    from scipy.linalg import solve_continuous_lyapunov
+
+    P = np.array(lyapunov_P(m, k0, k1, *Q))
     A = np.array([[0.0, 1.0], [-k0 / m, -k1 / m]])
     Qm = np.array([[Q[0], Q[1]], [Q[1], Q[2]]])
     residual = A.T @ P + P @ A + Qm
@@ -121,6 +124,9 @@ def test_lyapunov_solution(m, k0, k1, Q):
     a0, a1 = k0 / m, k1 / m
     assert P[0, 1] == pytest.approx(Q[0] / (2 * a0), rel=1e-12)
     assert P[1, 1] == pytest.approx((Q[0] / a0 + Q[2]) / (2 * a1), rel=1e-12)
+    # scipy solves a X + X a^H = q: with a = A' that is A'P + PA = -Q
+    Ps = solve_continuous_lyapunov(A.T, -Qm)
+    assert np.allclose(P, Ps, rtol=1e-9, atol=1e-12 * np.abs(Ps).max())  # scipy is the less exact of the two
 
 
 def test_perfect_model_error_dynamics_match_the_analytic_solution():
@@ -144,7 +150,7 @@ def _learning_run(Qf_inv, sigma_f, seconds=30.0):
     N, T = T_basis: f is in the span of the basis.  Returns (max |e| over the last period, law)."""
     T = 2.0
     f = lambda t: 0.05 + 0.03 * math.sin(2 * math.pi * t / T)  # noqa: E731
-    law = FATLaw(friction_model=0, Qf_inv=Qf_inv, sigma_f=sigma_f, T_basis=T, Q11=1e7)
+    law = FATLaw(friction_model=0, Qf_inv=Qf_inv, sigma_f=sigma_f, T_basis=T, Q11=1e7, basis=0)
     h = paper.SAMPLE_TIME
     t, e = mass_loop(law, h, int(seconds / h), f, c=16.0)
     return float(np.abs(e[t >= seconds - T]).max()), law

@@ -6,6 +6,7 @@ keyword arguments.  Every value is SI.  ``rule`` says what ``reset()`` accepts:
 
     "finite"    any finite number          "positive"  > 0          "nonneg"  >= 0
     "model"     Integer 0, 1 or 2 (friction_model)        "velocity"  Integer 0 or 1 (friction_velocity)
+    "basis"     Integer 0 or 1 (the FAT's basis)
 """
 
 import math
@@ -38,6 +39,11 @@ def validate(table, p, owner):
                 raise ControllerParameterError(
                     f"{owner}: parameter {name}: expected 0 (none), 1 (LuGre) or 2 (Karnopp-modified LuGre), "
                     f"got {value!r}")
+            continue
+        if spec.rule == "basis":
+            if value not in (0, 1) or isinstance(value, bool):
+                raise ControllerParameterError(
+                    f"{owner}: parameter {name}: expected 0 (paper) or 1 (directional), got {value!r}")
             continue
         if spec.rule == "velocity":
             if value not in (0, 1) or isinstance(value, bool):

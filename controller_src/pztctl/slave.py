@@ -33,7 +33,7 @@ DIAGNOSTICS = {
     "F_hat": ("N", "Friction estimate in use (LuGre or eq (8))"),
     "f_hat": ("N", "Learned model error W'Z(t) (FAT)"),
 }
-INTEGER_RULES = ("model", "velocity")
+INTEGER_RULES = ("model", "velocity", "basis")
 
 
 class ControllerSlave(Fmi2Slave):
