@@ -2,7 +2,10 @@
 
 Variables, timing and error handling: pztctl/slave.py; the control law: pztctl/fat.py;
 docs/controllers.md.  u, e and F_hat answer the inputs at the same communication point (direct
-feedthrough); f_hat = W'Z(t) depends on the states and the time only.
+feedthrough); f_hat = W'Z depends on the states, the time and, for the directional basis (basis = 1,
+the default), on v_ref: Z contains the direction d(t) of the planned motion, which follows sgn(v_ref) at
+the same communication point once |v_ref| > v_dir (basis = 0, the paper's time-only law, has no such
+dependency, but the declaration is per FMU, so it is declared).
 """
 
 import sys
@@ -19,7 +22,7 @@ OUTPUT_DEPENDENCIES = {
     "u": ["x_meas", "x_ref", "v_ref", "a_ref"],
     "e": ["x_meas", "x_ref"],
     "F_hat": ["x_meas", "x_ref", "v_ref"],
-    "f_hat": [],
+    "f_hat": ["v_ref"],
 }
 
 

@@ -7,9 +7,10 @@ Error dynamics:   e'' + (k1/m) e' + (k0/m) e = (f_hat - f)/m,  i.e.  E' = A E + 
 Approximation:    f_hat = W' Z,  Z a known function of the time and of the reference (``basis``):
     basis 0 "paper":       Z = F(t) = [1, sin(w t), cos(w t), ..., sin(8 w t), cos(8 w t)]  (17 terms),
                            w = 2 pi / T_basis, t counted from reset(t0): Table 1's law as published
-    basis 1 "directional": Z = [F(t), d(t) F(t)]  (34 terms), d(t) = the direction of the planned motion:
+    basis 1 "directional": Z = [F(t), c_d d(t)]  (18 terms), d(t) = the direction of the planned motion:
                            sgn(v_ref) once |v_ref| > v_dir, held through dwells and reversals until the
-                           reference moves the other way faster than v_dir (0 before the first move)
+                           reference moves the other way faster than v_dir (0 before the first move);
+                           the default (Q11 = 1.5e6, T_basis = 1000 s, c_d = 3, v_dir = 0.2 mm/s)
 Update law (14):  W' = -Qf_inv Z b'P E - sigma_f W,    A'P + PA = -Q  (closed form, ``lyapunov_P``)
 
 The minus sign in the update is the paper's (14) with E = x - x_d (its Table 1 writes -K'E in the control
@@ -36,7 +37,7 @@ N_BASIS = paper.FAT_TABLE1["n_basis"]  # 17 = 1 + 2 * 8: the time basis F(t)
 N_HARMONICS = (N_BASIS - 1) // 2
 PAPER_BASIS, DIRECTIONAL_BASIS = 0, 1
 BASIS_NAMES = {PAPER_BASIS: "paper", DIRECTIONAL_BASIS: "directional"}
-BASIS_SIZE = {PAPER_BASIS: N_BASIS, DIRECTIONAL_BASIS: 2 * N_BASIS}
+BASIS_SIZE = {PAPER_BASIS: N_BASIS, DIRECTIONAL_BASIS: N_BASIS + 1}
 _T1 = paper.FAT_TABLE1
 
 # The paper's law exactly as Table 1 and the old defaults had it: FATLaw(**PAPER_PRESET)
@@ -49,15 +50,17 @@ FAT_PARAMS = {
     "Qf_inv": Param(_T1["Qf_inv"], "1", "Adaptation gain Qf^-1 (times the identity)", "nonneg"),
     "sigma_f": Param(_T1["sigma_f"], "1/s", "sigma-modification rate of the weights", "nonneg"),
     # Q: the Lyapunov weight, not given by the paper (docs/controllers.md); V = E'PE in N.V
-    "Q11": Param(2.0e6, "V.kg/(m.s3)", "Lyapunov weight Q[0,0] (on e^2)", "positive"),
+    "Q11": Param(1.5e6, "V.kg/(m.s3)", "Lyapunov weight Q[0,0] (on e^2)", "positive"),
     "Q12": Param(0.0, "V.kg/(m.s2)", "Lyapunov weight Q[0,1] = Q[1,0]", "finite"),
     "Q22": Param(0.0, "V.kg/(m.s)", "Lyapunov weight Q[1,1] (on de^2)", "nonneg"),
-    "T_basis": Param(100.0, "s", "Period T of the Fourier basis (w = 2 pi / T)", "positive"),
-    "basis": Param(DIRECTIONAL_BASIS, "", "Basis Z of f_hat = W'Z: 0 paper (Fourier in t, 17 terms), "
-                   "1 directional (Fourier in t and d(t) times it, 34 terms)", "basis"),
-    "v_dir": Param(2.0 * paper.ENCODER_RESOLUTION * paper.SAMPLE_RATE, "m/s",
+    "T_basis": Param(1000.0, "s", "Period T of the Fourier basis (w = 2 pi / T)", "positive"),
+    "basis": Param(DIRECTIONAL_BASIS, "", "Basis Z of f_hat = W'Z: 0 paper (Fourier series in t, 17 terms), "
+                   "1 directional (the same and the direction term c_d d(t), 18 terms)", "basis"),
+    "v_dir": Param(2.0e-4, "m/s",
                    "Reference speed above which the direction d(t) of the directional basis follows sgn(v_ref)",
                    "nonneg"),
+    "c_d": Param(3.0, "1", "Amplitude c_d of the direction term c_d d(t) of the directional basis", "positive"),
+
     "friction_model": Param(KARNOPP_MODEL, "", "Friction estimate F_hat: 0 none, 1 LuGre, 2 Karnopp-modified LuGre",
                             "model"),
     "friction_velocity": Param(V_REFERENCE, "", "Velocity driving the friction estimate: 0 v_hat, 1 reference-led",
@@ -105,10 +108,11 @@ def direction(v_ref, d_prev, v_dir):
     return d_prev
 
 
-def directional_basis(t, w, d):
-    """Z = [F(t), d F(t)] (34 terms), F = fourier_basis."""
-    F = fourier_basis(t, w)
-    return F + [d * z for z in F]
+def directional_basis(t, w, d, c_d):
+    """Z = [F(t), c_d d] (18 terms), F = fourier_basis(t, w), d the direction of the planned motion."""
+    Z = fourier_basis(t, w)
+    Z.append(c_d * d)
+    return Z
 
 
 class FATLaw(SampledLaw):
@@ -132,6 +136,7 @@ class FATLaw(SampledLaw):
         self._w = 2.0 * math.pi / float(p["T_basis"])
         self._basis = int(p["basis"])
         self._v_dir = float(p["v_dir"])
+        self._c_d = float(p["c_d"])
         self._n = BASIS_SIZE[self._basis]
         self.W = [0.0] * self._n
         self.d = 0.0  # committed direction of the planned motion (directional basis)
@@ -147,7 +152,7 @@ class FATLaw(SampledLaw):
     def _basis_at(self, t, d):
         if self._basis == PAPER_BASIS:
             return fourier_basis(t - self.t0, self._w)
-        return directional_basis(t - self.t0, self._w, d)
+        return directional_basis(t - self.t0, self._w, d, self._c_d)
 
     def _feedback(self, t, e, de, a_ref):
         self._d_k = direction(self._v_ref, self.d, self._v_dir) if self._basis != PAPER_BASIS else self.d
