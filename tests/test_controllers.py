@@ -14,7 +14,7 @@ from scipy.signal import cont2discrete
 
 from pztctl import paper
 from pztctl.base import ControllerParameterError
-from pztctl.fat import N_BASIS, FATLaw, fourier_basis, lyapunov_P
+from pztctl.fat import N_BASIS, PAPER_PRESET, FATLaw, direction, directional_basis, fourier_basis, lyapunov_P
 from pztctl.observer import LUGRE, SATURATED, STICK, LuGreObserver, karnopp
 from pztctl.pid import PIDLaw
 from pztctl.trajectory import CubicTrajectory, SineTrajectory
@@ -187,6 +187,162 @@ def test_fourier_basis():
         assert np.allclose(Z, ref, rtol=0.0, atol=1e-12)
 
 
+# --- the directional basis (basis = 1) and the paper's preset (basis = 0) -----------------------------------
+def test_direction_follows_the_planned_motion_and_is_held():
+    v_dir = 2e-4
+    assert direction(0.0, 0.0, v_dir) == 0.0  # before the first move: no direction
+    assert direction(1e-4, 0.0, v_dir) == 0.0  # starting, still below the threshold
+    assert direction(3e-4, 0.0, v_dir) == 1.0
+    assert direction(0.0, 1.0, v_dir) == 1.0  # dwell: held
+    assert direction(-1e-4, 1.0, v_dir) == 1.0  # reversing, below the threshold: held
+    assert direction(-3e-4, 1.0, v_dir) == -1.0
+    Z = directional_basis(1.3, 2 * math.pi / 10.0, -1.0, 3.0)
+    assert len(Z) == N_BASIS + 1 and Z[:N_BASIS] == fourier_basis(1.3, 2 * math.pi / 10.0) and Z[-1] == -3.0
+
+
+def _direction_run(law, moves=8, F0=0.05, c=16.0):
+    """400 Hz exact-ZOH loop on a damped mass with a force F0 d(t) that flips with the direction of the
+    reference (a Coulomb error); the reference moves 0 -> 1 mm -> 0 -> ... at 2 mm/s with 0.25 s dwells.
+    The damping c (the sampled loop needs it, docs/controllers.md) acts on the tracking error only: the plant
+    also gets c v_ref, so the lumped error f is F0 d.  Returns (max |e| per move, law)."""
+    m, h = law.p["m"], paper.SAMPLE_TIME
+    traj = CubicTrajectory([0.0] + [1e-3, 0.0] * (moves // 2), 2e-3, 0.25)
+    Ad, Bd, *_ = cont2discrete((np.array([[0.0, 1.0], [0.0, -c / m]]), np.array([[0.0], [1.0 / m]]), np.eye(2),
+                                np.zeros((2, 1))), h)
+    bd = Bd.ravel()
+    x = np.zeros(2)
+    law.reset(0.0)
+    d = 0.0
+    peaks = [0.0] * moves
+    for k in range(int(round(traj.duration / h))):
+        t = k * h
+        xr, vr, ar = traj(t)
+        u = law.compute(t, float(x[0]), xr, vr, ar)
+        d = direction(vr, d, law.p["v_dir"])  # the same d as the law's: f is exactly in the span
+        for i, (ts, T, _, _) in enumerate(traj.segments):
+            if ts <= t < ts + T:
+                peaks[i] = max(peaks[i], abs(xr - x[0]))
+        x = Ad @ x + bd * (law.p["Kc"] * u + F0 * d + c * vr)
+        law.advance(h)
+    return peaks, law
+
+
+def test_directional_basis_learns_a_force_that_flips_with_the_direction():
+    """f = F0 d(t) is in the span of the directional basis (its last term c_d d): the weight converges to
+    F0 / c_d, up to the sigma-modification's leak, and the error falls from move to move.  The paper's
+    time-only basis cannot represent it (a Fourier series in t with T_basis = 100 s cannot flip sign every
+    0.75 s): its error does not fall, and the sign it learned in one move is wrong in the next."""
+    F0, k0 = 0.05, 8e3
+    new, law = _direction_run(FATLaw(friction_model=0, sigma_f=0.001))
+    old, _ = _direction_run(FATLaw(friction_model=0, **PAPER_PRESET))
+    still, _ = _direction_run(FATLaw(friction_model=0, Qf_inv=0.0))
+    assert old[0] == pytest.approx(new[0], rel=0.05)  # move 1: nothing learned yet
+    assert still[-1] == pytest.approx(still[1], rel=1e-3)  # without adaptation every reversal costs the same
+    assert new[-1] <= 0.25 * new[0] and new[-1] <= 0.2 * still[-1]
+    assert old[-1] >= old[0]  # the paper's basis carries the last move's sign into the next: worse, not better
+    # the known answer: c_d W -> F0 (f_hat -> F0 d; the rest of the loop's error biases it by < 20 %),
+    # with nothing of it left in the time terms
+    assert law.W[-1] * law.p["c_d"] == pytest.approx(F0, rel=0.2)
+    assert max(abs(w) for w in law.W[:N_BASIS]) <= 0.01 * F0
+    # the sigma floor: with sigma_f = 0.1 (the default) the weight leaks towards zero between corrections
+    _, leaky = _direction_run(FATLaw(friction_model=0))
+    assert 0.5 * F0 < leaky.W[-1] * leaky.p["c_d"] < law.W[-1] * law.p["c_d"]
+
+
+def test_directional_state_replays_across_a_reversal():
+    """get_state/set_state keep W, d and the pending sample's direction: a replay from a state taken
+    between compute() and advance(), at a reversal, is bit-identical (the FMU's get/set FMU state)."""
+    law = FATLaw()
+    law.reset(0.0)
+    h = 0.0025
+    vr = [2e-3 * math.sin(2 * math.pi * 0.5 * k * h) for k in range(600)]
+    xr = np.cumsum(vr) * h
+    inputs = [(k * h, 1e-7 * round(0.98 * xr[k] / 1e-7), float(xr[k]), vr[k], 0.0) for k in range(600)]
+    flip = next(k for k in range(300, 600) if vr[k] < -2e-4)  # d flips here
+    for inp in inputs[:flip]:
+        law.compute(*inp)
+        law.advance(h)
+    assert law.d == 1.0
+    law.compute(*inputs[flip])  # pending: the direction of this sample is -1, d is still +1
+    saved = json.loads(json.dumps(law.get_state()))
+    assert saved["law"]["d"] == 1.0 and saved["law"]["d_k"] == -1.0
+    first = []
+    law.advance(h)
+    for inp in inputs[flip + 1:]:
+        first.append((law.compute(*inp), law.f_hat))
+        law.advance(h)
+    replay = FATLaw()
+    replay.set_state(saved)
+    replay.advance(h)
+    second = []
+    for inp in inputs[flip + 1:]:
+        second.append((replay.compute(*inp), replay.f_hat))
+        replay.advance(h)
+    assert first == second
+    assert replay.d == -1.0
+
+
+class _TodaysFAT(FATLaw):
+    """The FAT law as it was before the directional basis: P from scipy's Lyapunov solver."""
+
+    def _bind(self):
+        from scipy.linalg import solve_continuous_lyapunov
+
+        super()._bind()
+        p = self.p
+        A = np.array([[0.0, 1.0], [-p["k0"] / p["m"], -p["k1"] / p["m"]]])
+        P = solve_continuous_lyapunov(A.T, -np.array([[p["Q11"], p["Q12"]], [p["Q12"], p["Q22"]]]))
+        self._bP = [p["Kc"] / p["m"] * float(P[1, 0]), p["Kc"] / p["m"] * float(P[1, 1])]
+
+
+def test_paper_preset_is_todays_law():
+    """basis = 0 with the old defaults (PAPER_PRESET) is the law of Table 1 as it was: the closed loop of
+    x_cubic_5mms gives the same errors as with scipy's P (the closed form differs from scipy's solution in
+    the last bits only: 1e-10 relative on the true position, identical on the 0.1 um encoder), and today's
+    number (this file's closed-loop table in docs/controllers.md: 3.17 um moving)."""
+    traj = lambda: CubicTrajectory([0.0, 5e-3, 0.0], 5e-3, 0.5)  # noqa: E731
+    a = closed_loop(FATLaw(**PAPER_PRESET), traj())
+    b = closed_loop(_TodaysFAT(**PAPER_PRESET), traj())
+    for key in ("moving", "steady", "max"):
+        assert a[key] == pytest.approx(b[key], rel=1e-6, abs=1e-12)
+    assert a["moving"] == pytest.approx(3.17e-6, abs=0.01e-6)
+    assert len(FATLaw(**PAPER_PRESET).p) == len(FATLaw().p)
+    law = FATLaw(**PAPER_PRESET)
+    law.reset(0.0)
+    assert len(law.W) == N_BASIS == 17
+
+
+def test_directional_basis_learns_on_the_mismatched_plant():
+    """Plant Coulomb/static friction 15 % above the controller's model, 6 moves 0 -> 5 mm -> 0 at 5 mm/s:
+    the directional FAT's error falls from move 1 to move 6; the paper's grows (issue #10)."""
+    h = paper.SAMPLE_TIME
+    over = {k: PRESETS["x"][k] * 1.15 for k in ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg")} | {"offset_drift_rate": 0.002}
+
+    def per_move(law):
+        plant = PZTStageModel(**(PRESETS["x"] | over))
+        plant.reset(0.0)
+        law.reset(0.0)
+        traj = CubicTrajectory([0.0] + [5e-3, 0.0] * 3, 5e-3, 0.5)
+        peaks = [0.0] * len(traj.segments)
+        for k in range(int(round(traj.duration / h))):
+            t = k * h
+            xr, vr, ar = traj(t)
+            xm = plant.x_meas()
+            u = law.compute(t, xm, xr, vr, ar)
+            for i, (ts, T, _, _) in enumerate(traj.segments):
+                if ts <= t < ts + T:
+                    peaks[i] = max(peaks[i], abs(xr - xm))
+            plant.u = u
+            plant.t = t
+            plant.step(h)
+            law.advance(h)
+        return peaks
+
+    new, old = per_move(FATLaw()), per_move(FATLaw(**PAPER_PRESET))
+    assert new[-1] <= 0.6 * new[0] and new[-1] <= 7e-6
+    assert old[-1] > old[0]
+
+
 # --- eq (8), observer --------------------------------------------------------------------------------------
 @pytest.mark.parametrize("v, e, u_act, branch, value", [
     (0.0, 1e-6, 0.3, STICK, 0.3),          # stuck, error beyond phi, below f_max: the applied force
@@ -276,6 +432,10 @@ def test_velocity_filter_tracks_a_ramp_and_quantization():
     (FATLaw, "Kc", 0.0, r"parameter Kc: expected > 0"),
     (FATLaw, "friction_model", 3, r"parameter friction_model: expected 0 \(none\), 1"),
     (FATLaw, "friction_velocity", 2, r"parameter friction_velocity: expected 0"),
+    (FATLaw, "basis", 2, r"parameter basis: expected 0 \(paper\) or 1 \(directional\)"),
+    (FATLaw, "basis", 0.5, r"parameter basis: expected 0 \(paper\) or 1"),
+    (FATLaw, "c_d", 0.0, r"parameter c_d: expected > 0"),
+    (FATLaw, "v_dir", -1e-4, r"parameter v_dir: expected >= 0"),
     (PIDLaw, "Kp", -1.0, r"parameter Kp: expected >= 0"),
     (PIDLaw, "KD", -7.0, r"parameter KD: expected >= 0"),
     (PIDLaw, "KI", -0.2, r"parameter KI: expected >= 0"),

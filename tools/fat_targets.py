@@ -71,6 +71,10 @@ class Case:
     scenario: str = ""  # a committed scenario file this case reproduces
 
     def plant_parameters(self):
+        if self.scenario:  # a committed scenario: its own plant table, exactly
+            from pztsim.scenario import load_scenario
+
+            return dict(load_scenario(ROOT / "scenarios" / f"{self.scenario}.toml").plant)
         p = dict(PRESETS[self.axis])
         p["offset_drift_rate"] = DRIFT
         for name in FRICTION:
@@ -94,6 +98,9 @@ def sine(amp_mm, freq, cycles=3, dwell=0.5):
 
 REPEAT = cubic([0.0] + [5.0, 0.0] * 6, 5.0)  # 12 moves 0 -> 5 mm -> 0 -> ... at 5 mm/s
 NO_DROOP = {"Kfv": 0.0, "v_max": 0.0}
+COMMITTED = {("x cubic 5mm/s", "x1.15"): "x_cubic_5mms_friction_high", ("x cubic 5mm/s", "x0.85"): "x_cubic_5mms_friction_low",
+             ("x sine 1mm 0.5Hz", "x0.85"): "x_sine_1mm_0p5hz_friction_low",
+             ("x repeat 12x5mm", "x1.15"): "x_repeat_5mm_friction_high"}
 
 
 def cases():
@@ -120,7 +127,8 @@ def cases():
                     continue
                 if not strict:
                     target = "moving:18:" + target.split(":")[2]
-                c.append(Case(f"{tname} {label}{variant}", "x", traj, scale, dict(extra), target))
+                committed = "" if variant else COMMITTED.get((tname, label), "")
+                c.append(Case(f"{tname} {label}{variant}", "x", traj, scale, dict(extra), target, committed))
     # y axis, +-5 %
     for label, scale in (("x1.05", (1.05, 1.05)), ("x0.95", (0.95, 0.95)), ("+5/-5", (1.05, 0.95))):
         for tname, traj in (("y cubic 5mm/s", cubic([0, 5, 0], 5)), ("y sine 1mm 0.5Hz", sine(1, 0.5)),
@@ -139,7 +147,8 @@ def cases():
     # 12 repeated moves: move 12 <= 0.5 x move 1 and <= 6 um
     for variant, extra in (("", {}), (" nodroop", NO_DROOP)):
         for label, scale in (("x1.15", (1.15, 1.15)), ("x0.85", (0.85, 0.85)), ("+15/-15", (1.15, 0.85))):
-            c.append(Case(f"x repeat 12x5mm {label}{variant}", "x", REPEAT, scale, dict(extra), "repeat"))
+            committed = "" if variant else COMMITTED.get(("x repeat 12x5mm", label), "")
+            c.append(Case(f"x repeat 12x5mm {label}{variant}", "x", REPEAT, scale, dict(extra), "repeat", committed))
     return c
 
 
@@ -156,7 +165,9 @@ def run(case: Case, law):
     xr_, vr_, x_, u_ = (np.empty(n + 1) for _ in range(4))
     for k in range(n + 1):
         t = k * STEP
-        xr, vr, ar = traj(t)
+        # the TrajectoryGenerator FMU's clock: its time after doStep(t_k-1, h) is t_k-1 + h, which can differ
+        # from k h in the last bit; at a sine's turning point that flips the sign of a 1e-17 v_ref
+        xr, vr, ar = traj((k - 1) * STEP + STEP if k else 0.0)
         xm = plant.x_meas()
         u = law.compute(t, xm, xr, vr, ar)
         t_[k], xr_[k], vr_[k], x_[k], u_[k] = t, xr, vr, xm, u
@@ -246,7 +257,8 @@ def main(argv=None):
         text, ok = verdict(c, r)
         failed += not ok
         ss = " / ".join(f"{r[k]['steady_um']:.2f}" for k in ("pid", "paper", "new"))
-        print(f"| {c.name} | {fmt(r['pid'], rep)} | {fmt(r['paper'], rep)} | {fmt(r['new'], rep)} | {ss} | "
+        name = f"{c.name} (`{c.scenario}`)" if c.scenario and c.scenario != c.name else c.name
+        print(f"| {name} | {fmt(r['pid'], rep)} | {fmt(r['paper'], rep)} | {fmt(r['new'], rep)} | {ss} | "
               f"{text} | {'yes' if ok else '**no**'} |")
     print(f"\n{len(todo) - failed} of {len(todo)} cases meet their target (new FAT); "
           f"FAT overrides: {over or 'none (defaults)'}")
