@@ -98,7 +98,8 @@ def sine(amp_mm, freq, cycles=3, dwell=0.5):
 
 REPEAT = cubic([0.0] + [5.0, 0.0] * 6, 5.0)  # 12 moves 0 -> 5 mm -> 0 -> ... at 5 mm/s
 NO_DROOP = {"Kfv": 0.0, "v_max": 0.0}
-COMMITTED = {("x cubic 5mm/s", "x1.15"): "x_cubic_5mms_friction_high", ("x cubic 5mm/s", "x0.85"): "x_cubic_5mms_friction_low",
+COMMITTED = {("x cubic 5mm/s", "x1.15"): "x_cubic_5mms_friction_high",
+             ("x cubic 5mm/s", "x0.85"): "x_cubic_5mms_friction_low",
              ("x sine 1mm 0.5Hz", "x0.85"): "x_sine_1mm_0p5hz_friction_low",
              ("x repeat 12x5mm", "x1.15"): "x_repeat_5mm_friction_high"}
 
@@ -234,6 +235,7 @@ def main(argv=None):
     ap.add_argument("--fat", action="append", default=[], help="NAME=VALUE override of the new FAT (experiments)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--summary", action="store_true", help="print only the count and the cases that miss")
     a = ap.parse_args(argv)
     over = {}
     for item in a.fat:
@@ -248,8 +250,10 @@ def main(argv=None):
             results = dict(pool.map(measure, work))
     else:
         results = dict(map(measure, work))
-    print("| case | PID-Karnopp um | FAT paper um | FAT new um | steady um (pid / paper / new) | target | met |")
-    print("|---|---|---|---|---|---|---|")
+    out = [] if a.summary else None
+    if not a.summary:
+        print("| case | PID-Karnopp um | FAT paper um | FAT new um | steady um (pid / paper / new) | target | met |")
+        print("|---|---|---|---|---|---|---|")
     failed = 0
     for c in todo:
         r = results[c.name]
@@ -258,10 +262,17 @@ def main(argv=None):
         failed += not ok
         ss = " / ".join(f"{r[k]['steady_um']:.2f}" for k in ("pid", "paper", "new"))
         name = f"{c.name} (`{c.scenario}`)" if c.scenario and c.scenario != c.name else c.name
+        if a.summary:
+            if not ok:
+                out.append(f"{c.name}: {fmt(r['new'], rep).strip()} (pid {fmt(r['pid'], rep).strip()}, "
+                           f"steady {r['new']['steady_um']:.1f})")
+            continue
         print(f"| {name} | {fmt(r['pid'], rep)} | {fmt(r['paper'], rep)} | {fmt(r['new'], rep)} | {ss} | "
               f"{text} | {'yes' if ok else '**no**'} |")
-    print(f"\n{len(todo) - failed} of {len(todo)} cases meet their target (new FAT); "
+    print(f"{'' if a.summary else chr(10)}{len(todo) - failed} of {len(todo)} cases meet their target (new FAT); "
           f"FAT overrides: {over or 'none (defaults)'}")
+    if a.summary:
+        print("  misses: " + "; ".join(out))
     if a.json:
         a.json.write_text(json.dumps(results, indent=1))
     return 0

@@ -60,7 +60,6 @@ FAT_PARAMS = {
                    "Reference speed above which the direction d(t) of the directional basis follows sgn(v_ref)",
                    "nonneg"),
     "c_d": Param(3.0, "1", "Amplitude c_d of the direction term c_d d(t) of the directional basis", "positive"),
-
     "friction_model": Param(KARNOPP_MODEL, "", "Friction estimate F_hat: 0 none, 1 LuGre, 2 Karnopp-modified LuGre",
                             "model"),
     "friction_velocity": Param(V_REFERENCE, "", "Velocity driving the friction estimate: 0 v_hat, 1 reference-led",
