@@ -10,7 +10,8 @@ a plain law (fat.py, pid.py); this module imports neither law, so an FMU loads o
   - the FMU state is the parameters, the inputs, the time and ``law.get_state()``.
 
 The trajectory generator (TrajectoryGenerator.fmu) outputs x_ref, v_ref, a_ref at the communication
-point t: the reference at t - t_start (t_start = the experiment's start time).  No inputs.  kind = 0:
+point t: the reference at t - t_start (t_start = the experiment's start time), with t = t_start + k h
+counted from an integer k (exact at the master's t_k).  No inputs.  kind = 0:
 cubic moves (eqs 16-19) through waypoints[1..n_waypoints] at ``speed`` with ``dwell``; kind = 1: a
 sinusoid (amplitude, frequency, cycles, offset, dwell).
 """
@@ -34,7 +35,7 @@ DIAGNOSTICS = {
     "F_hat": ("N", "Friction estimate in use (LuGre or eq (8))"),
     "f_hat": ("N", "Learned model error W'Z(t) (FAT)"),
 }
-INTEGER_RULES = ("model", "velocity")
+INTEGER_RULES = ("model", "velocity", "basis")
 
 
 def law_variables(law, output_names):
@@ -127,11 +128,16 @@ class TrajectoryComponent(Component):
     def __init__(self, log=None):
         super().__init__(log)
         self.traj = None
+        self.clock = Clock(self.t0)
         self._ref_at = None
         self._ref_value = None
 
     def _changed(self):
         self._ref_at = None
+
+    def setup(self, start_time):
+        super().setup(start_time)
+        self.clock.reset(start_time)
 
     def _make(self):
         p = self.params
@@ -164,16 +170,20 @@ class TrajectoryComponent(Component):
     def _initialize(self):
         self.traj = self._make()  # TrajectoryError (a ValueError) names the parameter
         self._ref_at = None
+        self.clock.reset(self.t0)
 
     def _step(self, t, h):
-        self.time = t + h
+        # t0 + k h from an integer k (fmu_common.component.Clock), never a sum of steps: the reference is then
+        # the plain trajectory's at exactly the master's t_k (v_ref is exactly 0 where it is 0 there)
+        self.time = self.clock.advance(t, h)
         return math.isfinite(self.time)
 
     def _state(self):
-        return {}
+        return {"clock": self.clock.get_state()}
 
     def _load(self, state):
         self.traj = self._make()
+        self.clock.set_state(state["clock"])
         self._ref_at = None
 
 
