@@ -36,9 +36,11 @@ def inputs(table):
     return [Var(n, "input", "Real", u, d, "continuous", 0.0) for n, (u, d) in table.items()]
 
 
-def outputs(table, discrete=()):
-    """``Var``s of Real outputs from {name: (unit, description)}; names in ``discrete`` are discrete."""
-    return [Var(n, "output", "Real", u, d, "discrete" if n in discrete else "continuous", None)
+def outputs(table, discrete=(), integer=()):
+    """``Var``s of outputs from {name: (unit, description)}: Real, except the names in ``integer`` (discrete
+    Integer outputs, no unit); names in ``discrete`` are discrete."""
+    return [Var(n, "output", "Integer", "", d, "discrete", None) if n in integer else
+            Var(n, "output", "Real", u, d, "discrete" if n in discrete else "continuous", None)
             for n, (u, d) in table.items()]
 
 

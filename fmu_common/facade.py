@@ -1,9 +1,30 @@
 """The one FMI layer: a pythonfmu ``Fmi2Slave`` that serves any ``component.Component``.
 
 Each FMU's script is a few lines: ``keep_namespace(globals())``, its OUTPUT_DEPENDENCIES literal (read
-by ``pztsim build``), and a subclass of ``Facade`` naming its COMPONENT class.  This module holds the
-pythonfmu 0.7 workarounds once (docs/other_tools.md):
+by ``pztsim build``), and a subclass of ``Facade`` naming its COMPONENT class.
 
+Strict FMI, and never fmi2Fatal for what a host can recover from.  pythonfmu 0.7 turns every Python
+exception into fmi2Fatal (and then releases the slave's Python objects once too often: after a few
+fatals the process crashes) and offers no way to return fmi2Error (docs/other_tools.md, "pythonfmu 0.7
+defects").  So no method here raises: every misuse and every refusal is logged with status *error*,
+naming the FMI function, the variable and the time, and the method returns normally (do_step returns
+False).  The FMU's binary is a small shim in front of pythonfmu's (fmu_common/native/fmi2_status_shim.c,
+compiled by ``pztsim build``): it returns fmi2Error for a call during which an error was logged.
+Checked here:
+  - the life cycle: setupExperiment only when instantiated, enterInitializationMode after it,
+    exitInitializationMode only in initialization mode (refused parameters: fmi2Error, the instance stays
+    in initialization mode so that the host can correct them and try again), doStep only after it and
+    before terminate;
+  - doStep: h finite and > 0, currentCommunicationPoint finite and equal to the end of the last step (or
+    the start time); after a step that failed with an exception, further steps are refused until an FMU
+    state is restored;
+  - setReal/setInteger: the value reference exists and has that type; outputs cannot be set; parameters
+    (all fixed) only before exitInitializationMode (a later set is refused and not applied); a value
+    that is not finite is refused (an input keeps it latched: the next doStep refuses too);
+  - getReal: an output that is not finite is returned, with fmi2Error naming it;
+  - FMU states: a state of another shape is refused.
+
+pythonfmu 0.7 workarounds kept here (docs/other_tools.md):
   - pythonfmu inserts the FMU's resources/ folder at sys.path[0] on every fmi2Instantiate and never
     removes it: the extra copies are removed here;
   - pythonfmu re-executes the slave script on every fmi2Instantiate and releases one reference to its
@@ -15,6 +36,7 @@ Variables are registered from the component's VARIABLES table: Reals end their d
 "[unit]", parameters are fixed, outputs continuous or discrete as the table says.
 """
 
+import math
 import sys
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -24,6 +46,8 @@ _LEVELS = {"ok": Fmi2Status.ok, "info": Fmi2Status.ok, "warning": Fmi2Status.war
 _CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output, "parameter": Fmi2Causality.parameter}
 _VARIABILITY = {"continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete,
                 "fixed": Fmi2Variability.fixed}
+INSTANTIATED, INITIALIZATION, STEP, FAILED, TERMINATED = ("instantiated", "initialization mode", "step mode",
+                                                           "failed", "terminated")
 
 
 def keep_namespace(namespace):
@@ -31,8 +55,33 @@ def keep_namespace(namespace):
     sys.modules[namespace["__name__"]].__dict__.setdefault("_pythonfmu_refs", []).append(namespace)
 
 
+def _guarded(function, default):
+    """Decorator: an unexpected exception inside ``function`` is logged as an error (never raised: that
+    would be fmi2Fatal); ``default(self, *args)`` is returned then."""
+    def decorate(method):
+        def wrapper(self, *args):
+            try:
+                return method(self, *args)
+            except BaseException as exc:  # noqa: BLE001 - anything raised here would be fmi2Fatal
+                what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}"
+                self._error(f"{function}: {what}")
+                return default(self, *args)
+        wrapper.__name__ = method.__name__
+        wrapper.__doc__ = method.__doc__
+        return wrapper
+    return decorate
+
+
+def _none(self, *args):
+    return None
+
+
+def _false(self, *args):
+    return False
+
+
 class Facade(Fmi2Slave):
-    """Forwards FMI calls to ``self.component`` (an instance of COMPONENT)."""
+    """Forwards FMI calls to ``self.component`` (an instance of COMPONENT), checking them first."""
 
     COMPONENT = None
 
@@ -41,11 +90,19 @@ class Facade(Fmi2Slave):
         while self.resources and sys.path.count(self.resources) > 1:
             sys.path.remove(self.resources)
         self.component = self.COMPONENT(log=self._log)
+        self._table = []  # value reference -> Var (pythonfmu numbers variables in registration order)
         for var in self.COMPONENT.VARIABLES:
             self._register(var)
+        self._phase = INSTANTIATED
+        self._setup_done = False
+        self._t_next = 0.0  # the communication point the next doStep must start at
+        self._failure = None
 
     def _log(self, message, level="info"):
         self.log(message, _LEVELS[level])
+
+    def _error(self, message):
+        self.log(message, Fmi2Status.error)
 
     def _register(self, var):
         c = self.component
@@ -61,24 +118,191 @@ class Facade(Fmi2Slave):
         self.register_variable(kind(var.name, causality=_CAUSALITY[var.causality],
                                     variability=_VARIABILITY[variability], description=description,
                                     getter=getter, setter=setter), nested=False)
+        self._table.append(var)
+
+    def _var(self, vr, kind, function):
+        """The Var of value reference ``vr`` if it exists and is of ``kind``; else log why and None."""
+        if not (isinstance(vr, int) and 0 <= vr < len(self._table)):
+            self._error(f"{function}: no variable has value reference {vr!r}")
+            return None
+        var = self._table[vr]
+        if var.kind != kind:
+            self._error(f"{function}: {var.name} (value reference {vr}) is {var.kind}, not {kind}")
+            return None
+        return var
+
+    def _time(self):
+        return f"t = {self._t_next!r} s" if self._phase in (STEP, FAILED) else f"in {self._phase}"
+
+    # -- values ---------------------------------------------------------------------------------------
+    def _set(self, vrs, values, kind, function):
+        c = self.component
+        for vr, value in zip(vrs, values):
+            var = self._var(vr, kind, function)
+            if var is None:
+                continue
+            if var.causality == "output":
+                self._error(f"{function}: {var.name} is an output and cannot be set")
+                continue
+            if self._phase == TERMINATED:
+                self._error(f"{function}: {var.name} cannot be set after fmi2Terminate")
+                continue
+            if var.causality == "parameter":
+                if self._phase not in (INSTANTIATED, INITIALIZATION):
+                    self._error(f"{function}: parameter {var.name} is fixed: it can be set only before "
+                                f"fmi2ExitInitializationMode; {value!r} refused, it stays {c.get_parameter(var.name)!r}")
+                    continue
+                if kind == "Real" and not math.isfinite(value):
+                    self._error(f"{function}: parameter {var.name} = {value!r} refused: expected a finite number")
+                    continue
+                c.set_parameter(var.name, value)
+            else:
+                if not math.isfinite(value):
+                    self._error(f"{function}: input {var.name} = {value!r} refused: expected a finite number "
+                                f"({self._time()}); the next fmi2DoStep fails unless it is set again")
+                c.set_input(var.name, value)
+
+    def _get(self, vrs, kind, function, convert, missing):
+        out = []
+        for vr in vrs:
+            var = self._var(vr, kind, function)
+            if var is None:
+                out.append(missing)
+                continue
+            if var.causality == "input":
+                value = self.component.get_input(var.name)
+            elif var.causality == "output":
+                value = self.component.get_output(var.name)
+            else:
+                value = self.component.get_parameter(var.name)
+            value = convert(value)
+            if kind == "Real" and var.causality == "output" and not math.isfinite(value):
+                inputs = ", ".join(f"{k} = {v!r}" for k, v in self.component.inputs.items())
+                self._error(f"{function}: output {var.name} is not finite ({value!r}, {self._time()}"
+                            + (f"; inputs {inputs})" if inputs else ")"))
+            out.append(value)
+        return out
+
+    @_guarded("fmi2SetReal", _none)
+    def set_real(self, vrs, values):
+        self._set(vrs, values, "Real", "fmi2SetReal")
+
+    @_guarded("fmi2SetInteger", _none)
+    def set_integer(self, vrs, values):
+        self._set(vrs, values, "Integer", "fmi2SetInteger")
+
+    @_guarded("fmi2GetReal", lambda self, vrs: [math.nan] * len(vrs))
+    def get_real(self, vrs):
+        return self._get(vrs, "Real", "fmi2GetReal", float, math.nan)
+
+    @_guarded("fmi2GetInteger", lambda self, vrs: [0] * len(vrs))
+    def get_integer(self, vrs):
+        return self._get(vrs, "Integer", "fmi2GetInteger", int, 0)
+
+    def get_boolean(self, vrs):
+        for vr in vrs:
+            self._var(vr, "Boolean", "fmi2GetBoolean")
+        return [False] * len(vrs)
+
+    def get_string(self, vrs):
+        for vr in vrs:
+            self._var(vr, "String", "fmi2GetString")
+        return [""] * len(vrs)
+
+    def set_boolean(self, vrs, values):
+        for vr in vrs:
+            self._var(vr, "Boolean", "fmi2SetBoolean")
+
+    def set_string(self, vrs, values):
+        for vr in vrs:
+            self._var(vr, "String", "fmi2SetString")
 
     # -- FMI life cycle -------------------------------------------------------------------------------
+    @_guarded("fmi2SetupExperiment", _none)
     def setup_experiment(self, start_time, stop_time, tolerance):
+        if self._phase != INSTANTIATED:
+            self._error(f"fmi2SetupExperiment: allowed only before fmi2EnterInitializationMode (now {self._phase})")
+            return
+        if not math.isfinite(start_time):
+            self._error(f"fmi2SetupExperiment: startTime = {start_time!r}: expected a finite number")
+            return
+        if stop_time is not None and not (math.isfinite(stop_time) and stop_time >= start_time):
+            self._error(f"fmi2SetupExperiment: stopTime = {stop_time!r}: expected a finite number >= startTime "
+                        f"= {start_time!r}")
+            return
+        if tolerance is not None and not (math.isfinite(tolerance) and tolerance > 0.0):
+            self._error(f"fmi2SetupExperiment: tolerance = {tolerance!r}: expected a finite number > 0")
+            return
         self.component.setup(start_time)
+        self._t_next = float(start_time)
+        self._setup_done = True
 
+    @_guarded("fmi2EnterInitializationMode", _none)
+    def enter_initialization_mode(self):
+        if self._phase != INSTANTIATED or not self._setup_done:
+            self._error("fmi2EnterInitializationMode: expected after fmi2SetupExperiment, once "
+                        f"(now {self._phase}{'' if self._setup_done else ', no fmi2SetupExperiment yet'})")
+            return
+        self._phase = INITIALIZATION
+
+    @_guarded("fmi2ExitInitializationMode", _none)
     def exit_initialization_mode(self):
+        if self._phase != INITIALIZATION:
+            self._error(f"fmi2ExitInitializationMode: expected in initialization mode (now {self._phase})")
+            return
         try:
             self.component.initialize()
         except ValueError as exc:
-            self.log(f"{type(self).__name__} refused its parameters: {exc}", Fmi2Status.error)
-            raise
+            self._error(f"fmi2ExitInitializationMode: {type(self).__name__} refused its parameters: {exc}; "
+                        "still in initialization mode")
+            return
+        self._phase = STEP
+        self._failure = None
 
+    @_guarded("fmi2DoStep", _false)
     def do_step(self, current_time, step_size):
-        return self.component.step(current_time, step_size)
+        t, h = current_time, step_size
+        if self._phase != STEP:
+            why = {FAILED: f"an earlier step failed ({self._failure}); restore an FMU state or reset the instance",
+                   TERMINATED: "after fmi2Terminate"}.get(self._phase, f"before fmi2ExitInitializationMode (now "
+                                                                    f"{self._phase})")
+            self._error(f"fmi2DoStep(t = {t!r} s, h = {h!r} s) refused: {why}")
+            return False
+        if not (math.isfinite(h) and h > 0.0):
+            self._error(f"fmi2DoStep: communicationStepSize = {h!r} s refused: expected a finite number > 0")
+            return False
+        expected = self._t_next
+        if not (math.isfinite(t) and abs(t - expected) <= 1e-6 * h + 1e-12 * abs(expected)):
+            self._error(f"fmi2DoStep: currentCommunicationPoint = {t!r} s refused: expected {expected!r} s (the "
+                        "start time or the end of the last step)")
+            return False
+        try:
+            ok = self.component.step(t, h)
+        except Exception as exc:  # noqa: BLE001 - a model that cannot step: fmi2Error, the instance stops
+            self._phase = FAILED
+            self._failure = f"at t = {t!r} s: {exc}"
+            self._error(f"fmi2DoStep(t = {t!r} s, h = {h!r} s) failed: {exc}")
+            return False
+        if ok:
+            self._t_next = t + h
+        return bool(ok)
+
+    @_guarded("fmi2Terminate", _none)
+    def terminate(self):
+        self._phase = TERMINATED
 
     # -- FMU state ------------------------------------------------------------------------------------
+    @_guarded("fmi2GetFMUstate", _none)
     def _get_fmu_state(self):
-        return self.component.get_state()
+        return {"facade": {"phase": self._phase, "setup": self._setup_done, "t_next": self._t_next,
+                           "failure": self._failure},
+                "component": self.component.get_state()}
 
+    @_guarded("fmi2SetFMUstate", _none)
     def _set_fmu_state(self, state):
-        self.component.set_state(state)
+        if not (isinstance(state, dict) and set(state) == {"facade", "component"}):
+            self._error("fmi2SetFMUstate: not a state of this FMU")
+            return
+        self.component.set_state(state["component"])
+        f = state["facade"]
+        self._phase, self._setup_done, self._t_next, self._failure = f["phase"], f["setup"], f["t_next"], f["failure"]

@@ -67,6 +67,11 @@ _SYMBOLS = {  # symbol -> exponents of (kg, m, s, A)
     "rad": (0, 0, 0, 0), "1": (0, 0, 0, 0),
 }
 _UNIT_RE = re.compile(r"\[([^\[\]]+)\]\s*$")
+DISPLAY_UNITS = {"m": (("mm", "1000"), ("um", "1000000"))}  # factor: display value = factor * SI value
+DISPLAY_UM = {"e", "z", "phi", "encoder_resolution", "atol_x"}  # lengths shown in um; other lengths in mm
+# the paper's 400 Hz step; stop: the default trajectory (0.5 s dwell, 5 mm at 5 mm/s, 0.5 s dwell); the
+# tolerance is the plant integrator's default rtol (the plant's `rtol` parameter sets it; FMI's is not used)
+DEFAULT_EXPERIMENT = {"startTime": "0.0", "stopTime": "2.0", "tolerance": "1e-09", "stepSize": "0.0025"}
 
 
 def unit_exponents(unit: str) -> tuple[int, ...]:
@@ -121,6 +126,12 @@ def complete_model_description(xml_bytes: bytes, deps: dict[str, list[str]], sou
         typ.set("unit", unit)
         v.set("description", desc[: m.start()].rstrip())
 
+    # positions are shown in mm (travel) or um (errors, deflections, resolutions) by tools that can
+    for v in variables:
+        typ = v[0]
+        if typ.tag == "Real" and typ.get("unit") == "m":
+            typ.set("displayUnit", "um" if v.get("name") in DISPLAY_UM else "mm")
+
     # UnitDefinitions go right after the CoSimulation element (schema order)
     for old in root.findall("UnitDefinitions"):
         root.remove(old)
@@ -129,11 +140,16 @@ def complete_model_description(xml_bytes: bytes, deps: dict[str, list[str]], sou
         u = ET.SubElement(ud, "Unit", name=unit)
         attrs = {b: str(e) for b, e in zip(_BASE, exps) if e}
         ET.SubElement(u, "BaseUnit", attrs)
+        for dname, factor in DISPLAY_UNITS.get(unit, ()):
+            ET.SubElement(u, "DisplayUnit", name=dname, factor=factor)
     root.insert(list(root).index(cs) + 1, ud)
 
-    if root.find("DefaultExperiment") is None:
-        de = ET.Element("DefaultExperiment", startTime="0.0", stepSize="0.0025")
-        root.insert(list(root).index(root.find("ModelVariables")), de)
+    # no build time in the description (reproducible builds); the GUID is set from the contents later
+    root.attrib.pop("generationDateAndTime", None)
+    for old in root.findall("DefaultExperiment"):
+        root.remove(old)
+    de = ET.Element("DefaultExperiment", DEFAULT_EXPERIMENT)
+    root.insert(list(root).index(root.find("ModelVariables")), de)
 
     outputs = [v.get("name") for v in variables if v.get("causality") == "output"]
     if sorted(outputs) != sorted(deps):
@@ -161,13 +177,108 @@ def complete_model_description(xml_bytes: bytes, deps: dict[str, list[str]], sou
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
-def _rewrite_zip(fmu: Path, md: bytes) -> None:
-    tmp = fmu.with_suffix(".tmp")
-    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = md if item.filename == "modelDescription.xml" else zin.read(item.filename)
-            zout.writestr(item.filename, data)
-    os.replace(tmp, fmu)
+# --- the archive: isolated packages, the status shim, reproducible bytes -----------------------------------
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold: no build time in the archive
+BUNDLED = ("fmu_common", "pztctl", "pztstage_model")  # the project's packages, renamed per FMU (see below)
+SHIM_SOURCE = COMMON / "native" / "fmi2_status_shim.c"
+_GUID_RE = re.compile(rb'guid="[^"]*"')
+_IMPORT_RE = re.compile(r"(?m)^(\s*)(from|import)(\s+)(" + "|".join(BUNDLED) + r")(?=[\s.])")
+
+
+def content_guid(entries: dict) -> str:
+    """The GUID of an FMU: a hash of every entry of the archive, with modelDescription.xml's own guid blanked.
+
+    Two builds of the same sources give the same GUID; any change of a file gives another one."""
+    import hashlib
+    import uuid
+
+    h = hashlib.sha256()
+    for name in sorted(entries):
+        data = entries[name]
+        if name == "modelDescription.xml":
+            data = _GUID_RE.sub(b'guid=""', data, count=1)
+        h.update(name.encode() + b"\0" + len(data).to_bytes(8, "little") + data)
+    return "{" + str(uuid.UUID(bytes=h.digest()[:16])) + "}"
+
+
+def isolate_packages(entries: dict, name: str) -> dict:
+    """Rename the project's packages inside resources/ to names of this FMU's own (``pztctl`` becomes
+    ``pztctl_<name>_<hash>``), rewriting the imports of every bundled script.
+
+    Python modules are shared by everything in one process: with the plain names, the first FMU loaded
+    serves its ``pztctl`` to every later one, and when its unpacked folder is deleted (fmpy.simulate_fmu
+    does) a later FMU's import of a module it has not loaded yet fails.  With names of their own the
+    FMUs are independent of each other and of the project's packages in the importing process."""
+    import hashlib
+
+    h = hashlib.sha256(name.encode())
+    for n in sorted(entries):
+        if n.startswith("resources/"):
+            h.update(n.encode() + b"\0" + entries[n])
+    tag = f"{name}_{h.hexdigest()[:10]}"
+    rename = {pkg: f"{pkg}_{tag}" for pkg in BUNDLED}
+    out = {}
+    for n, data in entries.items():
+        parts = n.split("/")
+        if len(parts) > 2 and parts[0] == "resources" and parts[1] in rename:
+            parts[1] = rename[parts[1]]
+        if n.endswith(".py") and parts[0] == "resources" and (len(parts) == 2 or parts[1] != "pythonfmu"):
+            text = data.decode("utf-8")
+            text = _IMPORT_RE.sub(lambda m: f"{m.group(1)}{m.group(2)}{m.group(3)}{rename[m.group(4)]}", text)
+            data = text.encode("utf-8")
+        out["/".join(parts)] = data
+    return out
+
+
+def compile_shim(tmp: Path):
+    """binaries/linux64 shim (fmu_common/native/fmi2_status_shim.c) compiled here, or None without a C
+    compiler (the FMU then has pythonfmu's binary only, and reports errors as fmi2OK plus a log line)."""
+    cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    if cc is None or not SHIM_SOURCE.is_file():
+        return None
+    work = Path(tmp) / "shim"
+    work.mkdir(exist_ok=True)
+    shutil.copyfile(SHIM_SOURCE, work / "shim.c")
+    proc = subprocess.run([cc, "-O2", "-std=gnu99", "-shared", "-fPIC", "-fvisibility=hidden", "-s", "-o",
+                           "shim.so", "shim.c", "-ldl"], cwd=work, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"compiling {SHIM_SOURCE} failed:\n{proc.stderr}")
+    return (work / "shim.so").read_bytes()
+
+
+def _keep(name: str) -> bool:
+    """Only what an FMU needs: no byte code caches, not the shim's C source (fmu_common/native/)."""
+    parts = name.split("/")
+    return not ("__pycache__" in parts or name.endswith(".pyc") or name.startswith("resources/fmu_common/native/"))
+
+
+def finish_archive(built: Path, md: bytes, name: str, shim) -> dict:
+    """The entries of the final FMU: pythonfmu's archive with our modelDescription.xml, isolated packages,
+    the shim in front of pythonfmu's linux64 binary, and a content GUID."""
+    with zipfile.ZipFile(built) as z:
+        entries = {i.filename: z.read(i.filename) for i in z.infolist() if not i.is_dir() and _keep(i.filename)}
+    entries["modelDescription.xml"] = md
+    entries = isolate_packages(entries, name)
+    so = f"binaries/linux64/{name}.so"
+    if shim is not None and so in entries:
+        entries[f"binaries/linux64/{name}.pythonfmu.so"] = entries[so]
+        entries[so] = shim
+    md = _GUID_RE.sub(b'guid=""', entries["modelDescription.xml"], count=1)
+    entries["modelDescription.xml"] = md
+    guid = content_guid(entries)
+    entries["modelDescription.xml"] = md.replace(b'guid=""', f'guid="{guid}"'.encode(), 1)
+    return entries
+
+
+def write_archive(path: Path, entries: dict) -> None:
+    """A zip with fixed timestamps, mode 0644 and sorted entries: the same entries give the same bytes."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for n in sorted(entries):
+            info = zipfile.ZipInfo(n, date_time=ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3
+            info.external_attr = (0o100644 << 16)
+            z.writestr(info, entries[n], compress_type=zipfile.ZIP_DEFLATED, compresslevel=9)
 
 
 def build_one(spec: FmuSpec, out_dir: Path) -> Path:
@@ -186,7 +297,10 @@ def build_one(spec: FmuSpec, out_dir: Path) -> Path:
         with zipfile.ZipFile(built) as z:
             md = z.read("modelDescription.xml")
         md = complete_model_description(md, output_dependencies(spec.script), spec.name)
-        _rewrite_zip(built, md)
+        entries = finish_archive(built, md, spec.name, compile_shim(Path(tmp)))
+        built = Path(tmp) / "final" / f"{spec.name}.fmu"
+        built.parent.mkdir()
+        write_archive(built, entries)
         from fmpy.validation import validate_fmu
 
         problems = validate_fmu(str(built))

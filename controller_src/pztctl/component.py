@@ -104,7 +104,7 @@ def _trajectory_variables():
     return [
         *outputs({"x_ref": ("m", "Reference position"), "v_ref": ("m/s", "Reference velocity"),
                   "a_ref": ("m/s2", "Reference acceleration"),
-                  "moving": ("1", "1 while the reference moves, else 0")}, discrete=("moving",)),
+                  "moving": ("1", "1 while the reference moves, else 0")}, integer=("moving",)),
         par("kind", "Integer", "", "0 = cubic moves, 1 = sinusoid", KIND_CUBIC),
         par("n_waypoints", "Integer", "", f"Number of waypoints used (2..{MAX_WAYPOINTS})", 2),
         *(par(f"waypoints[{i + 1}]", "Real", "m", f"Cubic: waypoint {i + 1}", 0.005 if i == 1 else 0.0)
@@ -157,7 +157,7 @@ class TrajectoryComponent(Component):
 
     def _get(self, name):
         if name == "moving":
-            return 1.0 if self._traj().moving(self.time - self.t0) else 0.0
+            return 1 if self._traj().moving(self.time - self.t0) else 0
         return self._ref()[("x_ref", "v_ref", "a_ref").index(name)]
 
     def _initialize(self):

@@ -24,7 +24,7 @@ OUTPUTS = {
 
 class StageComponent(Component):
     NAME = "PZTStage"
-    VARIABLES = [*inputs(INPUTS), *outputs(OUTPUTS, discrete=("substeps",)),
+    VARIABLES = [*inputs(INPUTS), *outputs(OUTPUTS, integer=("substeps",)),
                  *(Var(n, "parameter", "Real", u, d, "fixed", float(DEFAULTS[n])) for n, (u, d) in PARAMETERS.items())]
 
     def __init__(self, log=None):

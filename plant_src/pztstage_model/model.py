@@ -57,8 +57,18 @@ _SAFETY, _SHRINK_MIN, _GROW_MAX = 0.9, 0.2, 5.0
 _PHI_TIGHT, _LOOSE_MAX = 0.6, 31.0
 
 
+# The integrator's budget per communication step: a step that needs more substeps (accepted and rejected)
+# fails with StepBudgetError instead of running on (absurd parameters such as sigma0 = 1e12 or M = 1e-12
+# would need millions; the committed scenarios need at most a few dozen).  About 0.2-0.5 s of CPU.
+MAX_SUBSTEPS_PER_STEP = 20000
+
+
 class ParameterError(ValueError):
     """A nonsensical plant parameter; the message names it and says what was expected."""
+
+
+class StepBudgetError(RuntimeError):
+    """One communication step needed more than MAX_SUBSTEPS_PER_STEP integrator substeps."""
 
 
 def validate_parameters(p):
@@ -165,6 +175,7 @@ class PZTStageModel:
         self.at_stop = 0  # -1 at x_min, +1 at x_max, 0 free
         self.stop_events = 0
         self.h_next = 0.0  # integrator's step-size guess carried between calls
+        self._budget_end = math.inf
         self.n_substeps = 0  # integrator steps tried (accepted and rejected) since reset
 
     def _bind(self):
@@ -291,6 +302,7 @@ class PZTStageModel:
         t_end = self.t + h
         done = 4.0 * math.ulp(t_end)  # a remainder below this is round-off, not time to integrate
         n0 = self.n_substeps
+        self._budget_end = n0 + MAX_SUBSTEPS_PER_STEP
         while t_end - self.t > done:
             if self.at_stop:
                 if self._pushed_into_stop():
@@ -354,6 +366,11 @@ class PZTStageModel:
                       abs(ev) / (av + rtol * abs(vn)),
                       abs(ez) / (azl + rtol * abs(zn)))
             self.n_substeps += 1
+            if self.n_substeps > self._budget_end:
+                raise StepBudgetError(
+                    f"PZTStageModel: the step to t = {t_end!r} s needs more than {MAX_SUBSTEPS_PER_STEP} integrator "
+                    f"substeps (stuck at t = {t!r} s, substep {hh!r} s; x={x!r}, v={v!r}, z={z!r}): the parameters "
+                    f"make the model too stiff (M = {self.p['M']!r} kg, sigma0 = {self.p['sigma0']!r} N/m)")
             if not err <= 1.0:  # rejected (or NaN)
                 if err != err:  # a non-finite state or input: stop here, the caller sees NaN
                     self.t, self.x, self.v, self.z = t_end, math.nan, math.nan, math.nan
