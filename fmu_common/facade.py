@@ -19,8 +19,8 @@ Checked here:
     the start time); after a step that failed with an exception, further steps are refused until an FMU
     state is restored;
   - setReal/setInteger: the value reference exists and has that type; outputs cannot be set; parameters
-    (all fixed) only before exitInitializationMode (a later set is refused and not applied); a value
-    that is not finite is refused (an input keeps it latched: the next doStep refuses too);
+    (all fixed) only before exitInitializationMode (a later set is refused and not applied); a parameter
+    value that is not finite is refused; a non-finite input is latched: the next doStep fails naming it;
   - getReal: an output that is not finite is returned, with fmi2Error naming it;
   - FMU states: a state of another shape is refused.
 
@@ -156,10 +156,7 @@ class Facade(Fmi2Slave):
                     self._error(f"{function}: parameter {var.name} = {value!r} refused: expected a finite number")
                     continue
                 c.set_parameter(var.name, value)
-            else:
-                if not math.isfinite(value):
-                    self._error(f"{function}: input {var.name} = {value!r} refused: expected a finite number "
-                                f"({self._time()}); the next fmi2DoStep fails unless it is set again")
+            else:  # a non-finite input is latched by the component: the next fmi2DoStep fails naming it
                 c.set_input(var.name, value)
 
     def _get(self, vrs, kind, function, convert, missing):

@@ -1,12 +1,85 @@
-"""Result folders written atomically: built in a hidden sibling, renamed into place only when complete."""
+"""Result folders written atomically: built in a hidden sibling, renamed into place only when complete.
+
+Faults this survives:
+  - a failed or interrupted run (an exception, Ctrl-C): the hidden folder is deleted, ``out/name`` stays;
+  - a killed run (SIGKILL, a crash, power loss) leaves its hidden folder ``.<name>.tmp.<pid>.<random>``
+    behind; the next ``atomic_folder`` into the same ``out`` removes every such folder whose process is
+    gone (``remove_stale``), and so the ``.<name>.old.<pid>.<random>`` copy a run killed between its two
+    renames leaves;
+  - concurrent runs into the same ``out``: each builds its own hidden folder; the renames into place are
+    serialized by an exclusive lock on ``out`` itself (flock), so both succeed and the later one's result
+    stays.
+"""
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import os
+import re
+import secrets
 import shutil
-import tempfile
+import time
 from contextlib import contextmanager
 from pathlib import Path
+
+_OURS = re.compile(r"^\.(?P<name>.+)\.(?P<kind>tmp|old)\.(?P<pid>\d+)\.[0-9a-f]{8}$")
+# folders of pztsim versions before the pid was in the name: .<name>.<8 random chars> (tempfile.mkdtemp)
+_LEGACY = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}$")
+LEGACY_AGE_S = 600.0  # a legacy hidden folder this old is a leftover, not a run in progress
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def remove_stale(out: Path) -> list[Path]:
+    """Remove the hidden partial folders that killed runs left in ``out``; return what was removed."""
+    removed = []
+    try:
+        entries = list(os.scandir(out))
+    except OSError:
+        return removed
+    now = time.time()
+    for e in entries:
+        if not e.name.startswith(".") or not e.is_dir(follow_symlinks=False):
+            continue
+        m = _OURS.match(e.name)
+        if m:
+            stale = not _alive(int(m.group("pid")))
+        else:
+            m = _LEGACY.match(e.name)
+            try:
+                stale = bool(m) and now - e.stat(follow_symlinks=False).st_mtime > LEGACY_AGE_S
+            except OSError:
+                stale = False
+        if stale:
+            shutil.rmtree(e.path, ignore_errors=True)
+            removed.append(Path(e.path))
+    return removed
+
+
+@contextmanager
+def locked(folder: Path):
+    """An exclusive lock on ``folder`` (flock on the directory itself: no lock file) while the block runs."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _hidden(out: Path, name: str, kind: str) -> Path:
+    return out / f".{name}.{kind}.{os.getpid()}.{secrets.token_hex(4)}"
 
 
 @contextmanager
@@ -15,16 +88,25 @@ def atomic_folder(out: Path, name: str):
     rename), on any failure it is deleted and ``out/name`` is left as it was."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    remove_stale(out)
     final = out / name
-    tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=out))
-    os.chmod(tmp, 0o755)  # mkdtemp makes it private; results are for everyone who can read `out`
+    tmp = _hidden(out, name, "tmp")
+    tmp.mkdir()
+    os.chmod(tmp, 0o755)  # results are for everyone who can read `out`
     try:
         yield tmp
-        old = None
-        if final.exists():
-            old = out / f".{name}.old.{os.getpid()}"
-            os.replace(final, old)
-        os.replace(tmp, final)
+        with locked(out):
+            old = None
+            if final.exists():
+                old = _hidden(out, name, "old")
+                os.replace(final, old)
+            try:
+                os.replace(tmp, final)
+            except OSError as exc:
+                if old is not None and exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
+                    os.replace(old, final)  # put the older result back, then report
+                    old = None
+                raise
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
     except BaseException:
@@ -38,7 +120,7 @@ def atomic_file(path: Path):
     and ``path`` is left as it was."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    staged = path.with_name(f".{path.name}.{os.getpid()}.part")
+    staged = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.part")
     try:
         yield staged
         os.replace(staged, path)

@@ -6,7 +6,8 @@ in-process.  Only this module prints, shows progress bars and exits.
 
 Exit codes: 0 success; 1 a failure of the software, a simulation, a check (validate) or of writing a
 result (a full disk, say); 2 a user mistake (a bad scenario file, a missing FMU, an unknown label, a
-path that cannot be used), reported in one line that names what was wrong.
+path that cannot be used), reported in one line that names what was wrong; 130 interrupted (Ctrl-C:
+one line, nothing half-written).
 """
 
 from __future__ import annotations
@@ -47,18 +48,19 @@ def _cmd_build(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .runner import format_table, prepare, run_prepared, writable_dir, write_results
+    from .runner import format_table, prepare, run_into, writable_dir
 
     preps = prepare([Path(s) for s in args.scenario], Path(args.fmu_dir), log=lambda m: _err(f"pztsim: {m}"))
     writable_dir(Path(args.out), "--out")
     for prep in preps:
-        result = run_prepared(prep, progress=_progress_bar(not args.no_progress))
+        # streamed: the CSVs are written while the runs go, only the metric/figure columns stay in memory
+        result = run_into(prep, Path(args.out), plots=not args.no_plots,
+                          progress=_progress_bar(not args.no_progress), keep_data=False)
         for label, r in result.runs.items():
             for line in r.warnings:
                 _err(f"pztsim: {prep.scn.name}/{label}: {line}")
-        folder = write_results(result, Path(args.out), plots=not args.no_plots)
         print(format_table(prep.scn.name, {k: r.metrics for k, r in result.runs.items()}))
-        print(f"results: {folder}\n")
+        print(f"results: {result.folder}\n")
     return 0
 
 
@@ -246,6 +248,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.execute(args)
+    except KeyboardInterrupt:
+        # the master holds Ctrl-C until the FMUs are between two calls (master.deferred_interrupt); result
+        # folders are atomic: nothing half-written stays
+        _err(f"pztsim {args.command}: interrupted")
+        return 130
     except UserError as exc:
         _err(f"pztsim {args.command}: error: {exc}")
         return exc.exit_code

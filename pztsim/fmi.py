@@ -11,6 +11,7 @@ from __future__ import annotations
 import ctypes
 import math
 import shutil
+import zipfile
 from pathlib import Path
 
 from fmpy import extract, read_model_description
@@ -37,6 +38,13 @@ def _c_alloc():
     return _libc
 
 
+def binary_path(identifier: str) -> str:
+    """The path inside an FMU of its binary for this platform (fmpy's platform name)."""
+    from fmpy import platform, sharedLibraryExtension
+
+    return f"binaries/{platform}/{identifier}{sharedLibraryExtension}"
+
+
 class FmuModel:
     """A loaded FMU file: model description, variable table, extracted folder (shared by instances)."""
 
@@ -52,6 +60,16 @@ class FmuModel:
             raise UserError(f"FMU {path}: not a co-simulation FMU")
         self.path = path
         self.identifier = self.md.coSimulation.modelIdentifier
+        wanted = binary_path(self.identifier)
+        try:
+            with zipfile.ZipFile(path) as z:
+                names = z.namelist()
+        except (OSError, zipfile.BadZipFile) as exc:
+            raise UserError(f"FMU {path}: not a readable zip archive ({exc})") from None
+        if wanted not in names:
+            have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+            raise UserError(f"FMU {path}: no binary for this platform ({wanted}); it has binaries for "
+                            f"{', '.join(have) or 'no platform'}")
         self.variables = {v.name: v for v in self.md.modelVariables}
         self._dir = None
 
@@ -241,6 +259,10 @@ class FmuInstance:
 
     def get(self, names):
         return dict(zip(names, self.get_real(self.vrs(names))))
+
+    def get_integers(self, names):
+        """{name: value} of Integer variables (fmi2GetInteger)."""
+        return dict(zip(names, self._call("getInteger", self.vrs(names))))
 
     def do_step(self, t: float, h: float):
         self.time = t

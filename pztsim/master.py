@@ -34,8 +34,11 @@ F_hat, f_hat, e when it has them.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time as _time
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,12 +63,57 @@ class RunResult:
     plant_log: list
     controller_log: list
 
+    kept: dict | None = None  # with keep_data=False: only these columns, {name: 1-D array}; data is None
+
     def column(self, name):
+        if self.data is None:
+            if name not in self.kept:
+                raise KeyError(f"column {name!r} was not kept (the run streamed its samples; kept: {list(self.kept)})")
+            return self.kept[name]
         return self.data[:, self.columns.index(name)]
 
     def structured(self) -> np.ndarray:
-        """The samples as a numpy structured array with one float field per column (the CSV's columns)."""
-        return np.rec.fromarrays(self.data.T, names=self.columns).view(np.ndarray)
+        """The samples as a numpy structured array with one float field per column (the CSV's columns): a
+        view of ``data``, not a copy."""
+        if self.data is None:
+            raise ValueError("the run streamed its samples and kept no data (keep_data=False)")
+        dtype = np.dtype([(c, np.float64) for c in self.columns])
+        return np.ascontiguousarray(self.data).view(dtype).reshape(-1)
+
+
+# streaming: samples are handed to ``sink`` in blocks of this many rows
+BLOCK_ROWS = 4096
+# the columns a run keeps with keep_data=False: what the metrics and the figures need
+KEPT_COLUMNS = ("time", "x_ref", "v_ref", "x", "u", "u_plant", "F_friction", "F_hat", "f_hat")
+
+
+@contextmanager
+def deferred_interrupt():
+    """Ctrl-C (SIGINT) during the stepping loop is held until the FMUs are between two calls.
+
+    Python raises KeyboardInterrupt in whatever Python code runs when the signal arrives, and inside an
+    FMU (its slave is Python code in this interpreter) that is an exception in the FMU: fmi2Fatal (or
+    fmi2Error), reported as a failed simulation.  Here the signal only sets a flag; the loop checks it
+    after every step and raises KeyboardInterrupt itself.  Only in the main thread (where Python runs
+    signal handlers); elsewhere the flag never rises."""
+    hit = []
+    if threading.current_thread() is not threading.main_thread():
+        yield hit
+        return
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):
+        hit.append(signum)
+
+    try:
+        signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main interpreter's main thread
+        yield hit
+        return
+    try:
+        yield hit
+    finally:
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
 
 
 def trajectory_parameters(kind: str, traj: dict) -> dict:
@@ -93,18 +141,56 @@ def controller_interface(names, where) -> list:
 
 def run_closed_loop(*, traj, ctrl, plant, plant_params: dict, traj_params: dict, ctrl_params: dict, step: float,
                     n_steps: int, coupling: str = "feedthrough", delay_steps: int = 0, progress=None,
-                    t0: float = 0.0) -> RunResult:
+                    t0: float = 0.0, sink=None, keep_data: bool = True) -> RunResult:
     """Step the three instances ``traj``, ``ctrl``, ``plant`` (not yet instantiated) over n_steps of ``step`` s.
 
-    ``progress(n)``, when given, is called with the number of steps done since its last call."""
+    ``progress(n)``, when given, is called with the number of steps done since its last call.
+    ``sink(columns, block)``, when given, receives the samples as they are made, in blocks of rows (a 2-D
+    array, valid only during the call).  ``keep_data=False`` keeps only KEPT_COLUMNS in memory
+    (``RunResult.data`` is None, ``column()`` still works for those): a long run then needs memory for
+    a few columns, not for all of them.  Ctrl-C raises KeyboardInterrupt between two steps (see
+    ``deferred_interrupt``)."""
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling: expected one of {COUPLINGS}, got {coupling!r}")
     diag = controller_interface(ctrl.names, ctrl.where)
     columns = ["time", *TRAJ_OUTPUTS, *PLANT_OUTPUTS, "u", "u_plant", *diag]
-    data = np.empty((n_steps + 1, len(columns)))
+    n_rows = n_steps + 1
+    if keep_data:
+        data = np.empty((n_rows, len(columns)))
+        kept = None
+    else:
+        data = None
+        kept = {c: np.empty(n_rows) for c in KEPT_COLUMNS if c in columns}
+    block = np.empty((min(BLOCK_ROWS, n_rows), len(columns))) if not keep_data else None
     stop = t0 + n_steps * step
     instances = (traj, ctrl, plant)
+    with deferred_interrupt() as interrupted:
+        return _loop(traj, ctrl, plant, instances, plant_params, traj_params, ctrl_params, step, n_steps, coupling,
+                     delay_steps, progress, t0, sink, columns, data, kept, block, stop, interrupted)
+
+
+def _loop(traj, ctrl, plant, instances, plant_params, traj_params, ctrl_params, step, n_steps, coupling, delay_steps,
+          progress, t0, sink, columns, data, kept, block, stop, interrupted):
+    diag = columns[11:]
+    n_rows = n_steps + 1
+    kept_idx = [(columns.index(c), arr) for c, arr in kept.items()] if kept is not None else []
+    buf_start = 0  # first row held in the current block
+
+    def flush(upto):
+        """Hand rows [buf_start, upto) to the sink (and to the kept columns)."""
+        nonlocal buf_start
+        if upto <= buf_start:
+            return
+        rows = data[buf_start:upto] if data is not None else block[:upto - buf_start]
+        for j, arr in kept_idx:
+            arr[buf_start:upto] = rows[:, j]
+        if sink is not None:
+            sink(columns, rows)
+        buf_start = upto
+
     try:
+        if interrupted:
+            raise KeyboardInterrupt
         traj.instantiate(t0, traj_params, stop)
         ctrl.instantiate(t0, ctrl_params, stop)
         plant.instantiate(t0, plant_params, stop)
@@ -148,28 +234,37 @@ def run_closed_loop(*, traj, ctrl, plant, plant_params: dict, traj_params: dict,
         for inst in instances:
             inst.exit_initialization()
         begin = _time.perf_counter()
-        for k in range(n_steps + 1):
+        streamed = data is None
+        rows_per_block = len(block) if streamed else BLOCK_ROWS
+        for k in range(n_rows):
             t = t0 + k * h
             # feedthrough: the sample at t_k; jacobi: the copy after the step that ended at t_k (k = 0: the
             # one after exitInitializationMode)
             ref, y, c, u_plant = exchange()
-            data[k, 0] = t
-            data[k, 1:4] = ref
-            data[k, 4:9] = y
-            data[k, 9] = c[0]
-            data[k, 10] = u_plant
-            data[k, 11:] = c[1:]
+            row = block[k - buf_start] if streamed else data[k]
+            row[0] = t
+            row[1:4] = ref
+            row[4:9] = y
+            row[9] = c[0]
+            row[10] = u_plant
+            row[11:] = c[1:]
+            if k + 1 - buf_start == rows_per_block and (streamed or sink is not None):
+                flush(k + 1)
             if k == n_steps:
                 break
             traj.step(t, h)
             ctrl.step(t, h)
             plant.step(t, h)
+            if interrupted:
+                raise KeyboardInterrupt
             if progress and k % every == 0:
                 progress(every)
+        if streamed or sink is not None:
+            flush(n_rows)
         wall = _time.perf_counter() - begin
         for inst in instances:
             inst.close()
     finally:
         for inst in instances:
             inst.close()
-    return RunResult(columns, data, n_steps, wall, plant.log_lines, ctrl.log_lines)
+    return RunResult(columns, data, n_steps, wall, plant.log_lines, ctrl.log_lines, kept)

@@ -190,50 +190,103 @@ def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True
     return [Prepared(s, fmu_dir, backend) for s in scenarios]
 
 
-def run_prepared(prep: Prepared, progress=None) -> ScenarioResult:
-    """Run every controller of a prepared scenario.  ``progress(desc=..., total=...)`` makes a bar."""
+class CsvSink:
+    """A master ``sink`` that writes the samples to a CSV as they come: the header, then the rows, exactly
+    as ``np.savetxt(path, data, delimiter=",", header=..., comments="", fmt=CSV_FORMAT)`` writes them."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self._f = open(self.path, "w")
+        self._header = False
+
+    def __call__(self, columns, rows):
+        if not self._header:
+            self._f.write(",".join(columns) + "\n")
+            self._header = True
+        np.savetxt(self._f, rows, delimiter=",", fmt=CSV_FORMAT)
+
+    def close(self):
+        self._f.close()
+
+
+CSV_FORMAT = "%.12g"
+
+
+def run_prepared(prep: Prepared, progress=None, csv_dir: Path | None = None, keep_data: bool = True) -> ScenarioResult:
+    """Run every controller of a prepared scenario.  ``progress(desc=..., total=...)`` makes a bar.
+
+    ``csv_dir``: write ``<label>.csv`` there while each run goes (streamed); ``keep_data=False``: keep only
+    the columns the metrics and figures need (``RunData.data`` is None then): for long runs."""
     scn = prep.scn
     traj = scn.make_trajectory()
     result = ScenarioResult(scn)
     for spec, ctrl in prep.controllers:
         bar = progress(desc=f"{scn.name}/{spec.label}", total=scn.n_steps) if progress else None
         traj_i, ctrl_i, plant_i = prep.instances(ctrl, spec.label)
+        sink = CsvSink(Path(csv_dir) / f"{spec.label}.csv") if csv_dir is not None else None
         try:
             res = run_closed_loop(traj=traj_i, ctrl=ctrl_i, plant=plant_i, plant_params=scn.plant,
                                   traj_params=trajectory_parameters(scn.trajectory_kind, scn.trajectory),
                                   ctrl_params=spec.parameters, step=scn.step, n_steps=scn.n_steps,
                                   coupling=scn.coupling, delay_steps=scn.delay_steps,
-                                  progress=bar.update if bar is not None else None)
+                                  progress=bar.update if bar is not None else None, sink=sink,
+                                  keep_data=keep_data)
         finally:
+            if sink is not None:
+                sink.close()
             if bar is not None:
                 bar.close()
         warnings = [f"plant: {line}" for line in res.plant_log if not line.startswith("[ok]")]
         warnings += [f"{spec.label}: {line}" for line in res.controller_log if not line.startswith("[ok]")]
         t = res.column("time")
-        moving = np.array([traj.moving(tk) for tk in t])
+        moving = np.fromiter((traj.moving(tk) for tk in t), dtype=bool, count=len(t))
         metrics = compute_metrics(t, res.column("x_ref"), res.column("v_ref"), res.column("x"), res.column("u"),
                                   moving, res.steps, res.wall_s)
-        result.runs[spec.label] = RunData(spec.label, metrics, res.structured(), warnings, res)
+        data = res.structured() if res.data is not None else None
+        result.runs[spec.label] = RunData(spec.label, metrics, data, warnings, res)
     return result
 
 
+def _write_rest(result: ScenarioResult, folder: Path, plots: bool) -> None:
+    """summary.json and the figures into ``folder``."""
+    scn = result.scenario
+    (folder / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
+    if plots:
+        from .plots import plot_comparison, plot_run
+
+        for label, r in result.runs.items():
+            plot_run(r.result, f"{scn.name}: {label}", folder / f"{label}.png")
+        plot_comparison({k: r.result for k, r in result.runs.items()}, f"{scn.name}: controllers compared",
+                        folder / "comparison.png")
+
+
 def write_results(result: ScenarioResult, out: Path, plots=True) -> Path:
-    """Write ``out/<scenario name>/`` atomically (the files of the module docstring); return the folder."""
+    """Write ``out/<scenario name>/`` atomically (the files of the module docstring) from a result that
+    kept its data; return the folder."""
     scn = result.scenario
     with atomic_folder(out, scn.name) as tmp:
         for label, r in result.runs.items():
-            np.savetxt(tmp / f"{label}.csv", r.result.data, delimiter=",", header=",".join(r.result.columns),
-                       comments="", fmt="%.12g")
-        (tmp / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
-        if plots:
-            from .plots import plot_comparison, plot_run
-
-            for label, r in result.runs.items():
-                plot_run(r.result, f"{scn.name}: {label}", tmp / f"{label}.png")
-            plot_comparison({k: r.result for k, r in result.runs.items()}, f"{scn.name}: controllers compared",
-                            tmp / "comparison.png")
+            sink = CsvSink(tmp / f"{label}.csv")
+            try:
+                sink(r.result.columns, r.result.data)
+            finally:
+                sink.close()
+        _write_rest(result, tmp, plots)
     result.folder = Path(out) / scn.name
     return result.folder
+
+
+def run_into(prep: Prepared, out: Path, *, plots=True, progress=None, keep_data=False) -> ScenarioResult:
+    """Run a prepared scenario straight into ``out/<name>/``: the CSVs are written while the runs go (into
+    the hidden folder that becomes ``out/<name>/`` when every run has succeeded), and with
+    ``keep_data=False`` only the columns the metrics and figures need stay in memory (a one-hour run at
+    400 Hz needs tens of MB, not GB)."""
+    scn = prep.scn
+    with atomic_folder(out, scn.name) as tmp:
+        result = run_prepared(prep, progress=progress, csv_dir=tmp, keep_data=keep_data)
+        _write_rest(result, tmp, plots)
+    result.folder = Path(out) / scn.name
+    return result
 
 
 def run(scenario, *, fmu_dir=None, out=None, plots=False, progress=None, backend="fmu", build=True,
@@ -273,10 +326,9 @@ def run(scenario, *, fmu_dir=None, out=None, plots=False, progress=None, backend
     prep = prepare([scenario], fmu_dir, backend=backend, build=build, log=log)[0]
     if out is not None:
         writable_dir(out, "out")
-    result = run_prepared(prep, progress=progress)
     if out is not None:
-        write_results(result, Path(out), plots=plots)
-    return result
+        return run_into(prep, Path(out), plots=plots, progress=progress, keep_data=True)
+    return run_prepared(prep, progress=progress)
 
 
 def format_table(name: str, metrics: dict) -> str:

@@ -126,7 +126,7 @@ def test_non_finite_input_is_refused_naming_it(controller_fmus, name, variable, 
         inst.set({"x_meas": 0.0, "x_ref": 0.0, "v_ref": 0.0, "a_ref": 0.0})
         inst.do_step(0.0, H)
         inst.set({variable: value})
-        with pytest.raises(FmuError, match=rf"discard.*input {variable} is not finite"):
+        with pytest.raises(FmuError, match=rf"(discard|error).*input {variable} is not finite"):
             inst.do_step(H, H)
     finally:
         inst.close()
@@ -143,8 +143,7 @@ try:
     print("accepted")
 except FmuError as exc:
     print(exc)
-sys.stdout.flush()
-os._exit(0)  # no fmi2FreeInstance after fmi2Fatal: pythonfmu 0.7 corrupts the process on it
+inst.close()  # fmi2Error, not fmi2Fatal: terminate and free as usual, then a normal interpreter exit
 """
 
 
@@ -158,14 +157,15 @@ os._exit(0)  # no fmi2FreeInstance after fmi2Fatal: pythonfmu 0.7 corrupts the p
     ("PIDController", {"friction_model": 5}, r"parameter friction_model: expected 0 \(none\)"),
 ])
 def test_bad_parameters_refused_at_initialization(controller_fmus, name, params, message):
-    """In a subprocess: a refusal is fmi2Fatal (a Python exception in pythonfmu), after which the process
-    must not call fmi2FreeInstance (see _REFUSAL); the test process stays clean."""
+    """In a subprocess (a crash shows as an exit code): a refusal is fmi2Error with the reason in the log,
+    the instance is freed and the process exits normally."""
     import json
 
     proc = subprocess.run([sys.executable, "-c", _REFUSAL, str(controller_fmus[name].path), json.dumps(params)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert re.search(rf"fmi2ExitInitializationMode failed .*refused its parameters: .*{message}", proc.stdout), \
+    assert re.search(rf"fmi2ExitInitializationMode failed with status error .*refused its parameters: .*{message}",
+                     proc.stdout), \
         proc.stdout
 
 

@@ -14,7 +14,7 @@ from pztsim.fmi import FmuInstance, FmuModel
 pytestmark = pytest.mark.fmu
 
 H = 0.0025
-OUTPUTS = ["x", "x_true", "v", "F_friction", "z", "substeps"]
+OUTPUTS = ["x", "x_true", "v", "F_friction", "z"]  # Real outputs; substeps is an Integer output
 
 
 @pytest.fixture(scope="session")
@@ -101,7 +101,7 @@ def _run(inst, k0, k1):
     for k in range(k0, k1):
         inst.set_port(port_in, [command(k), 0.01 * math.sin(k / 7)])
         inst.step(k * H, H)
-        out.append(tuple(inst.get_port(port_out)))
+        out.append((*inst.get_port(port_out), inst.get_integers(["substeps"])["substeps"]))
     return out
 
 
@@ -117,7 +117,7 @@ def test_fmu_state_get_set_replays_bit_identically(instance):
     inst.free_state(state)
     assert again == first
     assert len({row[1] for row in first}) > 100  # the replayed stretch moves (sticks, slips, reverses)
-    assert {row[5] for row in first} != {1.0}  # with real integration work in it
+    assert {row[5] for row in first} != {1}  # with real integration work in it
 
 
 def test_hard_stop_holds_the_slide_finite_and_logs_a_warning(instance):
@@ -129,7 +129,7 @@ def test_hard_stop_holds_the_slide_finite_and_logs_a_warning(instance):
         inst.step(k * H, H)
         y = inst.get_port(port_out)  # raises on a non-finite output
         assert y[1] <= 2e-3
-    x, x_true, v, F, z, _ = y
+    x, x_true, v, F, z = y
     assert x_true == 2e-3 and v == 0.0
     assert abs(x - 2e-3) <= 0.05e-6  # the encoder, within half a count
     warnings = [line for line in inst.log_lines if line.startswith("[warning]") and "hard stop" in line]

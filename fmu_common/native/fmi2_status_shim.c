@@ -19,6 +19,7 @@
      and worse always, ok/info messages only with loggingOn.
    - Calls with a NULL instance, model exchange and state serialization (not offered) are refused with
      fmi2Error and a message.
+   - pythonfmu's exit-time write into freed memory is avoided (see at_exit below).
 
    Plain C99 + dlfcn, no FMI headers needed (the types are the FMI 2.0 ones, declared below). */
 
@@ -81,7 +82,24 @@ static struct {
     fmi2Status (*doStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
     fmi2Status (*getRealStatus)(fmi2Component, fmi2StatusKind, fmi2Real *);
     fmi2Status (*getBooleanStatus)(fmi2Component, fmi2StatusKind, fmi2Boolean *);
+    void (*finalize)(void);
 } core;
+
+/* pythonfmu 0.7's exit-time teardown writes into freed memory: its static std::shared_ptr<PyState> is
+   destroyed by a C++ exit-time destructor (the PyState and the shared_ptr's control block are freed),
+   and then its ELF destructor onLibraryUnload() calls finalizePythonInterpreter(), which assigns nullptr
+   to that destroyed shared_ptr: a decrement of the freed control block's use count.  The heap corruption
+   this causes aborts the process at exit when the freed block sits in malloc's unsorted bin
+   ("free(): corrupted unsorted chunks", "corrupted double-linked list").  Calling
+   finalizePythonInterpreter() from an atexit handler registered after pythonfmu's binary is loaded runs
+   it *before* that destructor (exit handlers run last-registered first): the PyState is released once,
+   properly, and the later destructor and onLibraryUnload() find an empty shared_ptr.  The shim pins
+   itself in memory (RTLD_NODELETE) so that the handler's code is still there at exit. */
+static void at_exit(void)
+{
+    if (core.finalize)
+        core.finalize();
+}
 
 typedef struct {
     fmi2Component inner;            /* pythonfmu's instance */
@@ -186,6 +204,11 @@ static int load_core(const fmi2CallbackFunctions *cb, const char *name)
         host_log(cb, name, ERROR, "logStatusError", "fmi2_status_shim: pythonfmu's binary lacks FMI functions");
         return 0;
     }
+    *(void **)(&core.finalize) = dlsym(so, "finalizePythonInterpreter");
+    if (core.finalize && dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE))
+        atexit(at_exit);
+    else
+        core.finalize = NULL;
     core.so = so;
     return 1;
 }
