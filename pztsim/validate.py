@@ -10,7 +10,11 @@ folders or files (default ``fmus/``), then this project's own checks, which an i
 - ModelStructure: ``Outputs`` lists every output, ``InitialUnknowns`` lists exactly the outputs whose
   initial is approx/calculated plus the calculated parameters (FMI 2.0 section 2.2.8), and the
   dependencies of outputs name inputs only;
-- a binary for this platform is in the archive.
+- a binary for this platform is in the archive;
+- a reproducible archive: the GUID is a hash of the contents, every zip entry has the fixed date
+  1980-01-01 00:00 and mode 0644, no byte-code caches (two builds of the same sources: identical bytes);
+- a DefaultExperiment with startTime, stopTime, tolerance and stepSize; the unit m with display units mm
+  and um; no discrete dimensionless Real outputs (counts and flags are Integer).
 
 One line per FMU (``ok`` or ``FAIL`` with every problem); exit 0 only when all pass, 1 when one fails,
 2 for a path that does not exist or holds no FMU.
@@ -100,11 +104,49 @@ def own_checks(fmu: Path) -> list[str]:
         bad = [d.name for d in (u.dependencies or []) if d.causality != "input"]
         if bad:
             problems.append(f"output {u.variable.name!r} depends on {bad}, which are not inputs")
+    problems += reproducibility_checks(fmu, root)
+    de = root.find("DefaultExperiment")
+    missing_de = [a for a in ("startTime", "stopTime", "tolerance", "stepSize") if de is None or de.get(a) is None]
+    if missing_de:
+        problems.append(f"DefaultExperiment lacks {missing_de}")
+    for u in md.unitDefinitions:
+        if u.name == "m":
+            shown = {d.name for d in u.displayUnits}
+            if not {"mm", "um"} <= shown:
+                problems.append(f"unit m has display units {sorted(shown)}, expected mm and um")
+    counts = [v.name for v in outputs if v.type == "Real" and v.variability == "discrete" and
+              (v.unit or "") in ("", "1")]
+    if counts:
+        problems.append(f"discrete dimensionless Real outputs {counts}: counts and flags should be Integer")
     lib = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}
     plat = _platform_binary()
     wanted = f"binaries/{plat}/{cs.modelIdentifier}{lib.get(plat, '')}"
     if wanted not in names:
         problems.append(f"no binary for this platform ({wanted})")
+    return problems
+
+
+def reproducibility_checks(fmu: Path, root) -> list[str]:
+    """A reproducible archive (pztsim build): the GUID is the hash of the contents (pztsim.build.content_guid),
+    every entry has the fixed zip date 1980-01-01 and mode 0644, no byte-code caches."""
+    from .build import ZIP_DATE, content_guid
+
+    problems = []
+    with zipfile.ZipFile(fmu) as z:
+        infos = [i for i in z.infolist() if not i.is_dir()]
+        entries = {i.filename: z.read(i.filename) for i in infos}
+    if root.get("guid") != content_guid(entries):
+        problems.append(f"GUID {root.get('guid')} is not the hash of the archive's contents (pztsim.build."
+                        "content_guid): not a reproducible build")
+    dated = sorted({i.date_time for i in infos} - {ZIP_DATE})
+    if dated:
+        problems.append(f"zip entries carry a build date ({dated[0]}...), expected {ZIP_DATE}")
+    modes = sorted({oct((i.external_attr >> 16) & 0o777) for i in infos} - {oct(0o644)})
+    if modes:
+        problems.append(f"zip entries have modes {modes}, expected 0o644")
+    caches = [n for n in entries if n.endswith(".pyc") or "__pycache__" in n.split("/")]
+    if caches:
+        problems.append(f"byte-code caches in the archive: {caches[:3]}")
     return problems
 
 

@@ -2,6 +2,8 @@
 test process: importing a slave script here would make later FMU instances run that import instead of
 the packaged copy."""
 
+import importlib.metadata
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -37,3 +39,27 @@ def pgain_fmu(tmp_path_factory) -> Path:
     subprocess.run([sys.executable, "-c", code, str(ROOT / "tests" / "fmu_src" / "PGainController.py"), str(out)],
                    check=True, capture_output=True)
     return out / "PGainController.fmu"
+
+
+# --- a fresh virtual environment without pztsim (tests/test_standalone.py, tests/test_reliability.py) -------
+HOST_PACKAGES = ("fmpy", "pythonfmu", "numpy", "scipy")
+
+
+def clean_env():
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP")}
+    env["PYTHONNOUSERSITE"] = "1"
+    return env
+
+
+@pytest.fixture(scope="session")
+def bare_python(tmp_path_factory):
+    """A fresh virtual environment with only fmpy, pythonfmu, numpy and scipy; its python executable."""
+    root = tmp_path_factory.mktemp("bare_env")
+    subprocess.run([sys.executable, "-m", "venv", str(root / "venv")], check=True, cwd=root, env=clean_env())
+    py = root / "venv" / "bin" / "python"
+    pins = [f"{name}=={importlib.metadata.version(name)}" for name in HOST_PACKAGES]
+    proc = subprocess.run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", *pins],
+                          capture_output=True, text=True, cwd=root, env=clean_env(), timeout=1200)
+    if proc.returncode != 0:
+        pytest.fail(f"could not create the bare environment (pip install {' '.join(pins)}):\n{proc.stderr[-2000:]}")
+    return py

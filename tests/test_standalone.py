@@ -22,12 +22,12 @@ import zipfile
 import numpy as np
 import pytest
 
+from conftest import HOST_PACKAGES, clean_env as _clean_env  # noqa: F401 (bare_python: conftest)
 from pztsim.build import FMUS
 
 # a fresh virtual environment (~20 s) and a compiled C host
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 
-HOST_PACKAGES = ("fmpy", "pythonfmu", "numpy", "scipy")
 T_END, H = 1.0, 0.0025
 
 # One input signal per input name of the project's FMUs (anything else: 0).  The plant gets a step of
@@ -56,29 +56,12 @@ SIMULATE = SIGNALS + textwrap.dedent("""\
     res = simulate_fmu(fmu, stop_time=t_end, step_size=h, output_interval=h, input=signal)
     np.save(out, res)
     # where the slave's Python came from: the FMU's resources/, never this environment's site-packages
-    mods = {m: getattr(sys.modules.get(m), "__file__", None) for m in ("pythonfmu", "pztstage_model", "pztctl")}
+    # (the FMUs' own packages have names of their own: pztctl_<FMU>_<hash>, pztsim/build.py isolate_packages)
+    mods = {m: next((getattr(mod, "__file__", None) for name, mod in list(sys.modules.items())
+                     if name == m or (name.startswith(m + "_") and "." not in name)), None)
+            for m in ("pythonfmu", "pztstage_model", "pztctl")}
     print(json.dumps(mods))
     """)
-
-
-def _clean_env():
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP")}
-    env["PYTHONNOUSERSITE"] = "1"
-    return env
-
-
-@pytest.fixture(scope="session")
-def bare_python(tmp_path_factory):
-    """A fresh virtual environment with only fmpy, pythonfmu, numpy and scipy; its python executable."""
-    root = tmp_path_factory.mktemp("bare_env")
-    subprocess.run([sys.executable, "-m", "venv", str(root / "venv")], check=True, cwd=root, env=_clean_env())
-    py = root / "venv" / "bin" / "python"
-    pins = [f"{name}=={importlib.metadata.version(name)}" for name in HOST_PACKAGES]
-    proc = subprocess.run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", *pins],
-                          capture_output=True, text=True, cwd=root, env=_clean_env(), timeout=1200)
-    if proc.returncode != 0:
-        pytest.fail(f"could not create the bare environment (pip install {' '.join(pins)}):\n{proc.stderr[-2000:]}")
-    return py
 
 
 def run_bare(py, args, cwd, **kw):
@@ -145,7 +128,7 @@ def test_simulate_fmu_with_an_input_signal_matches_the_project_environment(bare_
         np.testing.assert_allclose(bare[col], here[col], rtol=1e-12, atol=1e-15, err_msg=col)
     assert where["pythonfmu"] and "/resources/pythonfmu/" in where["pythonfmu"], where
     helper = "pztstage_model" if name == "PZTStage" else "pztctl"
-    assert where[helper] and f"/resources/{helper}/" in where[helper], where
+    assert where[helper] and re.search(rf"/resources/{helper}_{name}_[0-9a-f]+/", where[helper]), where
     if name == "PZTStage":  # the step of 1 V moves the slide forward; before it, at rest at x0 = 0
         assert np.all(bare["x_true"][bare["time"] < 0.1] == 0.0)
         assert bare["x_true"][-1] > 1e-4

@@ -34,6 +34,11 @@ DIAGNOSTICS = {
     "f_hat": ("N", "Learned model error W'Z(t) (FAT)"),
 }
 INTEGER_RULES = ("model", "velocity")
+# Upper bounds on |parameter| checked at exitInitializationMode (ControllerComponent._check_magnitudes):
+# 1e6 on the adaptation gain (default 10: beyond, the weights' update overflows within a few steps), and
+# 1e12 on everything else (six orders above the largest default, Q11 = 2e6).
+PARAMETER_LIMITS = {"Qf_inv": 1e6}
+MAGNITUDE_LIMIT = 1e12
 
 
 def law_variables(law, output_names):
@@ -57,6 +62,16 @@ class ControllerComponent(Component):
     def _changed(self):
         self._u = None
 
+    def _check_magnitudes(self):
+        """Refuse Real parameters so large that the law's arithmetic overflows instead of controlling (issue
+        12: Qf_inv = 1e300 gave garbage with fmi2OK); ValueError names the parameter."""
+        for v in self.VARIABLES:
+            if v.causality == "parameter" and v.kind == "Real":
+                limit = PARAMETER_LIMITS.get(v.name, MAGNITUDE_LIMIT)
+                value = self.params[v.name]
+                if math.isfinite(value) and abs(value) > limit:
+                    raise ValueError(f"parameter {v.name}: expected |value| <= {limit:g}, got {value!r}")
+
     def _sample(self):
         """law.compute for the inputs and time as they are now; computed once per sample (it commits
         nothing, so reading several outputs, or reading them again, gives the same values)."""
@@ -70,6 +85,7 @@ class ControllerComponent(Component):
         return u if name == "u" else getattr(self.law, name)
 
     def _initialize(self):
+        self._check_magnitudes()
         law = self.LAW(**self.params)
         law.reset(self.t0)  # ControllerParameterError (a ValueError) names the parameter
         self.law = law
