@@ -266,7 +266,11 @@ def main(argv=None) -> int:
 
 def entry():
     """The console script.  After an fmi2Fatal, leave without interpreter shutdown (see fmi.FATAL_SEEN)."""
-    code = main()
+    try:
+        code = main()
+    except KeyboardInterrupt:  # before a command started (while parsing or importing)
+        _err("pztsim: interrupted")
+        code = 130
     from . import fmi
 
     if fmi.FATAL_SEEN:

@@ -1,0 +1,150 @@
+"""Issue 12, the master under faults (``pztsim run`` in subprocesses):
+
+- Ctrl-C (SIGINT) exits 130 with one line "interrupted" and leaves nothing half-written;
+- the hidden partial folder a killed run (SIGKILL) leaves is removed by the next run into that folder;
+- two runs into one --out at the same time both succeed;
+- a user FMU without a binary for this platform is exit 2 with one line;
+- results are streamed: the peak memory of a run does not grow with its length beyond the few columns the
+  metrics and figures keep (a one-hour run at 400 Hz stays far below 400 MB).
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.fmu
+
+LONG = textwrap.dedent("""\
+    name = "{name}"
+    [run]
+    step = 0.0025
+    [plant]
+    preset = "x"
+    [trajectory]
+    kind = "sine"
+    amplitude = 0.001
+    frequency = 0.5
+    cycles = {cycles}
+    offset = 0.0
+    dwell = 0.5
+    [[controller]]
+    label = "pid"
+    fmu = "PIDController"
+    [[controller]]
+    label = "fat"
+    fmu = "FATController"
+    """)
+
+
+def scenario(tmp_path, name="faults", cycles=40):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(LONG.format(name=name, cycles=cycles))
+    return path
+
+
+def start(args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "pztsim.cli", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def run_args(scn, out, fmus):
+    return ["run", scn, "--out", out, "--fmu-dir", fmus, "--no-progress", "--no-plots"]
+
+
+def hidden(out: Path):
+    return sorted(p.name for p in Path(out).iterdir() if p.name.startswith(".")) if Path(out).exists() else []
+
+
+@pytest.mark.parametrize("delay", [1.5, 3.0, 5.0])
+def test_ctrl_c_exits_130_with_one_line_and_leaves_nothing(project_fmus, tmp_path, delay):
+    out = tmp_path / "out"
+    proc = start(run_args(scenario(tmp_path), out, project_fmus))
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, stderr[-3000:])
+    assert stderr.strip().splitlines() == ["pztsim run: interrupted"], stderr[-3000:]
+    assert not (out / "faults").exists() and hidden(out) == []
+
+
+def test_stale_partial_folders_of_killed_runs_are_removed_by_the_next_run(project_fmus, tmp_path):
+    out = tmp_path / "out"
+    scn = scenario(tmp_path, cycles=40)
+    proc = start(run_args(scn, out, project_fmus))
+    time.sleep(4.0)  # in the stepping loop: the CSV of the first controller is being written
+    proc.kill()
+    proc.wait(timeout=60)
+    left = hidden(out)
+    assert left and all(n.startswith(".faults.tmp.") for n in left), left
+    # and one of pztsim's older naming (tempfile.mkdtemp), from a kill long ago
+    legacy = out / ".faults.k3j9x_2a"
+    legacy.mkdir()
+    (legacy / "fat.csv").write_text("time\n0\n")
+    old = time.time() - 3600
+    os.utime(legacy, (old, old))
+    short = scenario(tmp_path, name="faults", cycles=1)
+    proc = start(run_args(short, out, project_fmus))
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr[-3000:]
+    assert hidden(out) == []
+    assert sorted(p.name for p in (out / "faults").iterdir()) == ["fat.csv", "pid.csv", "summary.json"]
+
+
+def test_concurrent_runs_into_one_out_both_succeed(project_fmus, tmp_path):
+    out = tmp_path / "out"
+    scn = scenario(tmp_path, cycles=1)
+    for _ in range(3):
+        procs = [start(run_args(scn, out, project_fmus)) for _ in range(2)]
+        results = [p.communicate(timeout=300) for p in procs]
+        for p, (_, err) in zip(procs, results):
+            assert p.returncode == 0, err[-3000:]
+        assert hidden(out) == []
+        assert sorted(p.name for p in (out / "faults").iterdir()) == ["fat.csv", "pid.csv", "summary.json"]
+
+
+def test_a_user_fmu_without_a_binary_for_this_platform_is_a_one_line_user_error(pgain_fmu, project_fmus, tmp_path):
+    fmu = tmp_path / "NoLinux.fmu"
+    with zipfile.ZipFile(pgain_fmu) as zin, zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            if not info.filename.startswith("binaries/linux64/"):
+                zout.writestr(info, zin.read(info.filename))
+    scn = tmp_path / "user.toml"
+    scn.write_text(LONG.format(name="user", cycles=1).split("[[controller]]")[0]
+                   + '[[controller]]\nlabel = "mine"\nfmu = "NoLinux.fmu"\n')
+    proc = start(run_args(scn, tmp_path / "out", project_fmus))
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 2, stderr[-3000:]
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "no binary for this platform (binaries/linux64/PGainController.so)" in lines[0], lines
+
+
+PEAK = textwrap.dedent("""\
+    import resource, sys
+    from pztsim.cli import main
+    code = main(sys.argv[1:])
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)  # kB
+    sys.exit(code)
+    """)
+
+
+def _peak_kb(args):
+    proc = subprocess.run([sys.executable, "-c", PEAK, *map(str, args)], capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return int(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_results_are_streamed_memory_does_not_grow_with_the_run(project_fmus, tmp_path):
+    """A 10x longer run (22 s -> 202 s of simulated time; 8.8k -> 81k samples per controller) may add only
+    what the kept columns need (9 of 14 columns, 81k samples: 6 MB) plus slack, not the full data and its
+    copies (before issue 12: ~4 copies of 14 columns)."""
+    short = _peak_kb(run_args(scenario(tmp_path, "short", cycles=10), tmp_path / "out", project_fmus))
+    long = _peak_kb(run_args(scenario(tmp_path, "long", cycles=100), tmp_path / "out", project_fmus))
+    assert long - short < 20_000, (short, long)
