@@ -214,11 +214,13 @@ def _plant_binary(project_fmus, tmp_path):
 
 
 def test_c_host_needs_libpython_in_the_process(c_host, project_fmus, tmp_path):
-    """pythonfmu's binary does not link libpython: its Python C-API symbols must already be in the process."""
+    """pythonfmu's binary does not link libpython: its Python C-API symbols must already be in the process.
+    The FMU's binary (the status shim) loads; fmi2Instantiate returns NULL and logs why."""
     so, uri, guid, vr = _plant_binary(project_fmus, tmp_path)
     proc = subprocess.run([str(c_host), str(so), uri, guid, str(vr["u"]), str(vr["x_true"]), "10"],
                           capture_output=True, text=True, env=_clean_env(), timeout=60)
-    assert proc.returncode == 3 and re.search(r"undefined symbol: _?Py", proc.stderr), proc.stderr
+    assert proc.returncode == 4, proc.stderr
+    assert re.search(r"cannot load pythonfmu's binary: .*undefined symbol: _?Py", proc.stderr), proc.stderr
 
 
 def test_c_host_runs_the_plant_with_libpython_preloaded(c_host, project_fmus, tmp_path):
