@@ -323,11 +323,12 @@ def build_all(out_dir: Path = DEFAULT_OUT, names=None, progress=None) -> list[Pa
 
 
 def is_stale(spec: FmuSpec, fmu: Path) -> bool:
-    """Missing, or older than its sources or than this builder (which writes its modelDescription)."""
+    """Missing, or older than its sources, the status shim's C source, or this builder (which writes its
+    modelDescription)."""
     if not fmu.exists():
         return True
     t = fmu.stat().st_mtime
-    return any(src.stat().st_mtime > t for src in [*spec.sources, Path(__file__)] if src.exists())
+    return any(src.stat().st_mtime > t for src in [*spec.sources, Path(__file__), SHIM_SOURCE] if src.exists())
 
 
 def ensure_built(names, out_dir: Path = DEFAULT_OUT, log=None) -> dict[str, Path]:
