@@ -1,5 +1,5 @@
-"""The co-simulation master: the one stepping loop of pztsim, for the trajectory generator, one controller
-and the plant at a fixed step.
+"""The co-simulation master: the one stepping loop of pztsim, for the trajectory generator and, per axis,
+one controller and one plant (one axis, or the X-Y table's two), at a fixed step.
 
 It drives three *instances* with one small interface (instantiate, real_port, get_port, set_port, step,
 exit_initialization, close, names, log_lines), served by two back ends: ``pztsim.fmi.FmuInstance`` (the
@@ -34,8 +34,11 @@ F_hat, f_hat, e when it has them.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time as _time
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,12 +63,57 @@ class RunResult:
     plant_log: list
     controller_log: list
 
+    kept: dict | None = None  # with keep_data=False: only these columns, {name: 1-D array}; data is None
+
     def column(self, name):
+        if self.data is None:
+            if name not in self.kept:
+                raise KeyError(f"column {name!r} was not kept (the run streamed its samples; kept: {list(self.kept)})")
+            return self.kept[name]
         return self.data[:, self.columns.index(name)]
 
     def structured(self) -> np.ndarray:
-        """The samples as a numpy structured array with one float field per column (the CSV's columns)."""
-        return np.rec.fromarrays(self.data.T, names=self.columns).view(np.ndarray)
+        """The samples as a numpy structured array with one float field per column (the CSV's columns): a
+        view of ``data``, not a copy."""
+        if self.data is None:
+            raise ValueError("the run streamed its samples and kept no data (keep_data=False)")
+        dtype = np.dtype([(c, np.float64) for c in self.columns])
+        return np.ascontiguousarray(self.data).view(dtype).reshape(-1)
+
+
+# streaming: samples are handed to ``sink`` in blocks of this many rows
+BLOCK_ROWS = 4096
+# the columns a run keeps with keep_data=False: what the metrics and the figures need
+KEPT_COLUMNS = ("time", "x_ref", "v_ref", "x", "u", "u_plant", "F_friction", "F_hat", "f_hat")
+
+
+@contextmanager
+def deferred_interrupt():
+    """Ctrl-C (SIGINT) during the stepping loop is held until the FMUs are between two calls.
+
+    Python raises KeyboardInterrupt in whatever Python code runs when the signal arrives, and inside an
+    FMU (its slave is Python code in this interpreter) that is an exception in the FMU: fmi2Fatal (or
+    fmi2Error), reported as a failed simulation.  Here the signal only sets a flag; the loop checks it
+    after every step and raises KeyboardInterrupt itself.  Only in the main thread (where Python runs
+    signal handlers); elsewhere the flag never rises."""
+    hit = []
+    if threading.current_thread() is not threading.main_thread():
+        yield hit
+        return
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):
+        hit.append(signum)
+
+    try:
+        signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main interpreter's main thread
+        yield hit
+        return
+    try:
+        yield hit
+    finally:
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
 
 
 def trajectory_parameters(kind: str, traj: dict) -> dict:
@@ -119,37 +167,74 @@ def axis_columns(prefix, diag) -> list:
 
 def run_closed_loop(*, traj, ctrl, plant, plant_params: dict, traj_params: dict, ctrl_params: dict, step: float,
                     n_steps: int, coupling: str = "feedthrough", delay_steps: int = 0, progress=None,
-                    t0: float = 0.0) -> RunResult:
-    """Step the three instances ``traj``, ``ctrl``, ``plant`` (not yet instantiated) over n_steps of ``step`` s.
-
-    ``progress(n)``, when given, is called with the number of steps done since its last call."""
+                    t0: float = 0.0, sink=None, keep_data: bool = True) -> RunResult:
+    """Step the three instances ``traj``, ``ctrl``, ``plant`` (not yet instantiated) over n_steps of ``step`` s:
+    ``run_axes`` with one axis (the single-axis column names)."""
     return run_axes(traj=traj, traj_params=traj_params, axes=[Axis("x", ctrl, plant, ctrl_params, plant_params)],
-                    step=step, n_steps=n_steps, coupling=coupling, delay_steps=delay_steps, progress=progress, t0=t0)
+                    step=step, n_steps=n_steps, coupling=coupling, delay_steps=delay_steps, progress=progress, t0=t0,
+                    sink=sink, keep_data=keep_data)
 
 
 def run_axes(*, traj, traj_params: dict, axes: list, step: float, n_steps: int, coupling: str = "feedthrough",
-             delay_steps: int = 0, progress=None, t0: float = 0.0) -> RunResult:
+             delay_steps: int = 0, progress=None, t0: float = 0.0, sink=None, keep_data: bool = True) -> RunResult:
     """The one stepping loop: one trajectory instance and, per ``Axis``, a controller and a plant.
 
     Every axis is coupled as the module docstring says; the axes share the trajectory and the time grid.
-    Columns: time, then each axis's block (``axis_columns``)."""
+    Columns: time, then each axis's block (``axis_columns``).
+    ``progress(n)``, when given, is called with the number of steps done since its last call.
+    ``sink(columns, block)``, when given, receives the samples as they are made, in blocks of rows (a 2-D
+    array, valid only during the call).  ``keep_data=False`` keeps only KEPT_COLUMNS in memory
+    (``RunResult.data`` is None, ``column()`` still works for those): a long run then needs memory for
+    a few columns, not for all of them.  Ctrl-C raises KeyboardInterrupt between two steps (see
+    ``deferred_interrupt``)."""
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling: expected one of {COUPLINGS}, got {coupling!r}")
     diags = [controller_interface(a.ctrl.names, a.ctrl.where) for a in axes]
     columns = ["time"]
     for a, diag in zip(axes, diags):
         columns += axis_columns(a.prefix, diag)
-    data = np.empty((n_steps + 1, len(columns)))
+    n_rows = n_steps + 1
+    if keep_data:
+        data = np.empty((n_rows, len(columns)))
+        kept = None
+    else:
+        data = None
+        kept = {c: np.empty(n_rows) for c in KEPT_COLUMNS if c in columns}
+    block = np.empty((min(BLOCK_ROWS, n_rows), len(columns))) if not keep_data else None
+    with deferred_interrupt() as interrupted:
+        return _loop(traj, traj_params, axes, diags, step, n_steps, coupling, delay_steps, progress, t0, sink,
+                     columns, data, kept, block, interrupted)
+
+
+def _loop(traj, traj_params, axes, diags, step, n_steps, coupling, delay_steps, progress, t0, sink, columns, data,
+          kept, block, interrupted):
+    n_rows = n_steps + 1
     stop = t0 + n_steps * step
     instances = [traj] + [inst for a in axes for inst in (a.ctrl, a.plant)]
+    kept_idx = [(columns.index(c), arr) for c, arr in kept.items()] if kept is not None else []
+    buf_start = 0  # first row held in the current block
+
+    def flush(upto):
+        """Hand rows [buf_start, upto) to the sink (and to the kept columns)."""
+        nonlocal buf_start
+        if upto <= buf_start:
+            return
+        rows = data[buf_start:upto] if data is not None else block[:upto - buf_start]
+        for j, arr in kept_idx:
+            arr[buf_start:upto] = rows[:, j]
+        if sink is not None:
+            sink(columns, rows)
+        buf_start = upto
+
     try:
+        if interrupted:
+            raise KeyboardInterrupt
         traj.instantiate(t0, traj_params, stop)
         for a in axes:
             a.ctrl.instantiate(t0, a.ctrl_params, stop)
             a.plant.instantiate(t0, a.plant_params, stop)
-        refs = [n for a in axes for n in a.refs]
-        p_traj = traj.real_port(refs)
-        loops = []  # per axis: (ctrl, plant, ports, slice of the reference, first column)
+        p_traj = traj.real_port([n for a in axes for n in a.refs])
+        loops = []  # per axis: (ctrl, plant, ports, first reference, first column, delay line)
         col = 1
         for i, (a, diag) in enumerate(zip(axes, diags)):
             ports = (a.plant.real_port(PLANT_OUTPUTS), a.plant.real_port(["u"]), a.ctrl.real_port(CONTROLLER_INPUTS),
@@ -160,11 +245,10 @@ def run_axes(*, traj, traj_params: dict, axes: list, step: float, n_steps: int, 
         every = max(1, n_steps // 200)
         jacobi = coupling == "jacobi"
 
-        def exchange(k):
+        def exchange(row):
             """Feedthrough: u answers the inputs just set.  Jacobi: every output is read before any input
-            is set (the controller's u is the one it held over the last step).  Records row k."""
+            is set (the controller's u is the one it held over the last step).  Records into ``row``."""
             ref = traj.get_port(p_traj)
-            row = data[k]
             for ctrl, plant, (p_out, p_u, p_in, p_c), r0, c0, fifo in loops:
                 y = plant.get_port(p_out)
                 if jacobi:
@@ -181,32 +265,42 @@ def run_axes(*, traj, traj_params: dict, axes: list, step: float, n_steps: int, 
                 row[c0 + 3:c0 + 8] = y
                 row[c0 + 8] = c[0]
                 row[c0 + 9] = u_plant
-                row[c0 + 10:c0 + 10 + len(c) - 1] = c[1:]
+                row[c0 + 10:c0 + 9 + len(c)] = c[1:]
 
         if jacobi:
             # libcosim's initialization: N rounds of exchange in initialization mode before exiting it
+            scratch = np.empty(len(columns))
             for _ in instances:
-                exchange(0)
+                exchange(scratch)
             for *_, fifo in loops:
                 fifo.clear()
                 fifo.extend([0.0] * delay_steps)  # the initialization rounds are not commands
         for inst in instances:
             inst.exit_initialization()
         begin = _time.perf_counter()
-        for k in range(n_steps + 1):
+        streamed = data is None
+        rows_per_block = len(block) if streamed else BLOCK_ROWS
+        for k in range(n_rows):
             t = t0 + k * h
             # feedthrough: the sample at t_k; jacobi: the copy after the step that ended at t_k (k = 0: the
             # one after exitInitializationMode)
-            exchange(k)
-            data[k, 0] = t
+            row = block[k - buf_start] if streamed else data[k]
+            exchange(row)
+            row[0] = t
+            if k + 1 - buf_start == rows_per_block and (streamed or sink is not None):
+                flush(k + 1)
             if k == n_steps:
                 break
             traj.step(t, h)
             for ctrl, plant, *_ in loops:
                 ctrl.step(t, h)
                 plant.step(t, h)
+            if interrupted:
+                raise KeyboardInterrupt
             if progress and k % every == 0:
                 progress(every)
+        if streamed or sink is not None:
+            flush(n_rows)
         wall = _time.perf_counter() - begin
         for inst in instances:
             inst.close()
@@ -214,7 +308,7 @@ def run_axes(*, traj, traj_params: dict, axes: list, step: float, n_steps: int, 
         for inst in instances:
             inst.close()
     if len(axes) == 1:
-        return RunResult(columns, data, n_steps, wall, axes[0].plant.log_lines, axes[0].ctrl.log_lines)
+        return RunResult(columns, data, n_steps, wall, axes[0].plant.log_lines, axes[0].ctrl.log_lines, kept)
     logs_p = [f"{a.name}: {line}" for a in axes for line in a.plant.log_lines]
     logs_c = [f"{a.name}: {line}" for a in axes for line in a.ctrl.log_lines]
-    return RunResult(columns, data, n_steps, wall, logs_p, logs_c)
+    return RunResult(columns, data, n_steps, wall, logs_p, logs_c, kept)

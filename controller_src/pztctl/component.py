@@ -36,6 +36,11 @@ DIAGNOSTICS = {
     "f_hat": ("N", "Learned model error W'Z(t) (FAT)"),
 }
 INTEGER_RULES = ("model", "velocity", "basis")
+# Upper bounds on |parameter| checked at exitInitializationMode (ControllerComponent._check_magnitudes):
+# 1e6 on the adaptation gain (default 10: beyond, the weights' update overflows within a few steps), and
+# 1e12 on everything else (six orders above the largest default, Q11 = 2e6).
+PARAMETER_LIMITS = {"Qf_inv": 1e6}
+MAGNITUDE_LIMIT = 1e12
 
 
 def law_variables(law, output_names):
@@ -59,6 +64,16 @@ class ControllerComponent(Component):
     def _changed(self):
         self._u = None
 
+    def _check_magnitudes(self):
+        """Refuse Real parameters so large that the law's arithmetic overflows instead of controlling (issue
+        12: Qf_inv = 1e300 gave garbage with fmi2OK); ValueError names the parameter."""
+        for v in self.VARIABLES:
+            if v.causality == "parameter" and v.kind == "Real":
+                limit = PARAMETER_LIMITS.get(v.name, MAGNITUDE_LIMIT)
+                value = self.params[v.name]
+                if math.isfinite(value) and abs(value) > limit:
+                    raise ValueError(f"parameter {v.name}: expected |value| <= {limit:g}, got {value!r}")
+
     def _sample(self):
         """law.compute for the inputs and time as they are now; computed once per sample (it commits
         nothing, so reading several outputs, or reading them again, gives the same values)."""
@@ -72,6 +87,7 @@ class ControllerComponent(Component):
         return u if name == "u" else getattr(self.law, name)
 
     def _initialize(self):
+        self._check_magnitudes()
         law = self.LAW(**self.params)
         law.reset(self.t0)  # ControllerParameterError (a ValueError) names the parameter
         self.law = law
@@ -106,7 +122,7 @@ def _trajectory_variables():
     return [
         *outputs({"x_ref": ("m", "Reference position"), "v_ref": ("m/s", "Reference velocity"),
                   "a_ref": ("m/s2", "Reference acceleration"),
-                  "moving": ("1", "1 while the reference moves, else 0")}, discrete=("moving",)),
+                  "moving": ("1", "1 while the reference moves, else 0")}, integer=("moving",)),
         par("kind", "Integer", "", "0 = cubic moves, 1 = sinusoid", KIND_CUBIC),
         par("n_waypoints", "Integer", "", f"Number of waypoints used (2..{MAX_WAYPOINTS})", 2),
         *(par(f"waypoints[{i + 1}]", "Real", "m", f"Cubic: waypoint {i + 1}", 0.005 if i == 1 else 0.0)
@@ -164,7 +180,7 @@ class TrajectoryComponent(Component):
 
     def _get(self, name):
         if name == "moving":
-            return 1.0 if self._traj().moving(self.time - self.t0) else 0.0
+            return 1 if self._traj().moving(self.time - self.t0) else 0
         return self._ref()[("x_ref", "v_ref", "a_ref").index(name)]
 
     def _initialize(self):
@@ -198,7 +214,7 @@ def _path_variables():
         *outputs({"x_ref": ("m", "Reference position, x axis"), "vx_ref": ("m/s", "Reference velocity, x axis"),
                   "ax_ref": ("m/s2", "Reference acceleration, x axis"), "y_ref": ("m", "Reference position, y axis"),
                   "vy_ref": ("m/s", "Reference velocity, y axis"), "ay_ref": ("m/s2", "Reference acceleration, y axis"),
-                  "moving": ("1", "1 while the reference moves, else 0")}, discrete=("moving",)),
+                  "moving": ("1", "1 while the reference moves, else 0")}, integer=("moving",)),
         par("kind", "Integer", "", "0 = circle, 1 = polyline", KIND_CIRCLE),
         par("centre_x", "Real", "m", "Circle: centre, x", 0.0),
         par("centre_y", "Real", "m", "Circle: centre, y", 0.0),
@@ -260,7 +276,7 @@ class PathComponent(Component):
 
     def _get(self, name):
         if name == "moving":
-            return 1.0 if self._path().moving(self.time - self.t0) else 0.0
+            return 1 if self._path().moving(self.time - self.t0) else 0
         if self._ref_at != self.time:
             self._ref_value = self._path()(self.time - self.t0)
             self._ref_at = self.time
