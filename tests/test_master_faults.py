@@ -43,7 +43,9 @@ LONG = textwrap.dedent("""\
     """)
 
 
-def scenario(tmp_path, name="faults", cycles=40):
+def scenario(tmp_path, name="faults", cycles=400):
+    """A sine run long enough (800 s simulated, tens of seconds of wall time per controller) that a
+    signal sent a few seconds in always finds it in the stepping loop, on any machine."""
     path = tmp_path / f"{name}.toml"
     path.write_text(LONG.format(name=name, cycles=cycles))
     return path
@@ -76,7 +78,7 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_nothing(project_fmus, tmp_pat
 
 def test_stale_partial_folders_of_killed_runs_are_removed_by_the_next_run(project_fmus, tmp_path):
     out = tmp_path / "out"
-    scn = scenario(tmp_path, cycles=40)
+    scn = scenario(tmp_path)
     proc = start(run_args(scn, out, project_fmus))
     time.sleep(4.0)  # in the stepping loop: the CSV of the first controller is being written
     proc.kill()
