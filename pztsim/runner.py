@@ -169,6 +169,18 @@ class Prepared:
         return self.instance(traj, "trajectory"), self.instance(ctrl, label), self.instance(plant, "plant")
 
 
+PROJECT_CONTROLLERS = ("FATController", "PIDController")
+
+
+def controller_parameters(scn, fmu: str, parameters: dict) -> dict:
+    """The parameters a controller instance gets: the scenario's, and with ``coupling = "jacobi"`` the
+    one-step delay compensation of the project's controllers switched on unless the scenario sets it
+    (a Jacobi master delays the command by one step: docs/controllers.md, "Delayed masters")."""
+    if scn.coupling == "jacobi" and fmu in PROJECT_CONTROLLERS and "delay_compensation" not in parameters:
+        return dict(parameters, delay_compensation=1)
+    return dict(parameters)
+
+
 def writable_dir(path: Path, what: str) -> Path:
     """Create ``path`` if needed and prove it writable, or raise UserError naming it."""
     path = Path(path)
@@ -232,7 +244,8 @@ def _run_single(prep, spec, ctrl, bar) -> RunData:
     traj_i, ctrl_i, plant_i = prep.instances(ctrl, spec.label)
     res = run_closed_loop(traj=traj_i, ctrl=ctrl_i, plant=plant_i, plant_params=scn.plant,
                           traj_params=trajectory_parameters(scn.trajectory_kind, scn.trajectory),
-                          ctrl_params=spec.parameters, step=scn.step, n_steps=scn.n_steps, coupling=scn.coupling,
+                          ctrl_params=controller_parameters(scn, spec.fmu, spec.parameters), step=scn.step,
+                          n_steps=scn.n_steps, coupling=scn.coupling,
                           delay_steps=scn.delay_steps, progress=bar.update if bar is not None else None)
     traj = scn.make_trajectory()
     t = res.column("time")
@@ -248,7 +261,8 @@ def _run_xy(prep, spec, ctrl, bar) -> RunData:
     scn = prep.scn
     plant = "PZTStage" if prep.backend == "plain" else prep.plant
     axes = [Axis(a, prep.instance(ctrl, f"{spec.label}_{a}"), prep.instance(plant, f"plant_{a}"),
-                 spec.parameters[a], scn.plants[a], (f"{a}_ref", f"v{a}_ref", f"a{a}_ref"), a) for a in ("x", "y")]
+                 controller_parameters(scn, spec.fmu, spec.parameters[a]), scn.plants[a],
+                 (f"{a}_ref", f"v{a}_ref", f"a{a}_ref"), a) for a in ("x", "y")]
     traj = prep.instance(prep.ref_fmu if prep.backend == "plain" else prep.traj, "path")
     res = run_axes(traj=traj, traj_params=scn.path_parameters(), axes=axes, step=scn.step, n_steps=scn.n_steps,
                    coupling=scn.coupling, delay_steps=scn.delay_steps,

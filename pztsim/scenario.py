@@ -70,12 +70,13 @@ class Scenario:
     def make_trajectory(self):
         return KINDS[self.trajectory_kind](**self.trajectory)
 
-    def with_overrides(self, *, plant=None, trajectory=None, controllers=None, name=None) -> "Scenario":
+    def with_overrides(self, *, plant=None, trajectory=None, controllers=None, run=None, name=None) -> "Scenario":
         """A new Scenario with some values replaced, validated exactly as a file would be.
 
         plant        {PZTStage parameter: value}, as in [plant]
         trajectory   {key: value}, as in [trajectory] (e.g. speed, waypoints, amplitude)
         controllers  {label: {parameter: value}}, merged into that controller's parameters
+        run          {key: value}, as in [run] (step, stop, coupling, delay_steps)
         name         a new scenario name
         Raises ScenarioError naming this scenario's file and the key.
         """
@@ -88,6 +89,8 @@ class Scenario:
             doc.setdefault("plant", {}).update(plant)
         if trajectory:
             doc.setdefault("trajectory", {}).update(trajectory)
+        if run:
+            doc.setdefault("run", {}).update(run)
         for label, params in (controllers or {}).items():
             entry = next((c for c in doc.get("controller", []) if isinstance(c, dict) and c.get("label") == label),
                          None)
@@ -304,8 +307,16 @@ def check_project_controller(scenario: Scenario, label: str, fmu_name: str, para
     else:
         return
     from pztctl.base import ControllerParameterError
+    from pztctl.component import COMPONENT_PARAMS
 
+    dc = parameters.get("delay_compensation", 0)
+    if isinstance(dc, bool) or dc not in (0, 1):
+        raise ScenarioError(f"{scenario.path}: [[controller]] {label} parameters.delay_compensation: expected 0 "
+                            f"(direct feedthrough) or 1 (one step of input delay compensated), got {dc!r}")
+    md = parameters.get("m_delay", 1.0)
+    if not md > 0.0:
+        raise ScenarioError(f"{scenario.path}: [[controller]] {label} parameters.m_delay: expected > 0 kg, got {md!r}")
     try:
-        Law(**parameters).reset(0.0)
+        Law(**{k: v for k, v in parameters.items() if k not in COMPONENT_PARAMS}).reset(0.0)
     except ControllerParameterError as exc:
         raise ScenarioError(f"{scenario.path}: [[controller]] {label} parameters: {exc}") from None

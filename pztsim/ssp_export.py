@@ -81,7 +81,7 @@ def closed_loop_components(scenario, label: str, fmu_dir) -> tuple[object, list[
     Single-axis: [trajectory, <label>, plant].  Two-axis (pztsim/xy.py): [path, <label>_x, plant_x,
     <label>_y, plant_y], each axis's controller fed by the path's outputs of that axis."""
     from .master import trajectory_parameters
-    from .runner import prepare
+    from .runner import controller_parameters, prepare
 
     prep = prepare([scenario], fmu_dir)[0]
     scn = prep.scn
@@ -92,12 +92,21 @@ def closed_loop_components(scenario, label: str, fmu_dir) -> tuple[object, list[
         raise UserError(f"{scn.path}: [run] delay_steps = {scn.delay_steps}: an SSP archive cannot express a "
                         "computation delay; expected delay_steps = 0 for export-ssp")
     spec, ctrl = next((s, m) for s, m in prep.controllers if s.label == label)
+    from dataclasses import replace
+
+    # every SSP master this archive is for couples with one step of delay (Jacobi): the project's
+    # controllers compensate it, exactly as `pztsim run` does with coupling = "jacobi"
+    jacobi = replace(scn, coupling="jacobi")
+
+    def delayed(params):
+        return controller_parameters(jacobi, spec.fmu, params)
+
     if prep.xy:
         comps = [SspComponent(PATH, prep.traj.path, prep.traj.md, scn.path_parameters())]
         conns = []
         for a in ("x", "y"):
             c_name, p_name = f"{label}_{a}", f"{PLANT}_{a}"
-            comps += [SspComponent(c_name, ctrl.path, ctrl.md, dict(spec.parameters[a])),
+            comps += [SspComponent(c_name, ctrl.path, ctrl.md, delayed(spec.parameters[a])),
                       SspComponent(p_name, prep.plant.path, prep.plant.md, dict(scn.plants[a]))]
             conns += [(PATH, f"{a}_ref", c_name, "x_ref"), (PATH, f"v{a}_ref", c_name, "v_ref"),
                       (PATH, f"a{a}_ref", c_name, "a_ref"), (p_name, "x", c_name, "x_meas"), (c_name, "u", p_name, "u")]
@@ -105,7 +114,7 @@ def closed_loop_components(scenario, label: str, fmu_dir) -> tuple[object, list[
         comps = [
             SspComponent(TRAJECTORY, prep.traj.path, prep.traj.md,
                          trajectory_parameters(scn.trajectory_kind, scn.trajectory)),
-            SspComponent(label, ctrl.path, ctrl.md, dict(spec.parameters)),
+            SspComponent(label, ctrl.path, ctrl.md, delayed(spec.parameters)),
             SspComponent(PLANT, prep.plant.path, prep.plant.md, dict(scn.plant)),
         ]
         conns = _connections(label)

@@ -255,7 +255,9 @@ def test_ssp_archive_holds_the_closed_loop_and_the_scenario(ssp_5mms_fat):
     traj = trajectory_parameters(scn.trajectory_kind, scn.trajectory)
     assert {k: (int(v) if t == "Integer" else float(v)) for k, (t, v) in info.parameters["trajectory"].items()} == traj
     fat = next(c for c in scn.controllers if c.label == "fat")
-    assert set(info.parameters["fat"]) == set(fat.parameters)
+    # the scenario's controller parameters, and the one-step delay compensation every SSP master needs
+    assert set(info.parameters["fat"]) == set(fat.parameters) | {"delay_compensation"}
+    assert info.parameters["fat"]["delay_compensation"] == ("Integer", "1")
 
 
 def test_fmpy_ssp_reads_and_runs_the_archive(ssp_5mms_fat, tmp_path):

@@ -37,11 +37,21 @@ DIAGNOSTICS = {
 INTEGER_RULES = ("model", "velocity")
 
 
+# parameters of the component, not of the law (the one-step predictor, docs/controllers.md "Delayed masters")
+COMPONENT_PARAMS = {"delay_compensation": 0, "m_delay": 0.1425}
+
+
 def law_variables(law, output_names):
+    own = [Var("delay_compensation", "parameter", "Integer", "", "0: direct feedthrough (u answers the inputs at "
+               "the same communication point); 1: the master delays u by one step (a Jacobi master such as OSP "
+               "libcosim): u is the command for the coming step, predicted one step ahead, and depends on no input",
+               "fixed", 0),
+           Var("m_delay", "parameter", "Real", "kg", "Moving mass assumed by the one-step predictor "
+               "(delay_compensation = 1)", "fixed", 0.1425)]
     params = [Var(n, "parameter", "Integer" if s.rule in INTEGER_RULES else "Real",
                   "" if s.rule in INTEGER_RULES else s.unit, s.description, "fixed", s.default)
               for n, s in law.PARAMS.items()]
-    return [*inputs(CONTROLLER_INPUTS), *outputs({n: DIAGNOSTICS[n] for n in output_names}), *params]
+    return [*inputs(CONTROLLER_INPUTS), *outputs({n: DIAGNOSTICS[n] for n in output_names}), *params, *own]
 
 
 class ControllerComponent(Component):
@@ -52,8 +62,13 @@ class ControllerComponent(Component):
     def __init__(self, log=None):
         super().__init__(log)
         self._u = None  # u of the current sample, until an input, the time or the state changes
-        self.law = self.LAW(**self.params)
+        self._u_next = 0.0  # delay_compensation = 1: the command for the coming step
+        self._x_prev = self._N_prev = None
+        self.law = self._new_law()
         self.law.reset(self.t0)
+
+    def _new_law(self):
+        return self.LAW(**{k: v for k, v in self.params.items() if k not in COMPONENT_PARAMS})
 
     def _changed(self):
         self._u = None
@@ -67,33 +82,75 @@ class ControllerComponent(Component):
         return self._u
 
     def _get(self, name):
+        if self.params["delay_compensation"]:
+            return self._u_next if name == "u" else getattr(self.law, name)
         u = self._sample()
         return u if name == "u" else getattr(self.law, name)
 
     def _initialize(self):
-        law = self.LAW(**self.params)
+        if self.params["delay_compensation"] not in (0, 1):
+            raise ValueError(f"{self.NAME}: parameter delay_compensation: expected 0 or 1, got "
+                             f"{self.params['delay_compensation']!r}")
+        if not (math.isfinite(self.params["m_delay"]) and self.params["m_delay"] > 0.0):
+            raise ValueError(f"{self.NAME}: parameter m_delay: expected > 0 kg, got {self.params['m_delay']!r}")
+        law = self._new_law()
         law.reset(self.t0)  # ControllerParameterError (a ValueError) names the parameter
         self.law = law
         self._u = None
+        self._u_next = 0.0
+        self._x_prev = self._N_prev = None
 
     def _step(self, t, h):
         if float(t) != self.time:
             self.time = float(t)
             self._u = None
         self._sample()
-        self.law.advance(h)
+        law = self.law
+        law.advance(h)
         self.time = float(t) + float(h)
         self._u = None
+        if self.params["delay_compensation"]:
+            self._predict(h)
         return True
 
+    def _predict(self, h):
+        """delay_compensation = 1: the command for [t + h, t + 2h] from the inputs at t (docs/controllers.md).
+
+        The sample just committed answered the inputs at t, but the master applies what ``u`` says now over
+        the *next* step, so u is computed for the state predicted at t + h.  The position: the exact
+        zero-order-hold double integrator, x(t + h) = 2 x(t) - x(t - h) + h^2 / (2 m) (N(t) + N(t - h)), with
+        N the net force the controller's model expects over each step, Kc u_applied - (F_hat - f_hat).  The
+        reference: x_ref + h v_ref + h^2/2 a_ref.  The velocity estimate is held (a predicted velocity through
+        the LuGre observer's bristle damping would feed the force error back with a gain above one)."""
+        law, i = self.law, self.inputs
+        m = self.params["m_delay"]
+        N1 = law.p["Kc"] * self._u_next - (law.F_hat - law.f_hat)  # the force over the step just ended
+        law.u_prev = self._u_next  # the command that was applied, for eq (8)'s actuating force
+        x1 = i["x_meas"]
+        x2 = x1 if self._x_prev is None else self._x_prev
+        N2 = N1 if self._N_prev is None else self._N_prev
+        x_hat = 2.0 * x1 - x2 + h * h / (2.0 * m) * (N1 + N2)
+        self._x_prev, self._N_prev = x1, N1
+        xr, vr, ar = i["x_ref"], i["v_ref"], i["a_ref"]
+        vf = law.vf
+        saved = vf.x_pred, vf.v_pred
+        vf.x_pred, vf.v_pred = x_hat, vf.v_corr  # the filter then reads x_hat with no innovation
+        try:
+            self._u_next = law.compute(self.time, x_hat, xr + h * vr + 0.5 * h * h * ar, vr + h * ar, ar)
+        finally:
+            vf.x_pred, vf.v_pred = saved
+            law.pending = None  # a prediction is never committed
+
     def _state(self):
-        return {"law": self.law.get_state()}
+        return {"law": self.law.get_state(), "u_next": self._u_next, "x_prev": self._x_prev,
+                "N_prev": self._N_prev}
 
     def _load(self, state):
-        law = self.LAW(**self.params)
+        law = self._new_law()
         law.set_state(state["law"])
         self.law = law
         self._u = None
+        self._u_next, self._x_prev, self._N_prev = state["u_next"], state["x_prev"], state["N_prev"]
 
 
 MAX_WAYPOINTS = 16
