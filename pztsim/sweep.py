@@ -391,10 +391,9 @@ def _make_plugin_class():
             for name in self.blobs:
                 load_model(d / name)
 
-        def teardown(self, worker=None):
-            d = _FMU_DIRS.pop(self.digest, None)
-            if d is not None:
-                shutil.rmtree(d, ignore_errors=True)
+        # No teardown: the unpacked folder stays for the life of the worker process (removed at its exit);
+        # removing it when the plugin is unregistered crashed the worker process (free(): corrupted
+        # unsorted chunks) on its exit.
 
     FmuPlugin.__module__ = __name__
     FmuPlugin.__qualname__ = "FmuPlugin"

@@ -1,0 +1,345 @@
+"""pztsim sweep (issue 13): spec validation, seeded sampling, reproducibility on 1 and 2 local workers and on
+an external Dask cluster, a killed worker, failed samples, atomic results."""
+
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pztsim.errors import ScenarioError, UserError
+from pztsim.sweep import FAULTS_ENV, format_table, load_spec, markdown_table, relative_bases, sample_scenarios, sweep
+
+pytestmark = pytest.mark.fmu
+ROOT = Path(__file__).resolve().parents[1]
+
+SCENARIO = """
+name = "short"
+[run]
+step = 0.0025
+[plant]
+preset = "x"
+[trajectory]
+kind = "cubic"
+waypoints = [0.0, 0.001]
+speed = 0.005
+dwell = 0.25
+[[controller]]
+label = "pid"
+fmu = "PIDController"
+[controller.parameters]
+friction_model = 2
+[[controller]]
+label = "fat"
+fmu = "FATController"
+"""
+
+SPEC = """
+name = "mc"
+scenario = "short.toml"
+samples = 6
+seed = 7
+[[vary]]
+key = "plant.Fc_pos"
+uniform = [0.85, 1.15]
+relative = true
+group = "pos"
+[[vary]]
+key = "plant.Fs_pos"
+uniform = [0.85, 1.15]
+relative = true
+group = "pos"
+[[vary]]
+key = "plant.M"
+normal = [0.1425, 0.01]
+[[vary]]
+key = "trajectory.speed"
+uniform = [0.004, 0.006]
+"""
+
+
+def write(tmp_path, spec=SPEC, name="spec.toml"):
+    (tmp_path / "short.toml").write_text(SCENARIO)
+    p = tmp_path / name
+    p.write_text(spec)
+    return p
+
+
+# --- the spec --------------------------------------------------------------------------------------------
+BAD = [
+    ('', SPEC.replace('name = "mc"', 'name = "a b"'), "name"),
+    ('', SPEC.replace('scenario = "short.toml"', 'scenario = "missing.toml"'), "scenario"),
+    ('', SPEC.replace('scenario = "short.toml"', 'scenario = 3'), "scenario"),
+    ('', SPEC.replace("samples = 6", "samples = 0"), "samples"),
+    ('', SPEC.replace("samples = 6", ""), "samples"),
+    ('', SPEC.replace("seed = 7", ""), "seed"),
+    ('', SPEC.replace("seed = 7", "seed = -1"), "seed"),
+    ('bogus = 1', SPEC, "bogus"),
+    ('', SPEC.split("[[vary]]")[0], "[[vary]]"),
+    ('', SPEC.replace('key = "plant.M"', 'key = "plant.nope"'), "[[vary]] #3 key"),
+    ('', SPEC.replace('key = "plant.M"', 'key = "trajectory.waypoints"'), "[[vary]] #3 key"),
+    ('', SPEC.replace('key = "plant.M"', 'key = "controller.nolabel.Q11"'), "[[vary]] #3 key"),
+    ('', SPEC.replace('key = "plant.M"', 'key = "M"'), "[[vary]] #3 key"),
+    ('', SPEC.replace('key = "plant.M"', 'key = "plant.Fc_pos"'), "[[vary]] #3 key"),
+    ('', SPEC.replace("normal = [0.1425, 0.01]", "normal = [0.1425, 0.0]"), "[[vary]] #3 normal"),
+    ('', SPEC.replace("normal = [0.1425, 0.01]", "normal = [0.1425, 0.01]\nuniform = [1, 2]"), "[[vary]] #3"),
+    ('', SPEC.replace("normal = [0.1425, 0.01]", ""), "[[vary]] #3"),
+    ('', SPEC.replace("uniform = [0.004, 0.006]", "uniform = [0.006, 0.004]"), "[[vary]] #4 uniform"),
+    ('', SPEC.replace("uniform = [0.004, 0.006]", "uniform = [0.004]"), "[[vary]] #4 uniform"),
+    ('', SPEC.replace("uniform = [0.004, 0.006]", "values = []"), "[[vary]] #4 values"),
+    ('', SPEC.replace("uniform = [0.004, 0.006]", 'uniform = [0.004, 0.006]\nrelative = "yes"'),
+     "[[vary]] #4 relative"),
+    ('', SPEC.replace("uniform = [0.004, 0.006]", 'uniform = [0.004, 0.006]\ngroup = "a b"'), "[[vary]] #4 group"),
+    ('', SPEC.replace("uniform = [0.004, 0.006]", 'uniform = [0.004, 0.006]\nbad = 1'), "[[vary]] #4 bad"),
+    ('', SPEC.replace("normal = [0.1425, 0.01]", 'normal = [0.1425, 0.01]\ngroup = "pos"'), "[[vary]] #3 group"),
+    ('', SPEC.replace("uniform = [0.004, 0.006]", "values = [0.004, 0.006]"), "samples"),
+    ('', SPEC.replace("samples = 6\n", "").replace("normal = [0.1425, 0.01]", 'values = [0.1, 0.2]\ngroup = "g"')
+     .replace("uniform = [0.004, 0.006]", 'values = [0.004, 0.005, 0.006]\ngroup = "g"'), "[[vary]] #4 values"),
+]
+
+
+@pytest.mark.parametrize("extra,spec,key", BAD)
+def test_spec_errors_name_file_and_key(tmp_path, extra, spec, key):
+    p = write(tmp_path, extra + "\n" + spec)
+    with pytest.raises(ScenarioError) as exc:
+        load_spec(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: {key}"), msg
+    assert "expected" in msg
+
+
+def test_spec_file_missing_or_folder(tmp_path):
+    with pytest.raises(ScenarioError, match="no such sweep spec file"):
+        load_spec(tmp_path / "none.toml")
+    with pytest.raises(ScenarioError, match="got a folder"):
+        load_spec(tmp_path)
+
+
+def test_draws_are_a_function_of_seed_and_index_with_groups_and_relative(tmp_path):
+    spec = load_spec(write(tmp_path))
+    again = load_spec(write(tmp_path))
+    assert [spec.draws(i) for i in range(6)] == [again.draws(i) for i in range(6)]
+    assert spec.draws(3) == spec.draws(3) and spec.draws(3) != spec.draws(4)
+    for i in range(6):  # one group, one draw: both at the same point of their range
+        d = spec.draws(i)
+        assert d["plant.Fc_pos"] == d["plant.Fs_pos"]
+        assert 0.85 <= d["plant.Fc_pos"] < 1.15 and 0.004 <= d["trajectory.speed"] < 0.006
+    scn = spec.scenario
+    bases = relative_bases(spec, None)
+    assert bases == {"plant.Fc_pos": scn.plant["Fc_pos"], "plant.Fs_pos": scn.plant["Fs_pos"]}
+    for i, (values, s) in enumerate(sample_scenarios(spec, bases)):
+        d = spec.draws(i)
+        assert s.plant["Fc_pos"] == values["plant.Fc_pos"] == scn.plant["Fc_pos"] * d["plant.Fc_pos"]
+        assert s.plant["M"] == d["plant.M"] and s.trajectory["speed"] == d["trajectory.speed"]
+    other = load_spec(write(tmp_path, SPEC.replace("seed = 7", "seed = 8")))
+    assert other.draws(0) != spec.draws(0)
+
+
+def test_grid_is_the_full_factorial(tmp_path):
+    grid = SPEC.replace("samples = 6\n", "").replace("seed = 7\n", "").replace(
+        "uniform = [0.85, 1.15]", "values = [0.9, 1.0, 1.1]").replace(
+        "normal = [0.1425, 0.01]", "values = [0.12, 0.14]").replace(
+        "uniform = [0.004, 0.006]", "values = [0.004, 0.005, 0.006, 0.007]")
+    spec = load_spec(write(tmp_path, grid))
+    assert spec.samples == 3 * 2 * 4 and spec.seed is None
+    points = {tuple(spec.draws(i).values()) for i in range(spec.samples)}
+    assert len(points) == 24
+    assert all(p[0] == p[1] for p in points)  # the group is zipped, not crossed
+    assert spec.draws(0) == {"plant.Fc_pos": 0.9, "plant.Fs_pos": 0.9, "plant.M": 0.12, "trajectory.speed": 0.004}
+    assert spec.draws(1)["trajectory.speed"] == 0.005  # the last group varies fastest
+
+
+def test_a_draw_that_breaks_the_scenario_fails_up_front_and_writes_nothing(tmp_path, project_fmus):
+    bad = SPEC.replace('group = "pos"\n[[vary]]\nkey = "plant.Fs_pos"', '[[vary]]\nkey = "plant.Fs_pos"', 1)
+    p = write(tmp_path, bad.replace("uniform = [0.85, 1.15]", "uniform = [0.5, 1.5]", 1))
+    with pytest.raises(ScenarioError) as exc:
+        sweep(p, out=tmp_path / "out", fmu_dir=project_fmus, build=False, workers=1)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: [[vary]] #") and "plant.Fs_pos" in msg and "sample" in msg, msg
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+# --- running ---------------------------------------------------------------------------------------------
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _stop(proc):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)  # the group of the process this test started
+            proc.wait(timeout=10)
+
+
+@pytest.fixture
+def external_cluster(tmp_path):
+    """`dask scheduler` and `dask worker` (2 processes) on 127.0.0.1, started here and stopped by pid."""
+    dask = Path(sys.executable).parent / "dask"
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    log = open(tmp_path / "dask.log", "w")
+    procs = []
+    try:
+        procs.append(subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT,
+                                      start_new_session=True))
+        procs.append(subprocess.Popen([str(dask), "worker", addr, "--nworkers", "2", "--nthreads", "1",
+                                       "--no-dashboard", "--host", "127.0.0.1"], stdout=log,
+                                      stderr=subprocess.STDOUT, start_new_session=True, cwd=tmp_path))
+        from distributed import Client
+
+        with Client(addr, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+        yield addr
+    finally:
+        for p in reversed(procs):
+            _stop(p)
+        log.close()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, project_fmus):
+    """The sweep on 1 local worker: (folder, result)."""
+    tmp = tmp_path_factory.mktemp("sweep_ref")
+    p = write(tmp)
+    res = sweep(p, out=tmp / "out", workers=1, fmu_dir=project_fmus, build=False, plots=True)
+    return tmp, res
+
+
+def test_one_worker_result_folder(reference):
+    tmp, res = reference
+    folder = tmp / "out" / "mc"
+    assert res.folder == folder
+    assert sorted(f.name for f in folder.iterdir()) == ["samples.csv", "summary.json", "sweep.png"]
+    assert not [f for f in (tmp / "out").iterdir() if f.name.startswith(".")]
+    lines = (folder / "samples.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    assert head[:6] == ["sample", "label", "plant.Fc_pos", "plant.Fs_pos", "plant.M", "trajectory.speed"]
+    assert "max_abs_error_m" in head and head[-1] == "status" and "wall_s" not in head
+    assert len(lines) == 1 + 6 * 2 and len(res.rows) == 12
+    assert [(r["sample"], r["label"]) for r in res.rows] == [(i, lb) for i in range(6) for lb in ("fat", "pid")]
+    assert all(r["status"] == "ok" for r in res.rows)
+    s = json.loads((folder / "summary.json").read_text())
+    assert s == res.summary
+    assert set(s) == {"sweep", "scenario", "samples", "failed", "controllers"}
+    assert s["samples"] == 6 and s["failed"] == 0 and set(s["controllers"]) == {"fat", "pid"}
+    st = s["controllers"]["fat"]["max_abs_error_m"]
+    errs = [r["max_abs_error_m"] for r in res.rows if r["label"] == "fat"]
+    assert st["max"] == max(errs) and st["p50"] == pytest.approx(float(np.median(errs)))
+    assert st["p5"] <= st["p50"] <= st["p95"] <= st["max"]
+    assert "fat" in format_table(res) and markdown_table(s).count("\n| fat |") >= 4
+    assert res.timing["workers"] == 1 and len(res.run_s) == 6
+
+
+def test_two_local_workers_give_identical_samples_csv(reference, tmp_path, project_fmus):
+    ref, _ = reference
+    res = sweep(write(tmp_path), out=tmp_path / "out", workers=2, fmu_dir=project_fmus, build=False, plots=False,
+                batch_size=2)
+    assert res.timing["workers"] == 2
+    assert (tmp_path / "out/mc/samples.csv").read_bytes() == (ref / "out/mc/samples.csv").read_bytes()
+
+
+def test_external_scheduler_gives_identical_samples_csv(reference, tmp_path, project_fmus, external_cluster):
+    ref, _ = reference
+    res = sweep(write(tmp_path), out=tmp_path / "out", scheduler=external_cluster, fmu_dir=project_fmus,
+                build=False, plots=False, batch_size=1)
+    assert res.timing["workers"] == 2
+    assert (tmp_path / "out/mc/samples.csv").read_bytes() == (ref / "out/mc/samples.csv").read_bytes()
+
+
+def test_killed_worker_and_failing_sample(reference, tmp_path, project_fmus, monkeypatch):
+    """A worker process that dies mid-sweep costs a retry (nothing lost); a sample that raises twice is
+    recorded with its error and the rest of its batch is kept."""
+    _, ref = reference
+    marker = tmp_path / "killed"
+    monkeypatch.setenv(FAULTS_ENV, json.dumps({"raise": [1], "kill_once": [str(marker), 4]}))
+    res = sweep(write(tmp_path), workers=2, fmu_dir=project_fmus, build=False, batch_size=2)
+    assert marker.exists()  # a worker process did die
+    assert len(res.rows) == 12 and res.failed == 1 and res.folder is None
+    for r, r0 in zip(res.rows, ref.rows):
+        if r["sample"] == 1:
+            assert r["status"].startswith("RuntimeError: injected fault in sample 1 (attempt 2)")
+            assert r["max_abs_error_m"] is None
+        else:
+            assert r == r0
+
+
+def test_failed_sample_exits_1_from_the_cli_path(tmp_path, project_fmus, monkeypatch, capsys):
+    monkeypatch.setenv(FAULTS_ENV, json.dumps({"raise": [0]}))
+    p = write(tmp_path, SPEC.replace("samples = 6", "samples = 2"))
+    code = cli_main([str(p), "--out", str(tmp_path / "out"), "--workers", "1", "--no-plots", "--fmu-dir",
+                     str(project_fmus)])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert "1 of 2 samples failed" in err
+    assert "p95" in out
+    rows = (tmp_path / "out/mc/samples.csv").read_text().splitlines()
+    assert len(rows) == 1 + 4 and sum("injected fault" in r for r in rows) == 2
+
+
+def test_bad_spec_exits_2_from_the_cli_path_and_writes_nothing(tmp_path, capsys):
+    p = write(tmp_path, SPEC.replace("seed = 7", "seed = 1.5"))
+    assert cli_main([str(p), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert f"{p}: seed: expected" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_committed_study_is_valid():
+    spec = load_spec(ROOT / "scenarios/sweeps/x_cubic_5mms_plants.toml")
+    assert spec.samples == 200 and spec.scenario.name == "x_cubic_5mms"
+    d = spec.draws(0)
+    assert d["plant.Fc_pos"] == d["plant.Fs_pos"] and d["plant.Fc_neg"] == d["plant.Fs_neg"]
+    sample_scenarios(spec, relative_bases(spec, None))  # every sample's scenario is valid
+
+
+# --- the CLI wiring proposed for pztsim/cli.py (copied here until cli.py has it) ---------------------------
+def _cmd_sweep(args) -> int:
+    from pztsim.cli import _err, _progress_bar
+    from pztsim.sweep import format_table, sweep
+
+    result = sweep(Path(args.spec), out=Path(args.out), scheduler=args.scheduler, workers=args.workers,
+                   plots=not args.no_plots, progress=_progress_bar(not args.no_progress),
+                   fmu_dir=Path(args.fmu_dir))
+    print(format_table(result))
+    print(f"results: {result.folder}")
+    if result.failed:
+        _err(f"pztsim sweep: {result.failed} of {result.summary['samples']} samples failed (status in "
+             f"{result.folder / 'samples.csv'})")
+        return 1
+    return 0
+
+
+def cli_main(argv) -> int:
+    from pztsim.build import DEFAULT_OUT
+    from pztsim.cli import _positive_int
+
+    parser = argparse.ArgumentParser(prog="pztsim sweep")
+    p = parser
+    p.add_argument("spec", help="sweep spec TOML file (see docs/sweep.md)")
+    p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port "
+                                                          "(default: a local cluster)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help="local worker processes (default: the CPU count)")
+    p.add_argument("--fmu-dir", default=str(DEFAULT_OUT), metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-plots", action="store_true", help="skip sweep.png")
+    args = parser.parse_args(argv)
+    try:
+        return _cmd_sweep(args)
+    except UserError as exc:
+        print(f"pztsim sweep: error: {exc}", file=sys.stderr)
+        return exc.exit_code
