@@ -251,3 +251,75 @@ def bench_fmi_calls(fmu_dir: Path, n: int = 3000) -> dict:
 def format_fmi_calls(r: dict) -> str:
     return "\n".join(["single FMI calls into PZTStage.fmu (pythonfmu), us per call:"]
                      + [f"  {name:<20} {us:6.1f}" for name, us in r.items()])
+
+
+# --- pztsim bench --sweep (issue 13) ----------------------------------------------------------------------
+SWEEP_SPEC = ROOT / "scenarios" / "sweeps" / "x_cubic_5mms_plants.toml"
+SWEEP_TARGET_RATIO = 0.65  # sweep wall on 2 workers / the same samples one after another in one process
+SWEEP_TARGET_OVERHEAD = 0.15  # overhead per sample / a sample's own run time
+
+
+def bench_sweep(fmu_dir: Path | None = None, n: int = 40, workers: int = 2, spec: Path = SWEEP_SPEC) -> dict:
+    """In one run: the first ``n`` samples of ``spec`` (a) one after another in this process through
+    pztsim.run (FMUs loaded before the clock starts), (b) through ``pztsim.sweep`` on a LocalCluster of
+    ``workers`` processes.  Overhead per sample = (sweep wall x workers - the samples' own run times
+    measured inside the workers) / n, with the sweep wall taken both from first submit to last result
+    ("compute": scheduling, transfer, results, idle tail) and over the whole call (plus starting the
+    cluster, sending and loading the FMUs, validating the samples)."""
+    import dataclasses
+
+    from .build import DEFAULT_OUT
+    from .runner import prepare, run
+    from .sweep import load_spec, relative_bases, sample_scenarios, sweep
+
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
+    s = load_spec(spec)
+    s = dataclasses.replace(s, samples=n)
+    prepare([s.scenario], fmu_dir)  # builds what is missing
+    scenarios = [scn for _, scn in sample_scenarios(s, relative_bases(s, fmu_dir))]
+    labels = [c.label for c in s.scenario.controllers]
+    run(scenarios[0].only(labels[0]), fmu_dir=fmu_dir, build=False)  # FMUs loaded before the clock starts
+    seq = {}
+    begin, cpu0 = time.perf_counter(), time.process_time()
+    for i, scn in enumerate(scenarios):  # the same work as a worker: one run per controller
+        seq[i] = {lb: run(scn.only(lb), fmu_dir=fmu_dir, build=False).runs[lb].metrics for lb in labels}
+    seq_s, seq_cpu = time.perf_counter() - begin, time.process_time() - cpu0
+    begin = time.perf_counter()
+    res = sweep(s, workers=workers, fmu_dir=fmu_dir, build=False, plots=False)
+    call_s = time.perf_counter() - begin
+    t = res.timing
+    mean_run = t["run"] / n
+    same = all(r["status"] == "ok" and r["max_abs_error_m"] == seq[r["sample"]][r["label"]]["max_abs_error_m"]
+               for r in res.rows)
+    return {
+        "n": n, "workers": t["workers"], "sequential_s": seq_s, "sequential_per_sample_s": seq_s / n,
+        "sweep_s": call_s, "cluster_s": t["cluster"], "compute_s": t["compute"], "run_sum_s": t["run"],
+        "mean_run_s": mean_run, "sequential_cpu_s": seq_cpu, "run_cpu_sum_s": t["run_cpu"],
+        "ratio_total": call_s / seq_s, "ratio_compute": t["compute"] / seq_s,
+        "overhead_compute_s": (t["compute"] * t["workers"] - t["run"]) / n,
+        "overhead_total_s": (call_s * t["workers"] - t["run"]) / n,
+        "same_metrics": same, "failed": res.failed,
+    }
+
+
+def format_sweep(r: dict) -> str:
+    oc, ot = r["overhead_compute_s"] / r["mean_run_s"], r["overhead_total_s"] / r["mean_run_s"]
+    ok = lambda good: "meets" if good else "MISSES"  # noqa: E731
+    return "\n".join([
+        f"sweep throughput: {r['n']} samples of x_cubic_5mms_plants, {r['workers']} local worker processes:",
+        f"  one after another in one process  {r['sequential_s']:7.2f} s  ({r['sequential_per_sample_s']:.3f} s "
+        f"per sample)",
+        f"  pztsim.sweep, whole call          {r['sweep_s']:7.2f} s  (cluster start + FMUs onto the workers "
+        f"{r['cluster_s']:.2f} s, first submit to last result {r['compute_s']:.2f} s)",
+        f"  wall ratio sweep/sequential: whole call {r['ratio_total']:.2f}, compute phase {r['ratio_compute']:.2f} "
+        f"(target <= {SWEEP_TARGET_RATIO}: whole call {ok(r['ratio_total'] <= SWEEP_TARGET_RATIO)}, compute "
+        f"{ok(r['ratio_compute'] <= SWEEP_TARGET_RATIO)})",
+        f"  a sample's own run time in a worker {r['mean_run_s']:.3f} s; overhead per sample "
+        f"(wall x workers - run times) / n: compute phase {r['overhead_compute_s'] * 1e3:.1f} ms = {oc:.1%}, "
+        f"whole call {r['overhead_total_s'] * 1e3:.1f} ms = {ot:.1%} (target <= {SWEEP_TARGET_OVERHEAD:.0%}: "
+        f"compute {ok(oc <= SWEEP_TARGET_OVERHEAD)}, whole call {ok(ot <= SWEEP_TARGET_OVERHEAD)})",
+        f"  CPU time per sample: one process {r['sequential_cpu_s'] / r['n']:.3f} s, in the workers "
+        f"{r['run_cpu_sum_s'] / r['n']:.3f} s (wall in the workers {r['mean_run_s']:.3f} s: the rest is waiting for "
+        f"a core)",
+        f"  same metrics as the sequential runs: {r['same_metrics']}; failed samples: {r['failed']}",
+    ])

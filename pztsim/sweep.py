@@ -437,7 +437,7 @@ def _apply_faults(index: int, faults: dict | None, attempt: int):
 
 def run_batch(digest: str, user_fmus: dict, items: list, faults: dict | None = None) -> list:
     """Run samples on a worker: ``items`` [(index, Scenario)]; return [(index, {label: metrics or error
-    text}, run seconds)].  Each controller run that raises is retried once, then its error is recorded."""
+    text}, run seconds, CPU seconds of this thread)].  Each controller run that raises is retried once, then its error is recorded."""
     from .runner import run
 
     d = _FMU_DIRS.get(digest)
@@ -448,7 +448,7 @@ def run_batch(digest: str, user_fmus: dict, items: list, faults: dict | None = N
         if user_fmus:
             scn = replace(scn, controllers=[replace(ct, fmu=str(d / user_fmus[ct.label])) if ct.label in user_fmus
                                             else ct for ct in scn.controllers])
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         results = {}
         for ct in scn.controllers:
             for attempt in (1, 2):
@@ -459,7 +459,7 @@ def run_batch(digest: str, user_fmus: dict, items: list, faults: dict | None = N
                     break
                 except Exception as exc:  # recorded in status after the retry
                     results[ct.label] = _one_line(exc)
-        out.append((index, results, time.perf_counter() - t0))
+        out.append((index, results, time.perf_counter() - t0, time.thread_time() - c0))
     return out
 
 
@@ -473,7 +473,8 @@ class SweepResult:
     summary  the content of summary.json
     folder   the folder written, or None
     timing   seconds: cluster (start or connect, FMUs onto the workers), compute (first submit to last
-             result), total; run (sum of the samples' own run times, measured in the workers); workers
+             result), total; run (sum of the samples' own run times, measured in the workers), run_cpu
+             (the CPU time of those runs: below run when the machine's cores are shared); workers
     """
 
     spec: SweepSpec
@@ -622,6 +623,7 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
     client, cluster = _start_client(scheduler, workers)
     results: dict = {}
     run_s: dict = {}
+    run_cpu: dict = {}
     futures = []
     plugin_name = f"pztsim-fmus-{digest[:16]}"
     bar = None
@@ -649,9 +651,10 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
         for fut in ac:
             batch = pending.pop(fut.key)
             if fut.status == "finished":
-                for index, res, secs in fut.result():
+                for index, res, secs, cpu in fut.result():
                     results[index] = res
                     run_s[index] = secs
+                    run_cpu[index] = cpu
                 if bar is not None:
                     bar.update(len(batch))
             elif len(batch) > 1 or not fut.key.startswith(f"pztsim-sweep-{token}-s"):
@@ -705,7 +708,8 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
                 plot_sweep(result, tmp / "sweep.png")
         result.folder = Path(out) / spec.name
     result.timing = {"cluster": t1 - t0, "compute": t2 - t1, "total": time.perf_counter() - t_start,
-                     "run": float(sum(run_s.values())), "workers": n_workers}
+                     "run": float(sum(run_s.values())), "run_cpu": float(sum(run_cpu.values())),
+                     "workers": n_workers}
     return result
 
 
