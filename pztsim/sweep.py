@@ -389,7 +389,7 @@ def _make_plugin_class():
 
             d = _unpack(self.digest, self.blobs)
             for name in self.blobs:
-                load_model(d / name)
+                load_model(d / name).unzip_dir  # noqa: B018 (extracted now, not in the first sample)
 
         # No teardown: the unpacked folder stays for the life of the worker process (removed at its exit);
         # removing it when the plugin is unregistered crashed the worker process (free(): corrupted
@@ -570,7 +570,7 @@ def _start_client(scheduler, workers):
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise UserError(f"scheduler {scheduler}: expected the address of a running Dask scheduler "
                             f"(tcp://host:port), cannot connect ({exc})") from None
         try:
@@ -598,7 +598,7 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
     progress    ``progress(desc=str, total=int)`` returning an object with update(n) and close() (tqdm fits)
     fmu_dir     where the project FMUs are (default: the project's fmus/); built there when missing or
                 stale unless ``build=False``
-    batch_size  samples per task (default: about four tasks per worker, at most 25 samples)
+    batch_size  samples per task (default: about four tasks per worker, at most 10 samples)
 
     Raises ScenarioError/UserError for mistakes in the spec (before anything runs or is written),
     BuildError, OSError for a failed write.  Failed samples do not raise: see ``result.failed``.
@@ -633,7 +633,7 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
         client.register_plugin(__getattr__("FmuPlugin")(digest, blobs), name=plugin_name)
         n_workers = len(client.scheduler_info()["workers"]) or 1
         t1 = time.perf_counter()
-        size = batch_size or max(1, min(25, math.ceil(spec.samples / (4 * n_workers))))
+        size = batch_size or max(1, min(10, math.ceil(spec.samples / (4 * n_workers))))
         items = list(enumerate(scn for _, scn in scenarios))
         batches = [items[k:k + size] for k in range(0, len(items), size)]
         token = hashlib.sha256(f"{digest}{time.time_ns()}{os.getpid()}".encode()).hexdigest()[:12]
@@ -714,9 +714,9 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
 
 
 # --- tables ----------------------------------------------------------------------------------------------
-TABLE_METRICS = (("max_abs_error_m", "max |e|", "um"), ("max_moving_error_m", "moving |e|", "um"),
-                 ("rms_error_m", "rms e", "um"), ("steady_state_error_m", "steady |e|", "um"),
-                 ("reversal_peak_m", "reversal", "um"), ("control_tv_V_per_s", "TV(u)", "V/s"))
+TABLE_METRICS = (("max_abs_error_m", "max abs e", "um"), ("max_moving_error_m", "max moving e", "um"),
+                 ("rms_error_m", "rms e", "um"), ("steady_state_error_m", "steady-state e", "um"),
+                 ("reversal_peak_m", "reversal peak", "um"), ("control_tv_V_per_s", "TV(u)", "V/s"))
 
 
 def _table_rows(summary: dict):

@@ -284,7 +284,7 @@ def test_failed_sample_exits_1_from_the_cli_path(tmp_path, project_fmus, monkeyp
     out, err = capsys.readouterr()
     assert code == 1
     assert "1 of 2 samples failed" in err
-    assert "p95" in out
+    assert "p95" in out and "| controller | metric |" not in out
     rows = (tmp_path / "out/mc/samples.csv").read_text().splitlines()
     assert len(rows) == 1 + 4 and sum("injected fault" in r for r in rows) == 2
 
@@ -308,12 +308,12 @@ def test_committed_study_is_valid():
 # --- the CLI wiring proposed for pztsim/cli.py (copied here until cli.py has it) ---------------------------
 def _cmd_sweep(args) -> int:
     from pztsim.cli import _err, _progress_bar
-    from pztsim.sweep import format_table, sweep
+    from pztsim.sweep import format_table, markdown_table, sweep
 
     result = sweep(Path(args.spec), out=Path(args.out), scheduler=args.scheduler, workers=args.workers,
                    plots=not args.no_plots, progress=_progress_bar(not args.no_progress),
                    fmu_dir=Path(args.fmu_dir))
-    print(format_table(result))
+    print(markdown_table(result.summary) if args.markdown else format_table(result))
     print(f"results: {result.folder}")
     if result.failed:
         _err(f"pztsim sweep: {result.failed} of {result.summary['samples']} samples failed (status in "
@@ -337,6 +337,7 @@ def cli_main(argv) -> int:
     p.add_argument("--fmu-dir", default=str(DEFAULT_OUT), metavar="DIR", help="where project FMUs are built")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip sweep.png")
+    p.add_argument("--markdown", action="store_true", help="print the percentile table as Markdown (README)")
     args = parser.parse_args(argv)
     try:
         return _cmd_sweep(args)
