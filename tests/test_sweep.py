@@ -297,6 +297,50 @@ def test_bad_spec_exits_2_from_the_cli_path_and_writes_nothing(tmp_path, capsys)
     assert not (tmp_path / "out").exists()
 
 
+CTRL_C = """
+import sys
+from pathlib import Path
+from pztsim.sweep import sweep
+
+class Bar:
+    def update(self, n):
+        pass
+    def close(self):
+        pass
+
+def progress(desc, total):
+    Path(sys.argv[3]).write_text("started")
+    return Bar()
+
+if __name__ == "__main__":
+    sweep(sys.argv[1], out=sys.argv[2], workers=1, fmu_dir=sys.argv[4], build=False, progress=progress,
+          batch_size=1)
+"""
+
+
+def test_ctrl_c_leaves_no_result_folder(tmp_path, project_fmus):
+    p = write(tmp_path, SPEC.replace("samples = 6", "samples = 40"))
+    (tmp_path / "ctrl_c.py").write_text(CTRL_C)
+    started, out = tmp_path / "started", tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, str(tmp_path / "ctrl_c.py"), str(p), str(out), str(started),
+                             str(project_fmus)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 60
+        while not started.exists() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+        assert started.exists(), proc.stdout.read().decode()
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode != 0
+    assert "KeyboardInterrupt" in proc.stdout.read().decode()
+    assert not out.exists() or not list(out.iterdir())
+
+
 def test_committed_study_is_valid():
     spec = load_spec(ROOT / "scenarios/sweeps/x_cubic_5mms_plants.toml")
     assert spec.samples == 200 and spec.scenario.name == "x_cubic_5mms"
