@@ -388,3 +388,9 @@ def cli_main(argv) -> int:
     except UserError as exc:
         print(f"pztsim sweep: error: {exc}", file=sys.stderr)
         return exc.exit_code
+
+
+def test_bad_scheduler_address_is_a_user_error(tmp_path, project_fmus):
+    with pytest.raises(UserError, match="scheduler nonsense://x: expected the address of a running Dask"):
+        sweep(write(tmp_path), scheduler="nonsense://x", fmu_dir=project_fmus, build=False, out=tmp_path / "out")
+    assert not (tmp_path / "out" / "mc").exists()
