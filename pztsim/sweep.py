@@ -71,7 +71,8 @@ VARY_KEYS = {"key", "uniform", "normal", "values", "relative", "group"}
 DISTRIBUTIONS = ("uniform", "normal", "values")
 TIMING_METRICS = {"wall_s"}  # measured, not simulated: kept out of samples.csv and the percentiles
 PERCENTILES = (("p5", 5.0), ("p50", 50.0), ("p95", 95.0))
-FAULTS_ENV = "PZTSIM_SWEEP_FAULTS"  # testing only: JSON {"raise": [samples], "kill_once": [marker, sample]}
+FAULTS_ENV = "PZTSIM_SWEEP_FAULTS"  # testing only: JSON {"raise": [samples], "kill": [samples],
+#                                                         "kill_once": [marker, sample]}
 
 
 # --- the spec --------------------------------------------------------------------------------------------
@@ -418,11 +419,14 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _apply_faults(index: int, faults: dict | None, attempt: int):
-    """Testing only (FAULTS_ENV): raise for the listed samples; kill this worker process once."""
+    """Testing only (FAULTS_ENV): raise for the listed samples; kill this worker process at every attempt
+    of the samples in "kill", once for "kill_once"."""
     if not faults:
         return
     if index in faults.get("raise", ()):
         raise RuntimeError(f"injected fault in sample {index} (attempt {attempt})")
+    if index in faults.get("kill", ()):
+        os._exit(17)
     kill = faults.get("kill_once")
     if kill and index == kill[1]:
         marker = Path(kill[0])

@@ -276,6 +276,20 @@ def test_killed_worker_and_failing_sample(reference, tmp_path, project_fmus, mon
             assert r == r0
 
 
+@pytest.mark.slow
+def test_a_sample_that_always_kills_its_worker_is_recorded(reference, tmp_path, project_fmus, monkeypatch):
+    """Dask retries the batch once, then its samples one by one; the poison sample is recorded."""
+    _, ref = reference
+    monkeypatch.setenv(FAULTS_ENV, json.dumps({"kill": [2]}))
+    res = sweep(write(tmp_path), workers=2, fmu_dir=project_fmus, build=False, batch_size=2)
+    assert len(res.rows) == 12 and res.failed == 1
+    for r, r0 in zip(res.rows, ref.rows):
+        if r["sample"] == 2:
+            assert r["status"].startswith("worker lost: KilledWorker"), r["status"]
+        else:
+            assert r == r0
+
+
 def test_failed_sample_exits_1_from_the_cli_path(tmp_path, project_fmus, monkeypatch, capsys):
     monkeypatch.setenv(FAULTS_ENV, json.dumps({"raise": [0]}))
     p = write(tmp_path, SPEC.replace("samples = 6", "samples = 2"))
