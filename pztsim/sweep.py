@@ -584,7 +584,11 @@ def _start_client(scheduler, workers):
             raise UserError(f"scheduler {scheduler}: no Dask worker joined within 60 s") from None
         return client, None
     n = workers or os.cpu_count() or 1
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+    # One retry after a worker death; one task at a time per worker thread (worker-saturation 1.0, not
+    # Dask's 1.1, which sends a second task ahead): a dying worker then takes only the running batch down,
+    # and the blame of a worker death falls on the sample that caused it, not on one queued behind it.
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                          "distributed.scheduler.worker-saturation": 1.0}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                scheduler_port=0, silence_logs=50)
         client = Client(cluster)
