@@ -50,7 +50,6 @@ import atexit
 import csv
 import hashlib
 import io
-import itertools
 import json
 import math
 import os
@@ -323,7 +322,7 @@ def relative_bases(spec: SweepSpec, fmu_dir) -> dict:
                 except ValueError:
                     pass
             if v.relative and not is_number(base):
-                c.fail(f"{v.where} relative", f"a parameter with a number in the scenario or the FMU", base)
+                c.fail(f"{v.where} relative", "a parameter with a number in the scenario or the FMU", base)
         if v.relative:
             bases[v.key] = float(base)
     return bases
