@@ -156,6 +156,21 @@ def test_grid_is_the_full_factorial(tmp_path):
     assert spec.draws(1)["trajectory.speed"] == 0.005  # the last group varies fastest
 
 
+def test_controller_keys_relative_to_the_fmu_default_and_checked_against_the_fmu(tmp_path, project_fmus):
+    ctrl = SPEC + '[[vary]]\nkey = "controller.fat.Q11"\nvalues = [0.5, 2.0]\nrelative = true\n'
+    grid = ctrl.replace("samples = 6\n", "")
+    spec = load_spec(write(tmp_path, grid))
+    bases = relative_bases(spec, project_fmus)
+    assert bases["controller.fat.Q11"] == 2e6  # FATController's start value: the scenario does not set it
+    samples = sample_scenarios(spec, bases, project_fmus)
+    assert spec.samples == 2
+    assert [s.controllers[1].parameters["Q11"] for _, s in samples] == [1e6, 4e6]
+    bad = load_spec(write(tmp_path, grid.replace("controller.fat.Q11", "controller.fat.nope")))
+    with pytest.raises(ScenarioError) as exc:
+        relative_bases(bad, project_fmus)
+    assert str(exc.value).startswith(f"{bad.path}: [[vary]] #5 key: expected a parameter of FATController.fmu")
+
+
 def test_a_draw_that_breaks_the_scenario_fails_up_front_and_writes_nothing(tmp_path, project_fmus):
     bad = SPEC.replace('group = "pos"\n[[vary]]\nkey = "plant.Fs_pos"', '[[vary]]\nkey = "plant.Fs_pos"', 1)
     p = write(tmp_path, bad.replace("uniform = [0.85, 1.15]", "uniform = [0.5, 1.5]", 1))
