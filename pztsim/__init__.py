@@ -8,6 +8,7 @@ The Python API (README "Python API"); the ``pztsim`` command is a thin layer ove
     identify(scenario, *, fmu_dir=None, out=None, plots=False, ...) -> IdentificationResult
     export_ssp(scenario, label, out, fmu_dir=None) -> Path
     run_ssp(archive, tool="libcosim", observe=(...)) -> (times, columns)
+    sweep(spec, *, out=None, scheduler=None, workers=None, ...) -> SweepResult   (Dask; rows, percentiles)
     validate(paths=None) -> {fmu: [problems]}
     build(out=None, names=None) -> [paths]
 
@@ -23,6 +24,7 @@ from .runner import RunData, ScenarioResult, run
 from .scenario import Scenario, load_scenario
 from .ssp_export import export_ssp
 from .ssp_run import run_ssp
+from .sweep import load_spec, sweep
 from .validate import validate
 
 
@@ -42,4 +44,4 @@ def identify(scenario, **kwargs):
 
 
 __all__ = ["BuildError", "FmuError", "RunData", "Scenario", "ScenarioError", "ScenarioResult", "UserError",
-           "build", "export_ssp", "identify", "load_scenario", "run", "run_ssp", "validate"]
+           "build", "export_ssp", "identify", "load_scenario", "load_spec", "run", "run_ssp", "sweep", "validate"]

@@ -67,6 +67,9 @@ def _cmd_run(args) -> int:
 def _cmd_bench(args) -> int:
     from . import bench
 
+    if args.sweep:
+        print(bench.format_sweep(bench.bench_sweep(Path(args.fmu_dir))))
+        return 0
     print(bench.format_plant(bench.bench_plant(Path(args.fmu_dir), args.steps)))
     print()
     print(bench.format_closed_loop(bench.bench_closed_loop(Path(args.fmu_dir))))
@@ -91,6 +94,20 @@ def _cmd_identify(args) -> int:
             bar.close()
     print(format_summary(result))
     print(f"results: {result.folder}")
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import format_table, markdown_table, sweep
+
+    result = sweep(Path(args.spec), out=Path(args.out), scheduler=args.scheduler, workers=args.workers,
+                   plots=not args.no_plots, progress=_progress_bar(not args.no_progress), fmu_dir=Path(args.fmu_dir))
+    print(markdown_table(result.summary) if args.markdown else format_table(result))
+    print(f"results: {result.folder}")
+    if result.failed:
+        _err(f"pztsim sweep: {result.failed} of {result.summary['samples']} samples failed (status in "
+             f"{result.folder / 'samples.csv'})")
+        return 1
     return 0
 
 
@@ -207,6 +224,20 @@ def make_parser() -> argparse.ArgumentParser:
     p = _add(sub, "bench", _cmd_bench, "Print cost figures of the plant and of the closed loop.")
     p.add_argument("--steps", type=_positive_int, default=4000, help="communication steps per measurement")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR")
+    p.add_argument("--sweep", action="store_true", help="sweep throughput instead: 40 samples on 2 local Dask "
+                                                        "workers against the same 40 in one process")
+
+    p = _add(sub, "sweep", _cmd_sweep, "Monte Carlo / grid robustness study of a scenario on Dask (docs/sweep.md).")
+    p.add_argument("spec", help="sweep spec TOML file")
+    p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port (default: a "
+                                                          "local cluster)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help="local worker processes (default: the CPU count)")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-plots", action="store_true", help="skip sweep.png")
+    p.add_argument("--markdown", action="store_true", help="print the percentile table as Markdown (README)")
 
     p = _add(sub, "identify", _cmd_identify, "Identify the LuGre friction (eq 5; Fs from the break-away creep) and "
                                               "the dead zone of the plant in SCENARIO's [plant] (Section III).")

@@ -1,7 +1,6 @@
 """pztsim sweep (issue 13): spec validation, seeded sampling, reproducibility on 1 and 2 local workers and on
 an external Dask cluster, a killed worker, failed samples, atomic results."""
 
-import argparse
 import json
 import os
 import signal
@@ -161,10 +160,13 @@ def test_controller_keys_relative_to_the_fmu_default_and_checked_against_the_fmu
     grid = ctrl.replace("samples = 6\n", "")
     spec = load_spec(write(tmp_path, grid))
     bases = relative_bases(spec, project_fmus)
-    assert bases["controller.fat.Q11"] == 2e6  # FATController's start value: the scenario does not set it
+    from pztctl.fat import FAT_PARAMS
+
+    q11 = FAT_PARAMS["Q11"].default
+    assert bases["controller.fat.Q11"] == q11  # FATController's start value: the scenario does not set it
     samples = sample_scenarios(spec, bases, project_fmus)
     assert spec.samples == 2
-    assert [s.controllers[1].parameters["Q11"] for _, s in samples] == [1e6, 4e6]
+    assert [s.controllers[1].parameters["Q11"] for _, s in samples] == [0.5 * q11, 2.0 * q11]
     bad = load_spec(write(tmp_path, grid.replace("controller.fat.Q11", "controller.fat.nope")))
     with pytest.raises(ScenarioError) as exc:
         relative_bases(bad, project_fmus)
@@ -378,45 +380,12 @@ def test_committed_study_is_valid():
     sample_scenarios(spec, relative_bases(spec, None))  # every sample's scenario is valid
 
 
-# --- the CLI wiring proposed for pztsim/cli.py (copied here until cli.py has it) ---------------------------
-def _cmd_sweep(args) -> int:
-    from pztsim.cli import _err, _progress_bar
-    from pztsim.sweep import format_table, markdown_table, sweep
-
-    result = sweep(Path(args.spec), out=Path(args.out), scheduler=args.scheduler, workers=args.workers,
-                   plots=not args.no_plots, progress=_progress_bar(not args.no_progress),
-                   fmu_dir=Path(args.fmu_dir))
-    print(markdown_table(result.summary) if args.markdown else format_table(result))
-    print(f"results: {result.folder}")
-    if result.failed:
-        _err(f"pztsim sweep: {result.failed} of {result.summary['samples']} samples failed (status in "
-             f"{result.folder / 'samples.csv'})")
-        return 1
-    return 0
-
-
+# --- the CLI ------------------------------------------------------------------------------------------------
 def cli_main(argv) -> int:
-    from pztsim.build import DEFAULT_OUT
-    from pztsim.cli import _positive_int
+    """`pztsim sweep ...` in-process."""
+    from pztsim.cli import main
 
-    parser = argparse.ArgumentParser(prog="pztsim sweep")
-    p = parser
-    p.add_argument("spec", help="sweep spec TOML file (see docs/sweep.md)")
-    p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port "
-                                                          "(default: a local cluster)")
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
-                   help="local worker processes (default: the CPU count)")
-    p.add_argument("--fmu-dir", default=str(DEFAULT_OUT), metavar="DIR", help="where project FMUs are built")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--no-plots", action="store_true", help="skip sweep.png")
-    p.add_argument("--markdown", action="store_true", help="print the percentile table as Markdown (README)")
-    args = parser.parse_args(argv)
-    try:
-        return _cmd_sweep(args)
-    except UserError as exc:
-        print(f"pztsim sweep: error: {exc}", file=sys.stderr)
-        return exc.exit_code
+    return main(["sweep", *argv])
 
 
 def test_bad_scheduler_address_is_a_user_error(tmp_path, project_fmus):
