@@ -147,6 +147,7 @@ class ControllerComponent(Component):
         x2 = x1 if self._x_prev is None else self._x_prev
         N2 = N1 if self._N_prev is None else self._N_prev
         x_hat = 2.0 * x1 - x2 + h * h / (2.0 * m) * (N1 + N2)
+        self.x_predicted = x_hat  # (diagnostic: tests compare it with the plant's position at t + h)
         self._x_prev, self._N_prev = x1, N1
         xr, vr, ar = i["x_ref"], i["v_ref"], i["a_ref"]
         vf = law.vf
