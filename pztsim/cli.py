@@ -104,6 +104,11 @@ def _cmd_sweep(args) -> int:
                    plots=not args.no_plots, progress=_progress_bar(not args.no_progress), fmu_dir=Path(args.fmu_dir))
     print(markdown_table(result.summary) if args.markdown else format_table(result))
     print(f"results: {result.folder}")
+    if args.update:
+        from .report import update_block
+
+        update_block(Path(args.update), markdown_table(result.summary), "<!-- sweep:begin -->", "<!-- sweep:end -->")
+        print(f"updated the sweep table in {args.update}")
     if result.failed:
         _err(f"pztsim sweep: {result.failed} of {result.summary['samples']} samples failed (status in "
              f"{result.folder / 'samples.csv'})")
@@ -238,6 +243,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip sweep.png")
     p.add_argument("--markdown", action="store_true", help="print the percentile table as Markdown (README)")
+    p.add_argument("--update", metavar="FILE", help="rewrite the block between <!-- sweep:begin --> and "
+                                                    "<!-- sweep:end --> of FILE (the README) with the table")
 
     p = _add(sub, "identify", _cmd_identify, "Identify the LuGre friction (eq 5; Fs from the break-away creep) and "
                                               "the dead zone of the plant in SCENARIO's [plant] (Section III).")

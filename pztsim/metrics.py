@@ -10,6 +10,9 @@ reversal_peak_m       max |e| within 50 ms of a velocity reversal of the referen
                       between consecutive samples); None when the reference never reverses
 control_tv_V_per_s    total variation of u per second, sum |u_k+1 - u_k| / duration (chattering)
 steps, wall_s         communication steps, seconds spent in the stepping loop
+moves                 per move (a cubic move, or a half cycle of a sine: between two reversals), in order:
+                      {"start_s", "end_s", "max_abs_error_m", "rms_error_m"} over [start, end): whether
+                      the error falls from move to move shows whether an adaptive controller learns
 """
 
 from __future__ import annotations
@@ -48,3 +51,17 @@ def compute_metrics(t, x_ref, v_ref, x, u, moving, steps, wall_s) -> dict:
         "steps": int(steps),
         "wall_s": float(wall_s),
     }
+
+
+def move_metrics(t, x_ref, x, moves) -> list:
+    """The ``moves`` entry: for each (start, end) the max and rms of e = x_ref - x over [start, end)."""
+    t = np.asarray(t)
+    e = np.asarray(x_ref) - np.asarray(x)
+    out = []
+    for start, end in moves:
+        sel = (t >= start - 1e-12) & (t < end - 1e-12)
+        if not sel.any():
+            continue
+        out.append({"start_s": float(start), "end_s": float(end), "max_abs_error_m": float(np.abs(e[sel]).max()),
+                    "rms_error_m": float(np.sqrt(np.mean(e[sel] ** 2)))})
+    return out

@@ -67,6 +67,26 @@ def plot_comparison(results: dict, title: str, path: Path | None = None) -> Figu
     return fig
 
 
+def plot_learning(moves: dict, title: str, path: Path | None = None) -> Figure:
+    """Each controller's max |e| per move (summary.json "moves") against the move number: an adaptive
+    controller that learns gets better from move to move."""
+    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    ax = fig.subplots()
+    for i, (label, ms) in enumerate(moves.items()):
+        n = list(range(1, len(ms) + 1))
+        ax.plot(n, [m["max_abs_error_m"] / UM for m in ms], "o-", color=f"C{i}", lw=1, label=f"{label} max")
+        ax.plot(n, [m["rms_error_m"] / UM for m in ms], ".--", color=f"C{i}", lw=0.8, label=f"{label} rms")
+    ax.set_xlabel("move (cubic move or sine half cycle)")
+    ax.set_ylabel("tracking error in the move [um]")
+    ax.set_ylim(bottom=0.0)
+    ax.grid(True, lw=0.3)
+    ax.legend(loc="best", fontsize="small")
+    fig.suptitle(title)
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig
+
+
 # --- the X-Y table ---------------------------------------------------------------------------------------
 def contour_scale(path, results) -> float:
     """A round magnification (1, 2, 5 x 10^n) that draws the largest contour error at about 15 % of the

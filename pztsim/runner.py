@@ -27,7 +27,7 @@ from .build import DEFAULT_OUT, FMUS, ensure_built
 from .errors import ScenarioError, UserError
 from .fmi import FmuInstance, FmuModel
 from .master import Axis, RunResult, controller_interface, run_axes, run_closed_loop, trajectory_parameters
-from .metrics import compute_metrics
+from .metrics import compute_metrics, move_metrics
 from .scenario import Scenario, check_fmu_parameters, check_project_controller, load_scenario
 from .units import UM
 from .xy import XYScenario
@@ -293,6 +293,7 @@ def _run_single(prep, spec, ctrl, bar, csv_dir, keep_data) -> RunData:
     moving = np.fromiter((traj.moving(tk) for tk in t), dtype=bool, count=len(t))
     metrics = compute_metrics(t, res.column("x_ref"), res.column("v_ref"), res.column("x"), res.column("u"),
                               moving, res.steps, res.wall_s)
+    metrics["moves"] = move_metrics(t, res.column("x_ref"), res.column("x"), traj.moves())
     data = res.structured() if res.data is not None else None
     return RunData(spec.label, metrics, data, _warnings(res, spec.label), res)
 
@@ -330,12 +331,15 @@ def _write_rest(result: ScenarioResult, folder: Path, plots: bool) -> None:
         plot_xy({k: r.result for k, r in result.runs.items()}, path, f"{scn.name}: contours compared",
                 folder / "comparison.png")
     elif plots:
-        from .plots import plot_comparison, plot_run
+        from .plots import plot_comparison, plot_learning, plot_run
 
         for label, r in result.runs.items():
             plot_run(r.result, f"{scn.name}: {label}", folder / f"{label}.png")
         plot_comparison({k: r.result for k, r in result.runs.items()}, f"{scn.name}: controllers compared",
                         folder / "comparison.png")
+        if max(len(r.metrics.get("moves", [])) for r in result.runs.values()) > 2:
+            plot_learning({k: r.metrics["moves"] for k, r in result.runs.items()},
+                          f"{scn.name}: error per move", folder / "learning.png")
 
 
 def write_results(result: ScenarioResult, out: Path, plots=True) -> Path:

@@ -100,3 +100,44 @@ def test_library_modules_neither_print_nor_exit():
                 if name in ("print", "exit", "quit", "__import__", "sys.exit", "os._exit"):
                     offenders.append(f"{path.relative_to(ROOT)}:{node.lineno}: {name}()")
     assert offenders == []
+
+
+def test_move_metrics_on_a_constructed_run():
+    from pztsim.metrics import move_metrics
+
+    t = np.arange(0.0, 3.0, 0.0025)
+    x_ref = np.zeros_like(t)
+    x = np.where(t < 1.0, 2e-6, np.where(t < 2.0, -1e-6, 0.5e-6))  # e = -2, +1, -0.5 um in three moves
+    m = move_metrics(t, x_ref, x, [(0.0, 1.0), (1.0, 2.0), (2.0, 3.0)])
+    assert [mm["max_abs_error_m"] for mm in m] == pytest.approx([2e-6, 1e-6, 0.5e-6], rel=1e-12)
+    assert [mm["rms_error_m"] for mm in m] == pytest.approx([2e-6, 1e-6, 0.5e-6], rel=1e-12)
+    assert [(mm["start_s"], mm["end_s"]) for mm in m] == [(0.0, 1.0), (1.0, 2.0), (2.0, 3.0)]
+
+
+def test_a_sine_moves_half_cycle_by_half_cycle():
+    """Each half cycle of SineTrajectory.moves() is one direction: v_ref keeps its sign inside and reverses
+    at the boundaries."""
+    from pztctl.trajectory import SineTrajectory
+
+    s = SineTrajectory(1e-3, 0.5, 3, 0.0, 0.5)
+    moves = s.moves()
+    assert len(moves) == 6 and moves[0][0] == 0.5 and moves[-1][1] == pytest.approx(0.5 + 6.0)
+    signs = []
+    for a, b in moves:
+        v = np.array([s(tk)[1] for tk in np.linspace(a, b, 202)[1:-1]])
+        assert (v > 0).all() or (v < 0).all()
+        signs.append(np.sign(v[0]))
+    assert all(p != q for p, q in zip(signs[:-1], signs[1:]))
+
+
+@pytest.mark.fmu
+def test_a_run_with_more_than_two_moves_reports_each_and_draws_the_learning_figure(project_fmus, tmp_path):
+    scn = pztsim.load_scenario(X5).with_overrides(trajectory={"waypoints": [0.0, 1e-3, 0.0, 1e-3]})
+    res = pztsim.run(scn, fmu_dir=project_fmus, out=tmp_path, plots=True)
+    summary = json.loads((res.folder / "summary.json").read_text())
+    for label, m in summary["runs"].items():
+        assert len(m["moves"]) == 3
+        assert max(mm["max_abs_error_m"] for mm in m["moves"]) <= m["max_abs_error_m"]
+    assert (res.folder / "learning.png").stat().st_size > 10_000
+    two = pztsim.run(X5, fmu_dir=project_fmus, out=tmp_path / "two", plots=True)
+    assert not (two.folder / "learning.png").exists()  # two moves: no learning figure

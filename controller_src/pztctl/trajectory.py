@@ -68,6 +68,10 @@ class CubicTrajectory:
     def moving(self, t):
         return any(ts <= t < ts + T for ts, T, _, _ in self.segments)
 
+    def moves(self):
+        """[(start, end)] of every move (s from the start of the trajectory)."""
+        return [(ts, ts + T) for ts, T, _, _ in self.segments]
+
 
 class SineTrajectory:
     def __init__(self, amplitude, frequency, cycles, offset=0.0, dwell=MIN_FINAL_REST):
@@ -114,6 +118,12 @@ class SineTrajectory:
 
     def moving(self, t):
         return 0.0 <= t - self.dwell < self.T_motion
+
+    def moves(self):
+        """[(start, end)] of every half cycle (between two velocity reversals; the first and the last
+        include the envelope's ramp)."""
+        half = 0.5 / self.f
+        return [(self.dwell + k * half, self.dwell + (k + 1) * half) for k in range(2 * self.cycles)]
 
 
 KINDS = {"cubic": CubicTrajectory, "sine": SineTrajectory}
