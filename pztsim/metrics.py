@@ -10,7 +10,7 @@ reversal_peak_m       max |e| within 50 ms of a velocity reversal of the referen
                       between consecutive samples); None when the reference never reverses
 control_tv_V_per_s    total variation of u per second, sum |u_k+1 - u_k| / duration (chattering)
 steps, wall_s         communication steps, seconds spent in the stepping loop
-moves                 per move (a cubic move, or a half cycle of a sine: between two reversals), in order:
+moves                 per move (a cubic move, or a sine's stretch between two reversals), in order:
                       {"start_s", "end_s", "max_abs_error_m", "rms_error_m"} over [start, end): whether
                       the error falls from move to move shows whether an adaptive controller learns
 """

@@ -76,7 +76,7 @@ def plot_learning(moves: dict, title: str, path: Path | None = None) -> Figure:
         n = list(range(1, len(ms) + 1))
         ax.plot(n, [m["max_abs_error_m"] / UM for m in ms], "o-", color=f"C{i}", lw=1, label=f"{label} max")
         ax.plot(n, [m["rms_error_m"] / UM for m in ms], ".--", color=f"C{i}", lw=0.8, label=f"{label} rms")
-    ax.set_xlabel("move (cubic move or sine half cycle)")
+    ax.set_xlabel("move (a cubic move, or a sine's stretch between two reversals)")
     ax.set_ylabel("tracking error in the move [um]")
     ax.set_ylim(bottom=0.0)
     ax.grid(True, lw=0.3)

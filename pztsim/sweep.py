@@ -53,6 +53,7 @@ import io
 import json
 import math
 import os
+import signal
 import shutil
 import tempfile
 import time
@@ -425,7 +426,7 @@ def _apply_faults(index: int, faults: dict | None, attempt: int):
     if index in faults.get("raise", ()):
         raise RuntimeError(f"injected fault in sample {index} (attempt {attempt})")
     if index in faults.get("kill", ()):
-        os._exit(17)
+        os.kill(os.getpid(), signal.SIGKILL)  # the worker process dies, as it would of a crash
     kill = faults.get("kill_once")
     if kill and index == kill[1]:
         marker = Path(kill[0])
@@ -435,7 +436,7 @@ def _apply_faults(index: int, faults: dict | None, attempt: int):
             return
         os.write(fd, str(os.getpid()).encode())
         os.close(fd)
-        os._exit(17)
+        os.kill(os.getpid(), signal.SIGKILL)  # the worker process dies, as it would of a crash
 
 
 def run_batch(digest: str, user_fmus: dict, items: list, faults: dict | None = None) -> list:

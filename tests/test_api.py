@@ -114,14 +114,16 @@ def test_move_metrics_on_a_constructed_run():
     assert [(mm["start_s"], mm["end_s"]) for mm in m] == [(0.0, 1.0), (1.0, 2.0), (2.0, 3.0)]
 
 
-def test_a_sine_moves_half_cycle_by_half_cycle():
-    """Each half cycle of SineTrajectory.moves() is one direction: v_ref keeps its sign inside and reverses
+def test_a_sine_moves_from_reversal_to_reversal():
+    """Each stretch of SineTrajectory.moves() is one direction: v_ref keeps its sign inside and reverses
     at the boundaries."""
     from pztctl.trajectory import SineTrajectory
 
     s = SineTrajectory(1e-3, 0.5, 3, 0.0, 0.5)
     moves = s.moves()
-    assert len(moves) == 6 and moves[0][0] == 0.5 and moves[-1][1] == pytest.approx(0.5 + 6.0)
+    assert len(moves) == 7 and moves[0][0] == 0.5 and moves[-1][1] == pytest.approx(0.5 + 6.0)
+    for (_, b), (c, _) in zip(moves[:-1], moves[1:]):
+        assert b == c and abs(s(b)[1]) < 1e-12
     signs = []
     for a, b in moves:
         v = np.array([s(tk)[1] for tk in np.linspace(a, b, 202)[1:-1]])

@@ -120,10 +120,28 @@ class SineTrajectory:
         return 0.0 <= t - self.dwell < self.T_motion
 
     def moves(self):
-        """[(start, end)] of every half cycle (between two velocity reversals; the first and the last
-        include the envelope's ramp)."""
-        half = 0.5 / self.f
-        return [(self.dwell + k * half, self.dwell + (k + 1) * half) for k in range(2 * self.cycles)]
+        """[(start, end)] of every stretch between two velocity reversals (s from the start of the
+        trajectory): from the start of the motion to the first reversal, between reversals, and from the
+        last one to the end of the motion (2 cycles + 1 stretches).  The reversals are located to 1e-12 s
+        by bisection of v_ref (the envelope moves the first and the last off the quarter periods)."""
+        def v(t):
+            return self(t)[1]
+
+        quarter = 0.25 / self.f
+        cuts = [self.dwell]
+        for k in range(2 * self.cycles):  # a reversal near each odd quarter period
+            lo, hi = self.dwell + (2 * k + 1) * quarter - 0.5 * quarter, self.dwell + (2 * k + 1) * quarter + 0.5 * quarter
+            if v(lo) * v(hi) >= 0.0:
+                continue
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                if v(lo) * v(mid) <= 0.0:
+                    hi = mid
+                else:
+                    lo = mid
+            cuts.append(0.5 * (lo + hi))
+        cuts.append(self.dwell + self.T_motion)
+        return list(zip(cuts[:-1], cuts[1:]))
 
 
 KINDS = {"cubic": CubicTrajectory, "sine": SineTrajectory}
