@@ -143,3 +143,105 @@ def test_controllers_use_the_identified_model_of_their_axis(path):
                 assert params[name] == pytest.approx(expected[name], rel=1e-5), (path.stem, label, name)
                 checked += 1
     assert checked > 0
+
+
+# --- issue #10: a FAT that learns when its model is wrong --------------------------------------------------
+MISMATCH = ("x_cubic_5mms_friction_high", "x_cubic_5mms_friction_low", "x_sine_1mm_0p5hz_friction_low")
+
+
+@pytest.mark.parametrize("stem", MISMATCH)
+def test_fat_beats_the_pid_when_the_friction_model_is_15_percent_off(stem, scenario_results):
+    runs = scenario_results[stem]["runs"]
+    fat, pid = runs["fat"], runs["pid-karnopp"]
+    assert fat["max_moving_error_m"] <= 18 * UM
+    assert fat["max_moving_error_m"] <= 0.75 * pid["max_moving_error_m"]
+    assert fat["steady_state_error_m"] <= 0.3 * UM
+
+
+def test_fat_learns_from_move_to_move(scenario_results):
+    moves = scenario_results["x_repeat_5mm_friction_high"]["runs"]["fat"]["moves"]
+    assert len(moves) == 12
+    first, last = moves[0]["max_abs_error_m"], moves[-1]["max_abs_error_m"]
+    assert last <= 0.5 * first and last <= 6 * UM
+
+
+def _plain(path, *, plant=None, trajectory=None, fat=None):
+    """{label: metrics} of a committed scenario with overrides, on the master's plain back end."""
+    import pztsim
+
+    scn = pztsim.load_scenario(path)
+    over = {}
+    if plant:
+        over["plant"] = plant
+    if trajectory:
+        over["trajectory"] = trajectory
+    if fat:
+        over["controllers"] = {"fat": fat}
+    return {k: r.metrics for k, r in pztsim.run(scn.with_overrides(**over) if over else scn,
+                                                backend="plain").runs.items()}
+
+
+def _scaled(path, factor):
+    import pztsim
+
+    p = pztsim.load_scenario(path).plant
+    return {k: p[k] * factor for k in ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg")}
+
+
+ROOT_SCN = SCENARIOS[0].parent
+
+
+@pytest.mark.parametrize("factor", [1.15, 0.85])
+def test_at_2mms_where_the_pid_is_strong_fat_is_no_worse(factor):
+    path = ROOT_SCN / "x_cubic_2mms.toml"
+    runs = _plain(path, plant=_scaled(path, factor))
+    assert runs["fat"]["max_moving_error_m"] <= runs["pid-karnopp"]["max_moving_error_m"]
+    assert runs["fat"]["steady_state_error_m"] <= 0.3 * UM
+
+
+@pytest.mark.parametrize("factor", [1.05, 0.95])
+def test_y_axis_fat_beats_the_pid_under_a_5_percent_mismatch(factor):
+    path = ROOT_SCN / "y_cubic_5mms.toml"
+    runs = _plain(path, plant=_scaled(path, factor))
+    assert runs["fat"]["max_moving_error_m"] <= 0.75 * runs["pid-karnopp"]["max_moving_error_m"]
+    assert runs["fat"]["steady_state_error_m"] <= 0.3 * UM
+
+
+@pytest.mark.parametrize("case", ["viscous x2", "mass x1.5", "drift 0.02/s"])
+def test_fat_absorbs_other_model_errors(case):
+    import pztsim
+
+    path = ROOT_SCN / "x_cubic_5mms.toml"
+    p = pztsim.load_scenario(path).plant
+    plant = {"viscous x2": {"sigma2_pos": 2 * p["sigma2_pos"], "sigma2_neg": 2 * p["sigma2_neg"]},
+             "mass x1.5": {"M": 1.5 * p["M"]}, "drift 0.02/s": {"offset_drift_rate": 0.02}}[case]
+    runs = _plain(path, plant=plant)
+    assert runs["fat"]["max_moving_error_m"] <= 12 * UM
+    assert runs["fat"]["max_moving_error_m"] <= 0.6 * runs["pid-karnopp"]["max_moving_error_m"]
+
+
+PAPER_FAT = {"basis": 0, "Q11": 2.0e6, "T_basis": 100.0}  # Table 1's law with the old defaults
+
+
+@pytest.mark.parametrize("stem, slack_um", [("x_cubic_2mms", 0.1), ("x_cubic_5mms", 0.1), ("x_sine_1mm_0p5hz", 0.1),
+                                             ("y_cubic_5mms", 1.0), ("y_sine_1mm_0p5hz", 1.0)])
+def test_nominal_runs_are_no_worse_than_the_papers_law_on_the_same_plant(stem, slack_um, scenario_results):
+    """The learning design against Table 1's law (basis = 0), same plant, same model: x no worse (to the
+    encoder's resolution, 0.1 um: the error is read through it), y at most 1 um worse (issue #10)."""
+    paper = _plain(ROOT_SCN / f"{stem}.toml", fat=PAPER_FAT)["fat"]
+    new = scenario_results[stem]["runs"]["fat"]
+    assert new["max_moving_error_m"] <= paper["max_moving_error_m"] + slack_um * UM + 1e-12
+
+
+def test_one_fat_parameter_set_everywhere():
+    """The paper's claim: no scenario tunes the FAT; its parameters are the FMU's defaults plus the axis's
+    identified friction model."""
+    from pztsim.identification import FRICTION_PARAMETERS
+
+    for p in SCENARIOS:
+        doc = tomllib.loads(p.read_text())
+        tables = [c.get("parameters", {}) for c in doc["controller"] if c["label"] == "fat"]
+        for axis in doc.get("axes", {}).values():
+            tables += [axis.get("controllers", {}).get("fat", {})]
+        for params in tables:
+            assert set(params) <= set(FRICTION_PARAMETERS), (p.stem, sorted(set(params) - set(FRICTION_PARAMETERS)))
