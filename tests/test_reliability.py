@@ -162,7 +162,7 @@ def test_absurd_adaptation_gain_is_refused(make):
 
 def test_every_project_fmu_has_no_scipy_in_its_own_imports(project_fmus):
     """The exit crash of issue 12 was triggered by scipy imported inside fmi2Instantiate (FATController's
-    scipy.linalg).  Until the closed-form FAT law lands this reports which FMU still imports it."""
+    scipy.linalg; the FAT's Lyapunov equation now has a closed form)."""
     code = textwrap.dedent("""\
         import sys
         from pztsim.fmi import FmuInstance, FmuModel
@@ -179,8 +179,6 @@ def test_every_project_fmu_has_no_scipy_in_its_own_imports(project_fmus):
         assert proc.returncode == 0, proc.stderr[-2000:]
         if "scipy" in proc.stdout:
             found[name] = True
-    if found.get("FATController") and len(found) == 1:
-        pytest.xfail("FATController still imports scipy.linalg (the closed-form Lyapunov solution is not merged)")
     assert not found, found
 
 
