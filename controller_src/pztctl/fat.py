@@ -11,7 +11,9 @@ Approximation:    f_hat = W' Z,  Z a known function of the time and of the refer
                            sgn(v_ref) once |v_ref| > v_dir, held through dwells and reversals until the
                            reference moves the other way faster than v_dir (0 before the first move);
                            the default (Q11 = 1.5e6, T_basis = 1000 s, c_d = 3, v_dir = 0.2 mm/s)
-Update law (14):  W' = -Qf_inv Z b'P E - sigma_f W,    A'P + PA = -Q  (closed form, ``lyapunov_P``)
+Update law (14):  W' = -Qf_inv Z b'P E - sigma_f W,    A'P + PA = -Q  (closed form, ``lyapunov_P``);
+                  directional basis: while eq (8)'s stuck branch replaces F_hat - f_hat (the slide at rest,
+                  f_hat not applied, (10) not the applied law) only W' = -sigma_f W (no gradient step)
 
 The minus sign in the update is the paper's (14) with E = x - x_d (its Table 1 writes -K'E in the control
 law, which is that convention); docs/controllers.md derives it from V = E'PE + W~'W~/(Kc Qf_inv) and says
@@ -61,13 +63,6 @@ FAT_PARAMS = {
                    "Reference speed above which the direction d(t) of the directional basis follows sgn(v_ref)",
                    "nonneg"),
     "c_d": Param(3.0, "1", "Amplitude c_d of the direction term c_d d(t) of the directional basis", "positive"),
-    "c_t": Param(1.0, "1", "Amplitude c_t of the time terms c_t F(t) of the directional basis", "positive"),
-    "freeze": Param(2.0, "1", "tmp", "nonneg"),
-    "c_b": Param(0.0, "1", "Amplitude c_b of the start-of-move terms c_b d(t) exp(-tau/tau_b) and "
-                 "c_b d(t) exp(-tau/(3 tau_b)) of the directional basis (tau: time since the reference started "
-                 "moving; 0: no such terms)", "nonneg"),
-    "tau_b": Param(0.03, "s", "Time constant tau_b of the start-of-move terms of the directional basis",
-                   "positive"),
     "friction_model": Param(KARNOPP_MODEL, "", "Friction estimate F_hat: 0 none, 1 LuGre, 2 Karnopp-modified LuGre",
                             "model"),
     "friction_velocity": Param(V_REFERENCE, "", "Velocity driving the friction estimate: 0 v_hat, 1 reference-led",
@@ -115,40 +110,11 @@ def direction(v_ref, d_prev, v_dir):
     return d_prev
 
 
-def directional_basis(t, w, d, c_d, tau=None, tau_b=None, c_b=0.0, c_t=1.0):
-    """Z = [F(t), c_d d] (18 terms), F = fourier_basis(t, w), d the direction of the planned motion;
-    with c_b > 0 and tau (the time since the reference started its move) START_TERMS more terms per
-    direction, c_b d exp(-tau / (r tau_b)) for d = +1 and the same for d = -1 (r = 1, TAU_RATIO),
-    zero for the other direction and before the first move."""
+def directional_basis(t, w, d, c_d):
+    """Z = [F(t), c_d d] (18 terms), F = fourier_basis(t, w), d the direction of the planned motion."""
     Z = fourier_basis(t, w)
-    if c_t != 1.0:
-        Z = [c_t * z for z in Z]
     Z.append(c_d * d)
-    if c_b > 0.0:
-        pos = [0.0] * START_TERMS
-        neg = [0.0] * START_TERMS
-        if tau is not None and d != 0.0:
-            g = [c_b * d * math.exp(-tau / (r * tau_b)) for r in RATIOS[:START_TERMS]]
-            if d > 0.0:
-                pos = g
-            else:
-                neg = g
-        Z += pos + neg
     return Z
-
-
-START_TERMS = 1
-RATIOS = (1.0, 3.0)
-
-
-
-def move_start(v_ref, moving_prev, t_start_prev, t, v_dir):
-    """(moving, t_start): the reference moves when |v_ref| > v_dir; a move starts at the sample where it
-    begins to move (from |v_ref| <= v_dir: rest, or a reversal through zero)."""
-    moving = abs(v_ref) > v_dir
-    if moving and not moving_prev:
-        return True, t
-    return moving, t_start_prev
 
 
 class FATLaw(SampledLaw):
@@ -173,15 +139,7 @@ class FATLaw(SampledLaw):
         self._basis = int(p["basis"])
         self._v_dir = float(p["v_dir"])
         self._c_d = float(p["c_d"])
-        self._c_b = float(p["c_b"]) if self._basis == DIRECTIONAL_BASIS else 0.0
-        self._tau_b = float(p["tau_b"])
-        self._c_t = float(p["c_t"])
-        self._freeze = int(p["freeze"]) if self._basis != PAPER_BASIS else 0
-        self._n = BASIS_SIZE[self._basis] + (2 * START_TERMS if self._c_b > 0.0 else 0)
-        self.moving = False  # committed: the reference was moving (|v_ref| > v_dir) at the last sample
-        self.t_start = None  # committed: the time the reference last started moving (None: never)
-        self._moving_k = False
-        self._t_start_k = None
+        self._n = BASIS_SIZE[self._basis]
         self.W = [0.0] * self._n
         self.d = 0.0  # committed direction of the planned motion (directional basis)
         self._Z = None
@@ -196,13 +154,10 @@ class FATLaw(SampledLaw):
     def _basis_at(self, t, d):
         if self._basis == PAPER_BASIS:
             return fourier_basis(t - self.t0, self._w)
-        tau = None if self._t_start_k is None else t - self._t_start_k
-        return directional_basis(t - self.t0, self._w, d, self._c_d, tau, self._tau_b, self._c_b, self._c_t)
+        return directional_basis(t - self.t0, self._w, d, self._c_d)
 
     def _feedback(self, t, e, de, a_ref):
         self._d_k = direction(self._v_ref, self.d, self._v_dir) if self._basis != PAPER_BASIS else self.d
-        if self._c_b > 0.0:
-            self._moving_k, self._t_start_k = move_start(self._v_ref, self.moving, self.t_start, t, self._v_dir)
         Z = self._basis_at(t, self._d_k)
         W = self.W
         f_hat = 0.0
@@ -217,32 +172,22 @@ class FATLaw(SampledLaw):
         self.s = s
         decay = math.exp(-self._sigma * h)
         g = h * self._gamma * s
-        if self._freeze and self.pending is not None and self.pending[6] != LUGRE:
-            # eq (8)'s stuck branches: the command is not (10) (F_hat - f_hat is replaced by the stuck
-            # friction), so the error equation the update is derived from does not hold: W' = 0
-            if self._freeze == 1:
-                return self._commit_d()
+        if self._basis != PAPER_BASIS and self.pending is not None and self.pending[6] != LUGRE:
+            # eq (8)'s stuck branches: the applied command is not (10) (F_hat - f_hat is replaced by the
+            # stuck friction C, so f_hat has no effect on the slide) and the error equation the gradient
+            # is derived from does not hold there: no gradient step, only the sigma decay
             g = 0.0
         W = self.W
         for i in range(self._n):
             W[i] = decay * W[i] - g * Z[i]
-        self._commit_d()
-
-    def _commit_d(self):
         self.d = self._d_k
-        self.moving, self.t_start = self._moving_k, self._t_start_k
 
     def _state(self):
-        return {"W": list(self.W), "s": self.s, "d": self.d, "d_k": self._d_k, "moving": self.moving,
-                "t_start": self.t_start, "moving_k": self._moving_k, "t_start_k": self._t_start_k}
+        return {"W": list(self.W), "s": self.s, "d": self.d, "d_k": self._d_k}
 
     def _load(self, s):
         self.W = [float(w) for w in s["W"]]
         self.s = s["s"]
         self.d = float(s["d"])
         self._d_k = float(s["d_k"])
-        self.moving = bool(s.get("moving", False))
-        self.t_start = s.get("t_start")
-        self._moving_k = bool(s.get("moving_k", False))
-        self._t_start_k = s.get("t_start_k")
         self._Z = None
