@@ -224,6 +224,29 @@ def test_directional_state_replays_across_a_reversal():
     assert replay.d == -1.0
 
 
+def test_directional_basis_takes_no_gradient_step_in_the_stuck_branch():
+    """Eq (8)'s stuck branch replaces F_hat - f_hat (f_hat is not in the command, (10) is not the applied
+    law): the directional basis' weights then only decay by exp(-sigma_f h); moving (LuGre branch) they take
+    the gradient step.  The paper's basis keeps Table 1's update in every branch."""
+    h = 0.0025
+    for basis, frozen in ((1, True), (0, False)):
+        law = FATLaw(basis=basis)
+        law.reset(0.0)
+        law.W = [0.01] * len(law.W)
+        law.d = 1.0
+        law.compute(0.0, 0.0, 1e-6, 0.0, 0.0)  # at rest, 1 um of error: stuck
+        assert law.branch == STICK
+        before = list(law.W)
+        law.advance(h)
+        decayed = [w * math.exp(-law.p["sigma_f"] * h) for w in before]
+        assert (law.W == decayed) == frozen
+        law.compute(h, 0.0, 1e-6, 5e-3, 0.0)  # the reference moving: LuGre, the gradient step
+        assert law.branch == LUGRE
+        before = list(law.W)
+        law.advance(h)
+        assert law.W != [w * math.exp(-law.p["sigma_f"] * h) for w in before]
+
+
 def _per_move_peaks(run):
     """max |e| (encoder) within each move of a cubic run (pztsim.RunData)."""
     traj = run.result  # the samples
