@@ -11,7 +11,9 @@ Approximation:    f_hat = W' Z,  Z a known function of the time and of the refer
                            sgn(v_ref) once |v_ref| > v_dir, held through dwells and reversals until the
                            reference moves the other way faster than v_dir (0 before the first move);
                            the default (Q11 = 1.5e6, T_basis = 1000 s, c_d = 3, v_dir = 0.2 mm/s)
-Update law (14):  W' = -Qf_inv Z b'P E - sigma_f W,    A'P + PA = -Q  (closed form, ``lyapunov_P``)
+Update law (14):  W' = -Qf_inv Z b'P E - sigma_f W,    A'P + PA = -Q  (closed form, ``lyapunov_P``);
+                  directional basis: while eq (8)'s stuck branch replaces F_hat - f_hat (the slide at rest,
+                  f_hat not applied, (10) not the applied law) only W' = -sigma_f W (no gradient step)
 
 The minus sign in the update is the paper's (14) with E = x - x_d (its Table 1 writes -K'E in the control
 law, which is that convention); docs/controllers.md derives it from V = E'PE + W~'W~/(Kc Qf_inv) and says
@@ -32,6 +34,7 @@ import math
 from fmu_common import paper
 from .base import Param
 from .common import COMMON_PARAMS, KARNOPP_MODEL, V_REFERENCE, SampledLaw
+from .observer import LUGRE
 
 N_BASIS = paper.FAT_TABLE1["n_basis"]  # 17 = 1 + 2 * 8: the time basis F(t)
 N_HARMONICS = (N_BASIS - 1) // 2
@@ -169,6 +172,11 @@ class FATLaw(SampledLaw):
         self.s = s
         decay = math.exp(-self._sigma * h)
         g = h * self._gamma * s
+        if self._basis != PAPER_BASIS and self.pending is not None and self.pending[6] != LUGRE:
+            # eq (8)'s stuck branches: the applied command is not (10) (F_hat - f_hat is replaced by the
+            # stuck friction C, so f_hat has no effect on the slide) and the error equation the gradient
+            # is derived from does not hold there: no gradient step, only the sigma decay
+            g = 0.0
         W = self.W
         for i in range(self._n):
             W[i] = decay * W[i] - g * Z[i]
