@@ -307,7 +307,7 @@ def test_good_run_writes_csv_summary_and_figures(tmp_path, capsys, project_fmus,
     assert summary["scenario"] == "ok"
     assert set(summary["runs"]["p"]) == {"max_abs_error_m", "rms_error_m", "steady_state_error_m",
                                          "max_moving_error_m", "reversal_peak_m", "control_tv_V_per_s", "steps",
-                                         "wall_s"}
+                                         "wall_s", "moves"}
     header = (folder / "p.csv").read_text().splitlines()[0].split(",")
     for col in ["time", "x_ref", "v_ref", "a_ref", "x", "x_true", "v", "u", "F_friction"]:
         assert col in header
