@@ -271,7 +271,8 @@ def bench_fmi_calls(fmu_dir: Path, n: int = 3000) -> dict:
             "getReal 1 output": per_call(lambda k: inst.get_port(one)),
             "getReal 5 outputs": per_call(lambda k: inst.get_port(five)),
             "setReal 1 input": per_call(lambda k: inst.set_port(u, (0.0,))),
-            "doStep, step 0 s": per_call(lambda k: inst.step(0.0, 0.0)),
+            # the shortest step a strict FMU accepts, on its own time grid (doStep checks both)
+            "doStep, step 1 ns": per_call(lambda k: inst.step(k * 1e-9, 1e-9)),
         }
     finally:
         inst.close()

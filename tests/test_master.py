@@ -316,3 +316,12 @@ def test_good_run_writes_csv_summary_and_figures(tmp_path, capsys, project_fmus,
     np.testing.assert_allclose(np.diff(data[:, 0]), 0.0025, rtol=1e-9)
     e = data[:, header.index("x_ref")] - data[:, header.index("x")]
     assert summary["runs"]["p"]["max_abs_error_m"] == pytest.approx(np.abs(e).max(), rel=1e-9)
+
+
+@pytest.mark.slow
+def test_the_benchmark_command_runs(project_fmus, capsys):
+    """`pztsim bench` end to end (figures are printed, not judged: they belong to the benchmark)."""
+    assert main(["bench", "--steps", "40", "--fmu-dir", str(project_fmus)]) == 0
+    out = capsys.readouterr().out
+    for heading in ("plant PZTStage", "closed loop", "two axes", "single FMI calls"):
+        assert heading in out
