@@ -232,17 +232,17 @@ def load_scenario(path):
     return scenario_from_document(doc, path)
 
 
-def scenario_from_document(doc: dict, path: Path) -> Scenario:
-    """Validate a scenario document (the parsed TOML of ``path``) into a Scenario."""
-    path = Path(path)
-    c = Checker(path)
-    c.keys(doc, TOP_KEYS, "")
-    name = doc.get("name", path.stem)
-    c.name(name, "name")
+def header(doc: dict, c: Checker, path: Path) -> tuple[str, str]:
+    """(name, description) of a scenario document (single- or two-axis)."""
+    name = c.name(doc.get("name", path.stem), "name")
     description = doc.get("description", "")
     if not isinstance(description, str):
         c.fail("description", "a string", description)
+    return name, description
 
+
+def run_table(doc: dict, c: Checker) -> tuple[dict, float, str, int]:
+    """([run] table, step, coupling, delay_steps) of a scenario document, checked."""
     run = c.table(doc, "run")
     c.keys(run, RUN_KEYS, "[run] ")
     step = c.number(run.get("step", 0.0025), "[run] step", positive=True)
@@ -250,6 +250,28 @@ def scenario_from_document(doc: dict, path: Path) -> Scenario:
     if coupling not in COUPLINGS:
         c.fail("[run] coupling", f"one of {list(COUPLINGS)}", coupling)
     delay = c.whole(run.get("delay_steps", 0), "[run] delay_steps", minimum=0)
+    return run, step, coupling, delay
+
+
+def run_stop(run: dict, step: float, duration: float, c: Checker) -> float:
+    """[run] stop, a whole number of steps; default: the end of the reference (``duration``) rounded up to
+    whole steps (the extra time is spent at rest)."""
+    if "stop" in run:
+        stop = c.number(run["stop"], "[run] stop", positive=True)
+        n = stop / step
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            c.fail("[run] stop", f"a whole number of steps of {step} s", stop)
+        return stop
+    return math.ceil(duration / step - 1e-9) * step
+
+
+def scenario_from_document(doc: dict, path: Path) -> Scenario:
+    """Validate a scenario document (the parsed TOML of ``path``) into a Scenario."""
+    path = Path(path)
+    c = Checker(path)
+    c.keys(doc, TOP_KEYS, "")
+    name, description = header(doc, c, path)
+    run, step, coupling, delay = run_table(doc, c)
 
     preset, plant, overrides = plant_parameters(doc, path)
     kind, traj = _trajectory(doc, c)
@@ -266,13 +288,7 @@ def scenario_from_document(doc: dict, path: Path) -> Scenario:
         lo, hi = traj["offset"] - traj["amplitude"], traj["offset"] + traj["amplitude"]
         if not (plant["x_min"] < lo and hi < plant["x_max"]):
             c.fail("[trajectory] amplitude", f"offset +- amplitude {travel}", traj["amplitude"])
-    if "stop" in run:
-        stop = c.number(run["stop"], "[run] stop", positive=True)
-        n = stop / step
-        if abs(n - round(n)) > 1e-9 * max(1.0, n):
-            c.fail("[run] stop", f"a whole number of steps of {step} s", stop)
-    else:  # the end of the trajectory, rounded up to whole steps (the extra time is spent at rest)
-        stop = math.ceil(trajectory.duration / step - 1e-9) * step
+    stop = run_stop(run, step, trajectory.duration, c)
     controllers = _controllers(doc, c)
     identify = c.table(doc, "identify")
     return Scenario(path=path, name=name, description=description, step=step, stop=stop, coupling=coupling,

@@ -37,7 +37,6 @@ Metrics (summary.json, per controller; e = the encoder readings' distance from t
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,7 +44,6 @@ import numpy as np
 
 from .checks import Checker, is_number
 from .errors import ScenarioError
-from .master import COUPLINGS
 from .metrics import FINAL_REST_S, REVERSAL_WINDOW_S
 
 AXES = ("x", "y")
@@ -187,22 +185,13 @@ def _controllers(doc, c: Checker, axes_doc):
 
 
 def xy_scenario_from_document(doc: dict, path: Path) -> XYScenario:
-    from .scenario import plant_parameters
+    from .scenario import header, plant_parameters, run_stop, run_table
 
     path = Path(path)
     c = Checker(path)
     c.keys(doc, TOP_KEYS, "")
-    name = c.name(doc.get("name", path.stem), "name")
-    description = doc.get("description", "")
-    if not isinstance(description, str):
-        c.fail("description", "a string", description)
-    run = c.table(doc, "run")
-    c.keys(run, {"step", "stop", "coupling", "delay_steps"}, "[run] ")
-    step = c.number(run.get("step", 0.0025), "[run] step", positive=True)
-    coupling = run.get("coupling", "feedthrough")
-    if coupling not in COUPLINGS:
-        c.fail("[run] coupling", f"one of {list(COUPLINGS)}", coupling)
-    delay = c.whole(run.get("delay_steps", 0), "[run] delay_steps", minimum=0)
+    name, description = header(doc, c, path)
+    run, step, coupling, delay = run_table(doc, c)
     axes_doc = c.table(doc, "axes")
     c.keys(axes_doc, set(AXES), "[axes] ")
     for axis in AXES:
@@ -233,14 +222,7 @@ def xy_scenario_from_document(doc: dict, path: Path) -> XYScenario:
             c.fail("[path]", f"a path inside the {axis} travel [{lo}, {hi}] m", [min(coords), max(coords)])
         if not lo < plant["x0"] < hi:
             c.fail(f"[axes.{axis}.plant] x0", f"a start inside the travel [{lo}, {hi}] m", plant["x0"])
-    if "stop" in run:
-        stop = c.number(run["stop"], "[run] stop", positive=True)
-        n = stop / step
-        if abs(n - round(n)) > 1e-9 * max(1.0, n):
-            c.fail("[run] stop", f"a whole number of steps of {step} s", stop)
-    else:
-        stop = math.ceil(p.duration / step - 1e-9) * step
-    scn.stop = stop
+    scn.stop = run_stop(run, step, p.duration, c)
     scn.controllers = _controllers(doc, c, axes_doc)
     return scn
 

@@ -195,23 +195,70 @@ def _trajectory_variables():
     ]
 
 
-class TrajectoryComponent(Component):
-    NAME = "TrajectoryGenerator"
-    VARIABLES = _trajectory_variables()
+class ReferenceComponent(Component):
+    """Base of the reference generators (no inputs): the outputs REFERENCE are the reference object's
+    values at the communication point t - t_start, evaluated once per point, with t = t_start + k h from
+    an integer k (fmu_common.component.Clock: exactly the master's t_k, so v_ref is exactly 0 where the
+    plain trajectory gives 0), and ``moving`` (1 while the reference moves).  A subclass sets REFERENCE
+    and ``_make()`` (the object from the parameters; TrajectoryError, a ValueError, names a bad one)."""
+
+    REFERENCE = ()
 
     def __init__(self, log=None):
         super().__init__(log)
-        self.traj = None
+        self.reference = None
         self.clock = Clock(self.t0)
         self._ref_at = None
         self._ref_value = None
 
     def _changed(self):
+        self.reference = None
         self._ref_at = None
 
     def setup(self, start_time):
         super().setup(start_time)
         self.clock.reset(start_time)
+
+    def _make(self):
+        raise NotImplementedError
+
+    def _reference(self):
+        if self.reference is None:
+            self.reference = self._make()
+        return self.reference
+
+    def _get(self, name):
+        if name == "moving":
+            return 1 if self._reference().moving(self.time - self.t0) else 0
+        if self._ref_at != self.time:
+            self._ref_value = self._reference()(self.time - self.t0)
+            self._ref_at = self.time
+        return self._ref_value[self.REFERENCE.index(name)]
+
+    def _initialize(self):
+        self.reference = self._make()
+        self._ref_at = None
+        self.clock.reset(self.t0)
+
+    def _step(self, t, h):
+        self.time = self.clock.advance(t, h)
+        return math.isfinite(self.time)
+
+    def _state(self):
+        return {"clock": self.clock.get_state()}
+
+    def _load(self, state):
+        self.reference = self._make()
+        self.clock.set_state(state["clock"])
+        self._ref_at = None
+
+
+class TrajectoryComponent(ReferenceComponent):
+    """TrajectoryGenerator.fmu: the cubic moves or the sinusoid of pztctl/trajectory.py."""
+
+    NAME = "TrajectoryGenerator"
+    VARIABLES = _trajectory_variables()
+    REFERENCE = ("x_ref", "v_ref", "a_ref")
 
     def _make(self):
         p = self.params
@@ -223,42 +270,6 @@ class TrajectoryComponent(Component):
         if p["kind"] == KIND_SINE:
             return SineTrajectory(p["amplitude"], p["frequency"], p["cycles"], p["offset"], p["dwell"])
         raise TrajectoryError(f"kind: expected 0 (cubic) or 1 (sine), got {p['kind']!r}")
-
-    def _traj(self):
-        if self.traj is None:
-            self.traj = self._make()
-        return self.traj
-
-    def _ref(self):
-        """(x_ref, v_ref, a_ref) at the current time, evaluated once per communication point."""
-        if self._ref_at != self.time:
-            self._ref_value = self._traj()(self.time - self.t0)
-            self._ref_at = self.time
-        return self._ref_value
-
-    def _get(self, name):
-        if name == "moving":
-            return 1 if self._traj().moving(self.time - self.t0) else 0
-        return self._ref()[("x_ref", "v_ref", "a_ref").index(name)]
-
-    def _initialize(self):
-        self.traj = self._make()  # TrajectoryError (a ValueError) names the parameter
-        self._ref_at = None
-        self.clock.reset(self.t0)
-
-    def _step(self, t, h):
-        # t0 + k h from an integer k (fmu_common.component.Clock), never a sum of steps: the reference is then
-        # the plain trajectory's at exactly the master's t_k (v_ref is exactly 0 where it is 0 there)
-        self.time = self.clock.advance(t, h)
-        return math.isfinite(self.time)
-
-    def _state(self):
-        return {"clock": self.clock.get_state()}
-
-    def _load(self, state):
-        self.traj = self._make()
-        self.clock.set_state(state["clock"])
-        self._ref_at = None
 
 
 KIND_CIRCLE, KIND_POLYLINE = 0, 1
@@ -305,54 +316,12 @@ def make_path(p):
     raise TrajectoryError(f"kind: expected 0 (circle) or 1 (polyline), got {p['kind']!r}")
 
 
-class PathComponent(Component):
-    """PathGenerator.fmu: both axes' references of a circle or polyline (pztctl/path.py) at the
-    communication point t - t_start, on an exact time grid (fmu_common.component.Clock)."""
+class PathComponent(ReferenceComponent):
+    """PathGenerator.fmu: both axes' references of a circle or polyline (pztctl/path.py)."""
 
     NAME = "PathGenerator"
     VARIABLES = _path_variables()
+    REFERENCE = PATH_OUTPUTS
 
-    def __init__(self, log=None):
-        super().__init__(log)
-        self.path = None
-        self.clock = Clock(self.t0)
-        self._ref_at = None
-        self._ref_value = None
-
-    def _changed(self):
-        self._ref_at = None
-        self.path = None
-
-    def setup(self, start_time):
-        super().setup(start_time)
-        self.clock.reset(start_time)
-
-    def _path(self):
-        if self.path is None:
-            self.path = make_path(self.params)
-        return self.path
-
-    def _get(self, name):
-        if name == "moving":
-            return 1 if self._path().moving(self.time - self.t0) else 0
-        if self._ref_at != self.time:
-            self._ref_value = self._path()(self.time - self.t0)
-            self._ref_at = self.time
-        return self._ref_value[PATH_OUTPUTS.index(name)]
-
-    def _initialize(self):
-        self.path = make_path(self.params)  # TrajectoryError (a ValueError) names the parameter
-        self._ref_at = None
-        self.clock.reset(self.t0)
-
-    def _step(self, t, h):
-        self.time = self.clock.advance(t, h)
-        return math.isfinite(self.time)
-
-    def _state(self):
-        return {"clock": self.clock.get_state()}
-
-    def _load(self, state):
-        self.path = make_path(self.params)
-        self.clock.set_state(state["clock"])
-        self._ref_at = None
+    def _make(self):
+        return make_path(self.params)
