@@ -153,35 +153,45 @@ def plant_parameters(doc: dict, path: Path, *, key: str = "plant", default_prese
     return preset, params, overrides
 
 
-def _trajectory(doc, c: Checker):
-    traj = c.table(doc, "trajectory")
-    if not traj:
-        c.fail("[trajectory]", "a table with kind = \"cubic\" or \"sine\"", None)
-    kind = traj.get("kind")
-    if kind not in TRAJ_KEYS:
-        c.fail("[trajectory] kind", f"one of {sorted(TRAJ_KEYS)}", kind)
-    spec = TRAJ_KEYS[kind]
-    c.keys(traj, set(spec), "[trajectory] ")
+def kind_table(c: Checker, table: dict, section: str, specs: dict, value) -> tuple[str, dict]:
+    """A ``[section]`` table whose ``kind`` selects its keys (specs: {kind: {key: default, None = required}}):
+    the kind and the keys are checked, required keys demanded, defaults filled in, and ``value(key, v)``
+    checks and converts every given value.  Returns (kind, {key: value}) without "kind"."""
+    kind = table.get("kind")
+    if kind not in specs:
+        c.fail(f"[{section}] kind", f"one of {sorted(specs)}", kind)
+    spec = specs[kind]
+    c.keys(table, set(spec), f"[{section}] ")
     out = {}
     for k, default in spec.items():
         if k == "kind":
             continue
-        if k not in traj:
+        if k not in table:
             if default is None:
-                c.fail(f"[trajectory] {k}", f"a value (required for kind = \"{kind}\")", None)
+                c.fail(f"[{section}] {k}", f"a value (required for kind = \"{kind}\")", None)
             out[k] = default
-            continue
-        v = traj[k]
+        else:
+            out[k] = value(k, table[k])
+    return kind, out
+
+
+def _trajectory(doc, c: Checker):
+    traj = c.table(doc, "trajectory")
+    if not traj:
+        c.fail("[trajectory]", "a table with kind = \"cubic\" or \"sine\"", None)
+
+    def value(k, v):
         if k == "waypoints":
             if not isinstance(v, list) or not 2 <= len(v) <= MAX_WAYPOINTS:
                 c.fail("[trajectory] waypoints", f"a list of 2 to {MAX_WAYPOINTS} positions in m", v)
-            out[k] = [c.number(w, f"[trajectory] waypoints[{i}]") for i, w in enumerate(v)]
-        elif k == "cycles":
+            return [c.number(w, f"[trajectory] waypoints[{i}]") for i, w in enumerate(v)]
+        if k == "cycles":
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 c.fail("[trajectory] cycles", "a whole number >= 1", v)
-            out[k] = v
-        else:
-            out[k] = c.number(v, f"[trajectory] {k}")
+            return v
+        return c.number(v, f"[trajectory] {k}")
+
+    kind, out = kind_table(c, traj, "trajectory", TRAJ_KEYS, value)
     try:
         KINDS[kind](**out)
     except TrajectoryError as exc:

@@ -130,33 +130,21 @@ class XYScenario:
 
 
 def _path_table(doc, c: Checker):
-    table = c.table(doc, "path")
-    kind = table.get("kind")
-    if kind not in PATH_KEYS:
-        c.fail("[path] kind", f"one of {sorted(PATH_KEYS)}", kind)
-    spec = PATH_KEYS[kind]
-    c.keys(table, set(spec), "[path] ")
-    out = {}
-    for k, default in spec.items():
-        if k == "kind":
-            continue
-        if k not in table:
-            if default is None:
-                c.fail(f"[path] {k}", f"a value (required for kind = \"{kind}\")", None)
-            out[k] = default
-            continue
-        v = table[k]
+    from .scenario import kind_table
+
+    def value(k, v):
         if k == "centre":
             if not isinstance(v, list) or len(v) != 2 or not all(is_number(x) for x in v):
                 c.fail("[path] centre", "[x, y] in m", v)
-            out[k] = [float(x) for x in v]
-        elif k == "points":
+            return [float(x) for x in v]
+        if k == "points":
             if (not isinstance(v, list) or not 2 <= len(v) <= MAX_POINTS
                     or not all(isinstance(p, list) and len(p) == 2 and all(is_number(x) for x in p) for p in v)):
                 c.fail("[path] points", f"a list of 2 to {MAX_POINTS} points [x, y] in m", v)
-            out[k] = [[float(x), float(y)] for x, y in v]
-        else:
-            out[k] = c.number(v, f"[path] {k}", minimum=0.0 if k in ("frequency", "speed") else None)
+            return [[float(x), float(y)] for x, y in v]
+        return c.number(v, f"[path] {k}", minimum=0.0 if k in ("frequency", "speed") else None)
+
+    kind, out = kind_table(c, c.table(doc, "path"), "path", PATH_KEYS, value)
     if kind == "circle" and (out["frequency"] > 0.0) == (out["speed"] > 0.0):
         c.fail("[path] frequency", "exactly one of frequency (Hz) and speed (m/s) > 0", [out["frequency"], out["speed"]])
     return kind, out
