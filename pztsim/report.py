@@ -38,6 +38,10 @@ def table(results_dir: Path) -> str:
     pair = lambda d, digits=1: "-" if d is None else f"{_um(d['x'], digits)} / {_um(d['y'], digits)}"  # noqa: E731
     for path in summaries:
         s = json.loads(path.read_text())
+        if "sweep" in s:  # a `pztsim sweep` study in the same folder: its own block (`sweep --update`)
+            continue
+        if "runs" not in s:
+            raise UserError(f"{path}: not a `pztsim run` summary (no key 'runs')")
         for label, m in s["runs"].items():
             if "max_contour_error_m" in m:
                 xy.append(f"| {s['scenario']} | {label} | {_um(m['max_contour_error_m'])} | "

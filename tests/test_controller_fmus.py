@@ -66,8 +66,9 @@ def test_interface_names_units_and_feedthrough_declared(controller_fmus, name):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_direct_feedthrough(controller_fmus, name):
-    """u answers a new x_meas before any doStep."""
-    inst = start(controller_fmus[name])
+    """u answers a new x_meas before any doStep (at rest with an error: eq (8)'s stuck branch as published,
+    stick_gain = 0, where the step is the law's own feedback)."""
+    inst = start(controller_fmus[name], {"stick_gain": 0.0})
     try:
         inst.set({"x_meas": 0.0, "x_ref": 10e-6, "v_ref": 0.0, "a_ref": 0.0})
         u1 = inst.get(["u", "e"])

@@ -186,8 +186,8 @@ def test_directional_basis_learns_a_force_that_flips_with_the_direction():
     # with nothing of it left in the time terms
     assert law.W[-1] * law.p["c_d"] == pytest.approx(F0, rel=0.2)
     assert max(abs(w) for w in law.W[:N_BASIS]) <= 0.01 * F0
-    # the sigma floor: with sigma_f = 0.1 (the default) the weight leaks towards zero between corrections
-    _, leaky = _direction_run(FATLaw(friction_model=0))
+    # the sigma floor: with sigma_f = 0.1 (Table 1's) the weight leaks towards zero between corrections
+    _, leaky = _direction_run(FATLaw(friction_model=0, sigma_f=0.1))
     assert 0.5 * F0 < leaky.W[-1] * leaky.p["c_d"] < law.W[-1] * law.p["c_d"]
 
 
@@ -283,9 +283,6 @@ def test_paper_preset_is_todays_law(monkeypatch):
     assert len(law.W) == N_BASIS == 17
 
 
-@pytest.mark.xfail(strict=True, reason="issue #10, still open: on today's presets move 6 is 7.9 um against move 1's "
-                   "10.9 um (expected <= 0.6 x move 1 and <= 7 um): the direction term learns too little of the "
-                   "extra friction by then (the paper's basis does get worse, as asserted)")
 def test_directional_basis_learns_on_the_mismatched_plant():
     """Plant Coulomb/static friction 15 % above the controller's model, 6 moves 0 -> 5 mm -> 0 at 5 mm/s
     (the master's plain back end): the directional FAT's error falls from move 1 to move 6; the paper's
@@ -322,8 +319,9 @@ def test_karnopp_branches(v, e, u_act, branch, value):
 
 
 def test_karnopp_branches_in_the_law():
-    """Inside PIDLaw: at rest with an error the estimate is the applied force; moving it is LuGre."""
-    law = PIDLaw(friction_model=2)
+    """Inside PIDLaw: at rest with an error the estimate is the applied force; moving it is LuGre (eq (8) as
+    published: stick_gain = 0)."""
+    law = PIDLaw(friction_model=2, stick_gain=0.0)
     law.reset(0.0)
     law.compute(0.0, 0.0, 0.0, 0.0, 0.0)
     law.advance(0.0025)
@@ -336,6 +334,82 @@ def test_karnopp_branches_in_the_law():
         law.advance(0.0025)
         law.compute(k * 0.0025, k * 2.5e-6, k * 2.5e-6, 1e-3, 0.0)
     assert law.branch == LUGRE and law.v_hat > 8e-5
+
+
+@pytest.mark.parametrize("F, dx", [(0.6, 2e-6), (0.6, -3e-6), (-0.5, 1e-6), (0.0, -8e-6), (0.7, 1e-7), (0.2, 4e-5)])
+def test_presliding_force_is_the_bristle_equation_at_rest(F, dx):
+    """observer.presliding_force is the closed-form solution of dz/dx = 1 - sgn(dx) sigma0 z / Fs (the bristle
+    equation at |v| << vs), checked against scipy's integration of that equation; far beyond the presliding
+    range it is the static friction of the direction."""
+    from scipy.integrate import solve_ivp
+
+    obs = LuGreObserver({"sigma0": 2.5e5, "sigma1": 0.0, "Fc_pos": 0.6, "Fs_pos": 0.7, "vs_pos": 1e-4,
+                         "sigma2_pos": 0.0, "Fc_neg": 0.62, "Fs_neg": 0.77, "vs_neg": 1.8e-4, "sigma2_neg": 0.0})
+    Fs = 0.7 if dx > 0 else 0.77
+    sol = solve_ivp(lambda x, z: [1.0 - math.copysign(1.0, dx) * 2.5e5 * z[0] / Fs], (0.0, dx), [F / 2.5e5],
+                    rtol=1e-12, atol=1e-18)
+    assert obs.presliding_force(F, dx) == pytest.approx(2.5e5 * sol.y[0, -1], abs=1e-9)
+    assert obs.presliding_force(F, math.copysign(1e-3, dx)) == pytest.approx(math.copysign(Fs, dx), abs=1e-12)
+    assert obs.presliding_force(F, 0.0) == F
+
+
+def _stuck_pid(**params):
+    """A PIDLaw at rest holding 0.6 N (the last command), one sample into eq (8)'s stuck branch."""
+    law = PIDLaw(friction_model=2, KI=0.0, **params)
+    law.reset(0.0)
+    law.compute(0.0, 0.0, 0.0, 0.0, 0.0)
+    law.advance(0.0025)
+    law.u_prev = 0.6  # the applied force static friction balances
+    return law
+
+
+@pytest.mark.parametrize("e", [3e-6, -2e-6, 4e-7])
+def test_stuck_step_goes_part_of_the_way_to_the_presliding_force(e):
+    """In eq (8)'s stuck branch the command is C + step: stick_gain = 0 gives eq (8) as published (step = the
+    law's feedback Kp e); stick_gain = lam > 0 the larger of that and lam (F_pre - C), F_pre the observer's
+    presliding force for the displacement e less one encoder count (2 phi); a delayed command (delay_steps =
+    1) halves the step."""
+    C = 0.6
+    paper_law = _stuck_pid(stick_gain=0.0)
+    u0 = paper_law.compute(0.0025, 0.0, e, 0.0, 0.0)
+    assert paper_law.branch == STICK and u0 == pytest.approx(C + 1e4 * e, rel=1e-12)
+    law = _stuck_pid(stick_gain=0.25)
+    u = law.compute(0.0025, 0.0, e, 0.0, 0.0)
+    pre = 0.25 * (law.observer.presliding_force(C, e - math.copysign(1e-7, e)) - C)
+    assert law.branch == STICK
+    assert u == pytest.approx(C + (pre if abs(pre) > abs(1e4 * e) else 1e4 * e), rel=1e-12)
+    if e < 0:  # unloading a slide that holds +0.6 N: the presliding step is far the larger
+        assert abs(pre) > 5 * abs(1e4 * e)
+    late = _stuck_pid(stick_gain=0.25)
+    late.delay_steps = 1
+    late.reset(0.0)
+    late.compute(0.0, 0.0, 0.0, 0.0, 0.0)
+    late.advance(0.0025)
+    late.u_prev = C
+    assert late.compute(0.0025, 0.0, e, 0.0, 0.0) - C == pytest.approx(0.5 * (u - C), rel=1e-12)
+
+
+def test_a_one_count_error_gets_eq_8s_own_step():
+    """The encoder's last count (|e| <= 2 phi) is left to eq (8)'s fine integration: no chatter on it."""
+    for e in (1e-7, -1e-7):
+        law = _stuck_pid(stick_gain=0.25)
+        assert law.compute(0.0025, 0.0, e, 0.0, 0.0) == pytest.approx(0.6 + 1e4 * e, rel=1e-12)
+
+
+def test_stuck_step_hands_over_to_eq_8_beyond_the_models_static_friction():
+    """Holding more than the model's static friction (the plant's is higher), F_pre - C points away from the
+    reference: the step is eq (8)'s own integration, so the slide is still pushed through."""
+    law = _stuck_pid(stick_gain=0.25)
+    law.u_prev = 0.75  # above Fs_pos = 0.6812 N
+    u = law.compute(0.0025, 0.0, 1e-6, 0.0, 0.0)
+    assert law.branch == STICK and u == pytest.approx(0.75 + 1e4 * 1e-6, rel=1e-12)
+
+
+def test_stick_gain_is_checked():
+    with pytest.raises(ControllerParameterError, match="stick_gain"):
+        PIDLaw(stick_gain=1.5).reset(0.0)
+    with pytest.raises(ControllerParameterError, match="stick_gain"):
+        FATLaw(stick_gain=-0.1).reset(0.0)
 
 
 def test_observer_reproduces_the_plant_friction():
@@ -419,9 +493,12 @@ def test_unknown_parameter_is_refused():
 
 
 def test_defaults_are_the_papers():
+    """Table 1's gains are the defaults; sigma_f is the one Table 1 value changed (0.001, docs/controllers.md),
+    and the paper preset restores it."""
     fat, pid = FATLaw().p, PIDLaw().p
-    assert (fat["m"], fat["Kc"], fat["k0"], fat["k1"], fat["sigma_f"], fat["Qf_inv"]) == (
-        0.1425, 1.0, pytest.approx(8e3), pytest.approx(4.0), 0.1, 10.0)
+    assert (fat["m"], fat["Kc"], fat["k0"], fat["k1"], fat["Qf_inv"]) == (
+        0.1425, 1.0, pytest.approx(8e3), pytest.approx(4.0), 10.0)
+    assert fat["sigma_f"] == 0.001 and FATLaw(**PAPER_PRESET).p["sigma_f"] == paper.FAT_TABLE1["sigma_f"] == 0.1
     assert (pid["Kp"], pid["KD"], pid["KI"]) == (pytest.approx(1e4), pytest.approx(7.0), pytest.approx(0.2))
     x = paper.X_IDENTIFIED
     assert fat["Fs_neg"] == pytest.approx(x["neg"]["alpha0"] + x["neg"]["alpha1"])
@@ -430,9 +507,9 @@ def test_defaults_are_the_papers():
 
 
 # --- the sampled API ----------------------------------------------------------------------------------------
-@pytest.mark.parametrize("cls", [FATLaw, PIDLaw])
-def test_compute_commits_nothing_and_state_replays(cls):
-    law = cls()
+@pytest.mark.parametrize("cls, params", [(FATLaw, {}), (PIDLaw, {}), (FATLaw, {"f_vd": 150.0}), (PIDLaw, {"f_vd": 150.0})])
+def test_compute_commits_nothing_and_state_replays(cls, params):
+    law = cls(**params)
     law.reset(0.0)
     h = 0.0025
     inputs = [(k * h, 1e-7 * round(2e-3 * k * h / 1e-7 * 0.9), 2e-3 * k * h, 2e-3, 0.0) for k in range(200)]
@@ -482,3 +559,25 @@ def test_closed_loop_x_cubic_5mms():
     assert fat["max_moving_error_m"] <= 5e-6  # paper: mid-move lag < 10 um
     assert fat["steady_state_error_m"] <= 0.3e-6
     assert fat["max_moving_error_m"] < 0.5 * pid["max_moving_error_m"]
+
+
+@pytest.mark.parametrize("cls", [FATLaw, PIDLaw])
+def test_the_damping_term_reads_its_own_velocity_estimate(cls):
+    """f_vd = 0: the damping term's de is the shared estimate's; f_vd > 0: its own filter of that bandwidth
+    (a pztctl.velocity filter of bandwidth f_vd, run alongside here), which follows a velocity step faster."""
+    h = 0.0025
+    shared, own = cls(), cls(f_vd=150.0)
+    for law in (shared, own):
+        law.reset(0.0)
+    ref = VelocityFilter(150.0)
+    for k in range(12):
+        x = 0.0 if k < 4 else 1e-3 * (k - 3) * h  # at rest, then 1 mm/s
+        for law in (shared, own):
+            law.compute(k * h, x, x, 0.0, 0.0)
+        _, v_ref = ref.estimate(x)
+        assert shared.de_d == shared.de
+        assert own.de == shared.de and own.de_d == pytest.approx(-v_ref, abs=1e-15)
+        for law in (shared, own):
+            law.advance(h)
+        ref.advance(h)
+    assert abs(own.de_d + 1e-3) < 0.2 * abs(shared.de + 1e-3)  # closer to the true -1 mm/s

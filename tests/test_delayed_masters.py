@@ -66,11 +66,6 @@ def jacobi_runs():
     return on, off
 
 
-JACOBI_FAT = ("issue #12 item 3 with issue #10's FAT: in a Jacobi master the compensated FAT overshoots the end of "
-              "the first move by 14.2 um (feedthrough: 8.8 um, the same end-of-move slip), against 10 um; the PID "
-              "(27 um) and the FAT's moving error meet the paper's figures")
-
-
 def test_the_compensation_tames_the_delayed_loop(jacobi_runs):
     """With a one-step delay the paper's gains ring; the predictor brings the moving error back near the
     undelayed loop's and the PID within its paper figure (mid-move lag 70 um at 5 mm/s)."""
@@ -82,7 +77,6 @@ def test_the_compensation_tames_the_delayed_loop(jacobi_runs):
     assert off["fat"].metrics["max_moving_error_m"] >= 3 * fat["max_moving_error_m"]
 
 
-@pytest.mark.xfail(strict=True, reason=JACOBI_FAT)
 def test_a_jacobi_master_with_the_compensation_keeps_the_paper_claims(jacobi_runs):
     on, off = jacobi_runs
     fat, pid = on["fat"].metrics, on["pid-karnopp"].metrics
@@ -104,5 +98,5 @@ def test_libcosim_runs_the_exported_loop_as_the_jacobi_master(project_fmus, tmp_
     assert len(times) == len(ours)
     np.testing.assert_allclose(cols["plant.x"], ours["x"], rtol=0, atol=1e-9)
     e = np.abs(np.array(cols["trajectory.x_ref"]) - np.array(cols["plant.x"]))
-    assert e[-100:].max() <= 0.3 * UM  # at rest at the end (the max: see JACOBI_FAT)
+    assert e[-100:].max() <= 0.3 * UM  # at rest at the end
     assert e.max() == pytest.approx(_max_error(ours), abs=1e-9)

@@ -325,3 +325,23 @@ def test_the_benchmark_command_runs(project_fmus, capsys):
     out = capsys.readouterr().out
     for heading in ("plant PZTStage", "closed loop", "two axes", "single FMI calls"):
         assert heading in out
+
+
+def test_report_skips_a_sweep_study_in_the_results_folder_and_names_a_foreign_summary(tmp_path):
+    """`pztsim sweep --out results` writes its study next to the runs: `pztsim report` leaves it to the sweep's
+    own block, and a summary.json that is neither is refused by name (no KeyError traceback)."""
+    from pztsim.errors import UserError
+    from pztsim.report import table
+
+    run = {"scenario": "x_cubic_5mms", "runs": {"fat": {
+        "max_abs_error_m": 8.8e-6, "max_moving_error_m": 4.0e-6, "reversal_peak_m": None,
+        "steady_state_error_m": 0.0, "control_tv_V_per_s": 2.1}}}
+    for name, doc in (("x_cubic_5mms", run), ("x_cubic_5mms_plants", {"sweep": "x_cubic_5mms_plants", "samples": 2})):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "summary.json").write_text(json.dumps(doc))
+    text = table(tmp_path)
+    assert "| x_cubic_5mms | fat |" in text and "8.8" in text and "plants" not in text
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "summary.json").write_text("{}")
+    with pytest.raises(UserError, match=r"other/summary.json.*runs"):
+        table(tmp_path)

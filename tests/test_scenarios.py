@@ -6,6 +6,7 @@ The paper's numbers (real hardware) are upper bounds here; the simulated rig sho
 import json
 import tomllib
 
+import numpy as np
 import pytest
 
 from conftest import SCENARIOS
@@ -42,11 +43,7 @@ def test_the_paper_runs_are_committed():
             assert {c["label"] for c in doc["controller"]} == PAPER_RUNS[p.stem]
 
 
-Y_STOP = ("the y axis's end-of-move stick-slip (issue #10, still open): the slide stops about 2 um short, eq (8)'s "
-          "stuck branch ramps the command until it breaks away, it slips about 5 um past and crawls back through "
-          "presliding too slowly for the final 0.25 s (measured: y_cubic_5mms FAT 2.0 um at rest, "
-          "xy_square_5mm_5mms 2.0 um on y)")
-KNOWN_MISS = {"y_cubic_5mms": Y_STOP, "xy_square_5mm_5mms": Y_STOP}
+KNOWN_MISS = {}  # committed scenarios whose claims are not met yet: stem -> reason (strict xfail)
 
 
 def _known(stems):
@@ -170,9 +167,6 @@ def test_fat_beats_the_pid_when_the_friction_model_is_15_percent_off(stem, scena
     assert fat["steady_state_error_m"] <= 0.3 * UM
 
 
-@pytest.mark.xfail(strict=True, reason="issue #10, still open: move 12 is 7.8 um against move 1's 10.9 um (target "
-                   "<= 0.5 x move 1 and <= 6 um); the learned direction compensation reaches 0.05-0.07 N of the "
-                   "0.09-0.11 N the extra friction needs, and learning faster excites the 38 Hz loop mode")
 def test_fat_learns_from_move_to_move(scenario_results):
     moves = scenario_results["x_repeat_5mm_friction_high"]["runs"]["fat"]["moves"]
     assert len(moves) == 12
@@ -214,8 +208,7 @@ def test_at_2mms_where_the_pid_is_strong_fat_is_no_worse(factor):
     assert runs["fat"]["steady_state_error_m"] <= 0.3 * UM
 
 
-@pytest.mark.parametrize("factor", [pytest.param(1.05, marks=pytest.mark.xfail(strict=True, reason=Y_STOP.replace(
-    "y_cubic_5mms FAT 2.0 um at rest", "friction x1.05: 1.6 um at rest"))), 0.95])
+@pytest.mark.parametrize("factor", [1.05, 0.95])
 def test_y_axis_fat_beats_the_pid_under_a_5_percent_mismatch(factor):
     path = ROOT_SCN / "y_cubic_5mms.toml"
     runs = _plain(path, plant=_scaled(path, factor))
@@ -236,7 +229,7 @@ def test_fat_absorbs_other_model_errors(case):
     assert runs["fat"]["max_moving_error_m"] <= 0.6 * runs["pid-karnopp"]["max_moving_error_m"]
 
 
-PAPER_FAT = {"basis": 0, "Q11": 2.0e6, "T_basis": 100.0}  # Table 1's law with the old defaults
+PAPER_FAT = {"basis": 0, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": 0.1, "stick_gain": 0.0}  # Table 1's law with the old defaults
 
 
 @pytest.mark.parametrize("stem, slack_um", [("x_cubic_2mms", 0.1), ("x_cubic_5mms", 0.1), ("x_sine_1mm_0p5hz", 0.1),
@@ -261,3 +254,18 @@ def test_one_fat_parameter_set_everywhere():
             tables += [axis.get("controllers", {}).get("fat", {})]
         for params in tables:
             assert set(params) <= set(FRICTION_PARAMETERS), (p.stem, sorted(set(params) - set(FRICTION_PARAMETERS)))
+
+
+@pytest.mark.parametrize("stem", ["x_cubic_5mms", "y_cubic_5mms"])
+def test_the_stuck_step_neither_hunts_nor_chatters_on_a_long_dwell(stem):
+    """The end of the last move held for 2.5 s: both controllers stay within one encoder count of the target
+    over the final 2 s, and the command moves by 2 mV at most (eq (8)'s stuck step with stick_gain; at
+    d = e it chattered by 8.4 mV every sample: docs/controllers.md)."""
+    import pztsim
+
+    scn = pztsim.load_scenario(ROOT_SCN / f"{stem}.toml").with_overrides(trajectory={"dwell": 2.5})
+    for label, run in pztsim.run(scn, backend="plain").runs.items():
+        d = run.data
+        final = d["time"] >= d["time"][-1] - 2.0
+        assert np.abs(d["x_ref"] - d["x"])[final].max() <= 0.1 * UM + 1e-12, label
+        assert np.abs(np.diff(d["u"][final])).max() <= 2e-3, label  # V

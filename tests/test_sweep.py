@@ -329,9 +329,13 @@ def test_bad_spec_exits_2_from_the_cli_path_and_writes_nothing(tmp_path, capsys)
 
 
 CTRL_C = """
+import signal
 import sys
 from pathlib import Path
 from pztsim.sweep import sweep
+
+# a job started in the background by a non-interactive shell inherits SIGINT ignored: take the user's Ctrl-C back
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 class Bar:
     def update(self, n):

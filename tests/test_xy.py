@@ -223,9 +223,9 @@ def test_fat_halves_the_contour_error_of_the_circle(contours):
 
 @pytest.mark.fmu
 @pytest.mark.scenario
-@pytest.mark.xfail(strict=True, reason="the y axis's end-of-move stick-slip (issue #10, still open) at the square's "
-                   "corners: FAT 8.7 um contour error (a slip past the corner on y) against the PID's 2.0 um, 0.6 um "
-                   "at rest on y")
+@pytest.mark.xfail(strict=True, reason="the slip after a break-away at rest (issue #14, still open) at the square's "
+                   "corners: FAT 8.9 um contour error (x stops a few um short of a corner, eq (8) breaks it away and the "
+                   "Stribeck drop carries it past) against the PID's 2.0 um; at rest every corner is 0.0 um")
 def test_square_contour_and_corner_rest(contours):
     """On the square one axis moves at a time and both controllers keep the contour within a few encoder
     counts (the corners' overshoot); FAT is no worse than the PID there, and at rest at every corner both

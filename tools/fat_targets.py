@@ -3,6 +3,7 @@
     python tools/fat_targets.py                 # every case, table on stdout
     python tools/fat_targets.py --only repeat   # cases whose name contains "repeat"
     python tools/fat_targets.py --fat Q11=3e6   # override FAT parameters of the new design (experiments)
+    python tools/fat_targets.py --fat stick_gain=0.1 --pid stick_gain=0.1   # ... and of the PID
     python tools/fat_targets.py --jobs 2 --json out.json
 
 Each case is run with the Karnopp PID ("pid"), the FAT with the paper's basis ("paper": basis = 0, Table 1
@@ -44,7 +45,7 @@ UM = 1e-6
 STEP = 0.0025
 DRIFT = 0.002  # the committed scenarios' friction drift (1/s)
 FRICTION = ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg")
-PAPER_FAT = {"basis": 0, "Q11": 2.0e6, "T_basis": 100.0}  # the paper's preset with the old defaults
+PAPER_FAT = {"basis": 0, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": 0.1, "stick_gain": 0.0}  # the paper's preset with the old defaults
 
 
 def _axis_models():
@@ -108,10 +109,11 @@ COMMITTED = {("x cubic 5mm/s", "x1.15"): "x_cubic_5mms_friction_high",
 
 def cases():
     c = []
-    # committed nominal scenarios: no worse than the README (x), no more than 1 um worse (y)
-    c += [Case("x_cubic_2mms", "x", cubic([0, 5, 0], 2), target="nominal:0", scenario="x_cubic_2mms"),
-          Case("x_cubic_5mms", "x", cubic([0, 5, 0], 5), target="nominal:0", scenario="x_cubic_5mms"),
-          Case("x_sine_1mm_0p5hz", "x", sine(1, 0.5), target="nominal:0", scenario="x_sine_1mm_0p5hz"),
+    # committed nominal scenarios: no worse than the paper's law to the encoder's 0.1 um (x, as tests/test_scenarios.py),
+    # no more than 1 um worse (y)
+    c += [Case("x_cubic_2mms", "x", cubic([0, 5, 0], 2), target="nominal:0.1", scenario="x_cubic_2mms"),
+          Case("x_cubic_5mms", "x", cubic([0, 5, 0], 5), target="nominal:0.1", scenario="x_cubic_5mms"),
+          Case("x_sine_1mm_0p5hz", "x", sine(1, 0.5), target="nominal:0.1", scenario="x_sine_1mm_0p5hz"),
           Case("y_cubic_5mms", "y", cubic([0, 5, 0], 5), target="nominal:1", scenario="y_cubic_5mms"),
           Case("y_sine_1mm_0p5hz", "y", sine(1, 0.5), target="nominal:1", scenario="y_sine_1mm_0p5hz")]
     # x axis, Coulomb/static mismatch (committed: x1.15 / x0.85 cubic 5 mm/s, x0.85 sine; the rest unseen)
@@ -188,14 +190,23 @@ def run(case: Case, label: str, params: dict):
     return out
 
 
-def laws(axis, fat_overrides):
+def laws(axis, fat_overrides, pid_overrides=None):
     models = AXIS_MODELS[axis]
-    return {"pid": models["pid"], "paper": models["fat"] | PAPER_FAT, "new": models["fat"] | fat_overrides}
+    return {"pid": models["pid"] | (pid_overrides or {}), "paper": models["fat"] | PAPER_FAT,
+            "new": models["fat"] | fat_overrides}
 
 
 def measure(args):
-    case, fat_overrides = args
-    return case.name, {k: run(case, k, params) for k, params in laws(case.axis, fat_overrides).items()}
+    case, fat_overrides, pid_overrides = args
+    return case.name, {k: run(case, k, params) for k, params in laws(case.axis, fat_overrides, pid_overrides).items()}
+
+
+def _overrides(items):
+    out = {}
+    for item in items:
+        k, v = item.split("=", 1)
+        out[k] = int(v) if k in ("basis", "friction_model", "friction_velocity") else float(v)
+    return out
 
 
 def verdict(case, r):
@@ -231,16 +242,15 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", action="append", default=[], help="run the cases whose name contains this")
     ap.add_argument("--fat", action="append", default=[], help="NAME=VALUE override of the new FAT (experiments)")
+    ap.add_argument("--pid", action="append", default=[],
+                    help="NAME=VALUE override of the Karnopp PID (e.g. the shared friction-estimate parameters)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--json", type=Path)
     ap.add_argument("--summary", action="store_true", help="print only the count and the cases that miss")
     a = ap.parse_args(argv)
-    over = {}
-    for item in a.fat:
-        k, v = item.split("=", 1)
-        over[k] = int(v) if k in ("basis", "friction_model", "friction_velocity") else float(v)
+    over, pid_over = _overrides(a.fat), _overrides(a.pid)
     todo = [c for c in cases() if not a.only or any(s in c.name for s in a.only)]
-    work = [(c, over) for c in todo]
+    work = [(c, over, pid_over) for c in todo]
     if a.jobs > 1:
         from multiprocessing import Pool
 
@@ -268,7 +278,7 @@ def main(argv=None):
         print(f"| {name} | {fmt(r['pid'], rep)} | {fmt(r['paper'], rep)} | {fmt(r['new'], rep)} | {ss} | "
               f"{text} | {'yes' if ok else '**no**'} |")
     print(f"{'' if a.summary else chr(10)}{len(todo) - failed} of {len(todo)} cases meet their target (new FAT); "
-          f"FAT overrides: {over or 'none (defaults)'}")
+          f"FAT overrides: {over or 'none (defaults)'}" + (f"; PID overrides: {pid_over}" if pid_over else ""))
     if a.summary:
         print("  misses: " + "; ".join(out))
     if a.json:

@@ -18,7 +18,10 @@ Friction velocity (``friction_velocity``): the velocity v_f that drives the LuGr
        it follows the measured motion and cancels the Stribeck drop.  docs/controllers.md says why.
 Eq (8)'s "stuck" test is |v| < delta for both v_hat and v_f (for mode 0 they are the same).
 In the stuck branches the total friction compensation F_hat - f_hat is set to the actuating force
-Kc u(t_k-1) that static friction is currently balancing (clipped to f_max), see observer.py.
+Kc u(t_k-1) that static friction is currently balancing (clipped to f_max), see observer.py, and the
+step added to it is the larger of the law's feedback (eq (8) as published) and stick_gain's part of the
+way to the observer's presliding force for the error (``_stuck_step``; halved when the master delays
+the command).
 """
 
 from fmu_common import paper
@@ -34,6 +37,9 @@ COMMON_PARAMS = {
     "Kc": Param(paper.KF_PAPER, "N/V", "Force per volt of command assumed by the controller", "positive"),
     # 20 Hz: docs/controllers.md (quantization noise vs. lag at the 38 Hz loop mode)
     "f_v": Param(20.0, "Hz", "Bandwidth of the velocity filter (alpha-beta tracking filter)", "positive"),
+    # 0: the damping term uses the same estimate (docs/controllers.md: what a faster one does to both laws)
+    "f_vd": Param(0.0, "Hz", "Bandwidth of the velocity estimate in the law's damping term (k1 de, KD de); "
+                  "0 = the shared estimate of bandwidth f_v", "nonneg"),
     **KARNOPP_PARAMS,
     **OBSERVER_PARAMS,
 }
@@ -70,8 +76,9 @@ class SampledLaw:
         self.p = merge_params(self.PARAMS, params, self.NAME)
         self._ready = False
         self.pending = None
-        self.e = self.de = self.v_hat = self.F_hat = self.f_hat = self.u = 0.0
+        self.e = self.de = self.v_hat = self.F_hat = self.f_hat = self.u = self.de_d = 0.0
         self.branch = LUGRE
+        self.delay_steps = 0  # steps by which the master delays the command (set by the FMU component)
 
     # -- set-up -----------------------------------------------------------------------------------------
     def reset(self, t0=0.0):
@@ -82,16 +89,19 @@ class SampledLaw:
         self._check()
         self.t0 = float(t0)
         self.vf = VelocityFilter(p["f_v"])
+        # the damping term's own velocity estimate (f_vd > 0), or the shared one (f_vd = 0)
+        self.vfd = VelocityFilter(p["f_vd"]) if p["f_vd"] > 0.0 else None
         self.observer = LuGreObserver(p)
         self._fm = int(p["friction_model"])
         self._vmode = int(p["friction_velocity"])
         self._Kc = float(p["Kc"])
         self._umax = float(p["u_max"])
         self._karnopp = (float(p["delta"]), float(p["phi"]), float(p["f_max"]))
+        self._stick_gain = float(p["stick_gain"])
         self._bind()
         self.pending = None
         self.u_prev = 0.0  # the command applied over the last step (the actuating force of eq (8))
-        self.e = self.de = self.v_hat = self.F_hat = self.f_hat = self.u = 0.0
+        self.e = self.de = self.v_hat = self.F_hat = self.f_hat = self.u = self.de_d = 0.0
         self.branch = LUGRE
         self._ready = True
 
@@ -112,6 +122,7 @@ class SampledLaw:
         _, v_hat = self.vf.estimate(x_meas)
         e = x_ref - x_meas
         de = v_ref - v_hat
+        self.de_d = (v_ref - self.vfd.estimate(x_meas)[1]) if self.vfd is not None else de  # for the damping term
         u_fb, f_hat = self._feedback(t, e, de, a_ref)
         v_f = friction_velocity(self._vmode, v_hat, v_ref)
         branch = LUGRE
@@ -125,10 +136,37 @@ class SampledLaw:
                 C, branch = karnopp(F, self._Kc * self.u_prev, v_stick, e, delta, phi, f_max)
                 if branch != LUGRE:
                     F = C + f_hat  # the total compensation F_hat - f_hat is the stuck friction C
+                    u_fb = self._stuck_step(u_fb, C, e)
         u = clip((u_fb + F - f_hat) / self._Kc, self._umax)
         self.e, self.de, self.v_hat, self.F_hat, self.f_hat, self.u, self.branch = e, de, v_hat, F, f_hat, u, branch
         self.pending = (t, e, de, v_f, u, F, branch)
         return u
+
+    def _stuck_step(self, u_fb, C, e):
+        """The force added to the stuck friction C in eq (8)'s stuck branches (observer.py, stick_gain).
+
+        Eq (8) as published adds the law's feedback u_fb.  With stick_gain = lam > 0 the step is
+        lam (F_pre - C), F_pre = the observer's presliding force for the displacement e less 2 phi (one
+        encoder count), whenever that is
+        the larger push towards the reference; u_fb otherwise (near and beyond the break-away, where
+        F_pre - C vanishes, so eq (8)'s integration carries the slide through a static friction above
+        the model's).  With a delayed command (delay_steps = 1) the step is halved.
+        """
+        lam = self._stick_gain
+        q = 2.0 * self._karnopp[1]  # one encoder count with the default phi (half a count)
+        if lam > 0.0 and abs(e) > q:
+            d = e - (q if e > 0.0 else -q)
+            # aim at the displacement beyond the last count: a one-count error (the encoder's own
+            # uncertainty) is left to eq (8)'s fine integration, so the step does not chatter on it
+            step = lam * (self.observer.presliding_force(C, d) - C)
+            if step * e > 0.0 and abs(step) > abs(u_fb):
+                u_fb = step
+        if self.delay_steps:
+            # the command acts one step late (delay_compensation = 1): the slide answers a step only after the
+            # next one has been taken, so the iteration C_k+1 = C_k + g (F - C_k-1) is stable for g < 1
+            # instead of g < 2 without the delay; the stuck step is halved to keep the same margin
+            return u_fb / (1 + self.delay_steps)
+        return u_fb
 
     def advance(self, h):
         """Commit the sample of the last compute() and advance every state over [t_k, t_k + h]."""
@@ -141,6 +179,8 @@ class SampledLaw:
                 self.observer.hold(F)  # stuck: the bristles carry F_hat (bumpless return to LuGre)
             self.observer.advance(v_f, h)
         self.vf.advance(h)
+        if self.vfd is not None:
+            self.vfd.advance(h)
         self.u_prev = u
         self.pending = None
 
@@ -150,6 +190,7 @@ class SampledLaw:
         if not self._ready:
             raise NotComputedError(f"{self.NAME}.get_state: call reset(t0) first")
         return {"params": dict(self.p), "t0": self.t0, "u_prev": self.u_prev, "filter": self.vf.get_state(),
+                "filter_d": self.vfd.get_state() if self.vfd is not None else None, "de_d": self.de_d,
                 "observer": self.observer.get_state(), "law": self._state(),
                 "pending": list(self.pending) if self.pending is not None else None,
                 "last": [self.e, self.de, self.v_hat, self.F_hat, self.f_hat, self.u, self.branch]}
@@ -159,6 +200,9 @@ class SampledLaw:
         self.reset(s["t0"])
         self.u_prev = s["u_prev"]
         self.vf.set_state(s["filter"])
+        if self.vfd is not None:
+            self.vfd.set_state(s["filter_d"])
+        self.de_d = s["de_d"]
         self.observer.set_state(s["observer"])
         self._load(s["law"])
         self.pending = tuple(s["pending"]) if s["pending"] is not None else None

@@ -22,6 +22,7 @@ from fmu_common.component import Clock, Component, Var, inputs, outputs
 
 from .path import CirclePath, PolylinePath
 from .trajectory import CubicTrajectory, SineTrajectory, TrajectoryError
+from .observer import LUGRE
 
 CONTROLLER_INPUTS = {
     "x_meas": ("m", "Measured position (encoder reading)"),
@@ -74,7 +75,9 @@ class ControllerComponent(Component):
         self.law.reset(self.t0)
 
     def _new_law(self):
-        return self.LAW(**{k: v for k, v in self.params.items() if k not in COMPONENT_PARAMS})
+        law = self.LAW(**{k: v for k, v in self.params.items() if k not in COMPONENT_PARAMS})
+        law.delay_steps = int(self.params["delay_compensation"])  # eq (8)'s stuck step sees the command late
+        return law
 
     def _changed(self):
         self._u = None
@@ -146,17 +149,26 @@ class ControllerComponent(Component):
         x1 = i["x_meas"]
         x2 = x1 if self._x_prev is None else self._x_prev
         N2 = N1 if self._N_prev is None else self._N_prev
-        x_hat = 2.0 * x1 - x2 + h * h / (2.0 * m) * (N1 + N2)
+        if law.branch != LUGRE:
+            # eq (8)'s stuck branch at t: the model has the slide held by static friction (net force zero,
+            # at rest), so it stays where it is; the free-mass step above would turn each stuck step of the
+            # command into motion that does not happen
+            N1 = 0.0
+            x_hat = x1
+        else:
+            x_hat = 2.0 * x1 - x2 + h * h / (2.0 * m) * (N1 + N2)
         self.x_predicted = x_hat  # (diagnostic: tests compare it with the plant's position at t + h)
         self._x_prev, self._N_prev = x1, N1
         xr, vr, ar = i["x_ref"], i["v_ref"], i["a_ref"]
-        vf = law.vf
-        saved = vf.x_pred, vf.v_pred
-        vf.x_pred, vf.v_pred = x_hat, vf.v_corr  # the filter then reads x_hat with no innovation
+        filters = [f for f in (law.vf, law.vfd) if f is not None]
+        saved = [(f.x_pred, f.v_pred) for f in filters]
+        for f in filters:
+            f.x_pred, f.v_pred = x_hat, f.v_corr  # the filters then read x_hat with no innovation
         try:
             self._u_next = law.compute(self.time, x_hat, xr + h * vr + 0.5 * h * h * ar, vr + h * ar, ar)
         finally:
-            vf.x_pred, vf.v_pred = saved
+            for f, (xp, vp) in zip(filters, saved):
+                f.x_pred, f.v_pred = xp, vp
             law.pending = None  # a prediction is never committed
 
     def _state(self):

@@ -10,7 +10,8 @@ Approximation:    f_hat = W' Z,  Z a known function of the time and of the refer
     basis 1 "directional": Z = [F(t), c_d d(t)]  (18 terms), d(t) = the direction of the planned motion:
                            sgn(v_ref) once |v_ref| > v_dir, held through dwells and reversals until the
                            reference moves the other way faster than v_dir (0 before the first move);
-                           the default (Q11 = 1.5e6, T_basis = 1000 s, c_d = 3, v_dir = 0.2 mm/s)
+                           the default (Q11 = 1.5e6, T_basis = 1000 s, c_d = 3, v_dir = 0.2 mm/s,
+                           sigma_f = 0.001 1/s; Table 1's 0.1 is PAPER_PRESET's)
 Update law (14):  W' = -Qf_inv Z b'P E - sigma_f W,    A'P + PA = -Q  (closed form, ``lyapunov_P``);
                   directional basis: while eq (8)'s stuck branch replaces F_hat - f_hat (the slide at rest,
                   f_hat not applied, (10) not the applied law) only W' = -sigma_f W (no gradient step)
@@ -43,15 +44,16 @@ BASIS_NAMES = {PAPER_BASIS: "paper", DIRECTIONAL_BASIS: "directional"}
 BASIS_SIZE = {PAPER_BASIS: N_BASIS, DIRECTIONAL_BASIS: N_BASIS + 1}
 _T1 = paper.FAT_TABLE1
 
-# The paper's law exactly as Table 1 and the old defaults had it: FATLaw(**PAPER_PRESET)
-PAPER_PRESET = {"basis": PAPER_BASIS, "Q11": 2.0e6, "T_basis": 100.0}
+# The paper's law exactly as Table 1, eq (8) as published and the old defaults had it: FATLaw(**PAPER_PRESET)
+PAPER_PRESET = {"basis": PAPER_BASIS, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": _T1["sigma_f"], "stick_gain": 0.0}
 
 FAT_PARAMS = {
     "m": Param(_T1["m"], "kg", "Moving mass assumed by the controller", "positive"),
     "k0": Param(_T1["k0"], "N/m", "Position error gain k0 (A = [[0, 1], [-k0/m, -k1/m]])", "positive"),
     "k1": Param(_T1["k1"], "N.s/m", "Velocity error gain k1", "positive"),
     "Qf_inv": Param(_T1["Qf_inv"], "1", "Adaptation gain Qf^-1 (times the identity)", "nonneg"),
-    "sigma_f": Param(_T1["sigma_f"], "1/s", "sigma-modification rate of the weights", "nonneg"),
+    # Table 1: 0.1 (the paper preset); 0.001: docs/controllers.md ("the sigma floor": the leak between moves)
+    "sigma_f": Param(0.001, "1/s", "sigma-modification rate of the weights", "nonneg"),
     # Q: the Lyapunov weight, not given by the paper (docs/controllers.md); V = E'PE in N.V
     "Q11": Param(1.5e6, "V.kg/(m.s3)", "Lyapunov weight Q[0,0] (on e^2)", "positive"),
     "Q12": Param(0.0, "V.kg/(m.s2)", "Lyapunov weight Q[0,1] = Q[1,0]", "finite"),
@@ -164,7 +166,7 @@ class FATLaw(SampledLaw):
         for i in range(self._n):
             f_hat += W[i] * Z[i]
         self._Z = Z
-        return self._m * a_ref + self._k0 * e + self._k1 * de, f_hat
+        return self._m * a_ref + self._k0 * e + self._k1 * self.de_d, f_hat
 
     def _commit(self, h, t, e, de, u):
         Z = self._Z if self._Z is not None else self._basis_at(t, self._d_k)  # after set_state

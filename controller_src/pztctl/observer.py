@@ -27,6 +27,14 @@ the integral action that takes the slide the last micrometres.  The paper's thir
 "|e| < phi"; the case it leaves out (|v| >= delta with |e| > phi: the slide is moving) is LuGre too.
 While a stuck branch is active the observer's bristles are set to carry F_hat (``hold``), so the
 return to the LuGre branch is bumpless.
+
+The stuck step (``stick_gain``, common.py).  Eq (8) adds the law's feedback to C every sample (k0 e for
+the FAT): against a slide in presliding, whose stiffness runs from about sigma0 (unloading) to nearly
+zero (close to break-away), that is far too slow one way and enough the other.  The observer's own
+model says which force holds the slide at the reference: the presliding force after the displacement
+e from a slide at rest carrying C (``presliding_force``, the bristle equation at |v| << vs).  The step
+is the larger of the law's feedback and stick_gain times the distance to that force; it never asks for
+more than the model's static friction, beyond which eq (8)'s own integration takes over.
 """
 
 import math
@@ -71,6 +79,10 @@ KARNOPP_PARAMS = {
     "phi": Param(0.5 * paper.ENCODER_RESOLUTION, "m", "Karnopp error threshold (eq 8)", "nonneg"),
     "f_max": Param(max(_X["pos"]["alpha0"] + _X["pos"]["alpha1"], _X["neg"]["alpha0"] + _X["neg"]["alpha1"]), "N",
                    "Karnopp maximum static friction (eq 8)", "nonneg"),
+    # 0.5: the middle of the range 0.25-0.75 that settles every case of tools/fat_targets.py (docs/controllers.md);
+    # the PID keeps eq (8) as published (pid.py)
+    "stick_gain": Param(0.5, "1", "Stuck branch of eq (8): fraction of the way to the observer's presliding force "
+                        "for the error e taken per sample (0 = eq (8) as published)", "nonneg"),
 }
 
 
@@ -78,6 +90,7 @@ def check_observer(p, require):
     """Cross-parameter rules of the observer; ``require(condition, name, expected, value)`` raises."""
     for d in ("pos", "neg"):
         require(p[f"Fs_{d}"] >= p[f"Fc_{d}"], f"Fs_{d}", f">= Fc_{d} = {p[f'Fc_{d}']!r}", p[f"Fs_{d}"])
+    require(p["stick_gain"] <= 1.0, "stick_gain", "<= 1 (1 = the whole way in one sample)", p["stick_gain"])
 
 
 class LuGreObserver:
@@ -118,6 +131,22 @@ class LuGreObserver:
         zmax = max(self._pos[1], self._neg[1]) / self.s0
         z = F / self.s0
         self.z = zmax if z > zmax else (-zmax if z < -zmax else z)
+
+    def presliding_force(self, F, dx):
+        """Friction after a quasi-static presliding displacement dx [m] from a slide at rest carrying F [N].
+
+        At rest (|v| << vs, g = Fs) the bristle equation in the displacement reads dz/dx = 1 - sgn(dx) sigma0 z / Fs,
+        whose solution from sigma0 z = F is
+            dx > 0:  Fs+ - (Fs+ - F) exp(-sigma0 dx / Fs+)        dx < 0:  -Fs- + (Fs- + F) exp(sigma0 dx / Fs-)
+        (it tends to the static friction of the direction: beyond the presliding range the slide slides).
+        """
+        if dx > 0.0:
+            Fs = self._pos[1]
+            return Fs - (Fs - F) * math.exp(-self.s0 * dx / Fs)
+        if dx < 0.0:
+            Fs = self._neg[1]
+            return -Fs + (Fs + F) * math.exp(self.s0 * dx / Fs)
+        return F
 
     def get_state(self):
         return {"z": self.z}

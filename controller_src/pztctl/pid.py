@@ -21,6 +21,10 @@ PID_PARAMS = {
     "friction_velocity": Param(V_ESTIMATE, "", "Velocity driving the friction estimate: 0 v_hat, 1 reference-led",
                                "velocity"),
     **COMMON_PARAMS,
+    # eq (8) as published: with the PID's v_hat-driven observer the stuck step starts a limit cycle at rest on
+    # plants whose static friction is below the model's (docs/controllers.md, "The stuck step")
+    "stick_gain": Param(0.0, "1", "Stuck branch of eq (8): fraction of the way to the observer's presliding force "
+                        "for the error e taken per sample (0 = eq (8) as published)", "nonneg"),
 }
 
 
@@ -35,7 +39,7 @@ class PIDLaw(SampledLaw):
 
     def _feedback(self, t, e, de, a_ref):
         Kp, KD, KI = self._gains
-        return self._Kc * (Kp * e + KD * de + KI * self.integral), 0.0
+        return self._Kc * (Kp * e + KD * self.de_d + KI * self.integral), 0.0
 
     def _commit(self, h, t, e, de, u):
         # anti-windup: no integration while the command is pinned at the limit in the direction of e
