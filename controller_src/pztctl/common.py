@@ -147,10 +147,9 @@ class SampledLaw:
 
         Eq (8) as published adds the law's feedback u_fb.  With stick_gain = lam > 0 the step is
         lam (F_pre - C), F_pre = the observer's presliding force for the displacement e less 2 phi (one
-        encoder count), whenever that is
-        the larger push towards the reference; u_fb otherwise (near and beyond the break-away, where
-        F_pre - C vanishes, so eq (8)'s integration carries the slide through a static friction above
-        the model's).  With a delayed command (delay_steps = 1) the step is halved.
+        encoder count), whenever that is the larger push towards the reference; u_fb otherwise (near and
+        beyond the break-away, where F_pre - C vanishes, so eq (8)'s integration carries the slide through
+        a static friction above the model's).  With a delayed command (delay_steps = 1) the step is halved.
         """
         lam = self._stick_gain
         q = 2.0 * self._karnopp[1]  # one encoder count with the default phi (half a count)
