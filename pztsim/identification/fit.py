@@ -31,6 +31,16 @@ def stribeck_curve(v, alpha0, alpha1, sigma2, vs):
     return alpha0 + alpha1 * np.exp(-(v / vs) ** 2) + sigma2 * v
 
 
+def _sorted_points(v, F, what: str, need: str):
+    """(v, F) as float arrays sorted by speed; IdentificationError when there are fewer than 5 of them."""
+    v = np.asarray(v, dtype=float)
+    F = np.asarray(F, dtype=float)
+    order = np.argsort(v)
+    if len(v) < 5:
+        raise IdentificationError(f"only {len(v)} {what} in one direction; {need}")
+    return v[order], F[order]
+
+
 def fit_direction(v, F):
     """Least squares of eq (6) on magnitudes (v [m/s], F [N]); returns the parameters, their 95 % intervals,
     the residual rms and the fit's status.
@@ -43,14 +53,9 @@ def fit_direction(v, F):
     """
     from scipy import optimize, stats
 
-    v = np.asarray(v, dtype=float)
-    F = np.asarray(F, dtype=float)
-    order = np.argsort(v)
-    v, F = v[order], F[order]
+    v, F = _sorted_points(v, F, "steady points", "eq (5) needs at least 5 (add [identify] speeds or lengthen "
+                          "settle/average)")
     n = len(v)
-    if n < 5:
-        raise IdentificationError(f"only {n} steady points in one direction; eq (5) needs at least 5 "
-                                  "(add [identify] speeds or lengthen settle/average)")
     vm = v / MM  # mm/s
     fast = vm >= np.median(vm)
     slope, intercept = np.polyfit(vm[fast], F[fast], 1)
@@ -199,14 +204,9 @@ def fit_constrained(v, F, Fs: float, Fs_ci95: float = 0.0):
     uncertainty of Fs moves each parameter by (refitted at Fs +- Fs_ci95); alpha1's is that of Fs - alpha0."""
     from scipy import stats
 
-    v = np.asarray(v, dtype=float)
-    F = np.asarray(F, dtype=float)
-    order = np.argsort(v)
-    v, F = v[order], F[order]
+    v, F = _sorted_points(v, F, "steady speeds", "the fit needs at least 5 (add [identify] speeds, lengthen "
+                          "settle/average or raise steady_tolerance)")
     n = len(v)
-    if n < 5:
-        raise IdentificationError(f"only {n} steady speeds in one direction; the fit needs at least 5 "
-                                  "(add [identify] speeds, lengthen settle/average or raise steady_tolerance)")
     vm = v / MM
     res, lo, hi = _fit3(vm, F, Fs)
     ssr = float(np.sum(res.fun ** 2))
