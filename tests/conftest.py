@@ -4,6 +4,7 @@ the packaged copy."""
 
 import importlib.metadata
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +13,17 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+
+
+def compile_c_host(directory: Path, source: str, *libs: str) -> Path:
+    """Compile ``source`` into ``directory/host`` with the system C compiler (skips without one)."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler on this machine")
+    (directory / "host.c").write_text(source)
+    subprocess.run([cc, "-O1", "-o", str(directory / "host"), str(directory / "host.c"), *libs], check=True,
+                   capture_output=True)
+    return directory / "host"
 
 
 def build_fmus(out: Path, names=None) -> Path:

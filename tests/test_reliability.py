@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import clean_env
+from conftest import clean_env, compile_c_host
 from pztsim.build import FMUS, content_guid
 from pztsim.errors import FmuError
 from pztsim.fmi import FmuInstance, FmuModel
@@ -281,14 +281,7 @@ int main(int argc, char **argv)
 
 @pytest.fixture(scope="module")
 def c_host(tmp_path_factory):
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("no C compiler on this machine")
-    d = tmp_path_factory.mktemp("c_host20")
-    (d / "host.c").write_text(C_HOST)
-    subprocess.run([cc, "-O1", "-o", str(d / "host"), str(d / "host.c"), "-ldl", "-lm"], check=True,
-                   capture_output=True)
-    return d / "host"
+    return compile_c_host(tmp_path_factory.mktemp("c_host20"), C_HOST, "-ldl", "-lm")
 
 
 def _host_args(project_fmus, where):

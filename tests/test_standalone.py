@@ -12,7 +12,6 @@ import importlib.metadata
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 import sysconfig
@@ -22,7 +21,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from conftest import HOST_PACKAGES, clean_env as _clean_env  # noqa: F401 (bare_python: conftest)
+from conftest import HOST_PACKAGES, clean_env as _clean_env, compile_c_host  # noqa: F401 (bare_python: conftest)
 from pztsim.build import FMUS
 
 # a fresh virtual environment (~20 s) and a compiled C host
@@ -191,13 +190,7 @@ int main(int argc, char **argv)
 
 @pytest.fixture(scope="module")
 def c_host(tmp_path_factory):
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("no C compiler on this machine")
-    d = tmp_path_factory.mktemp("c_host")
-    (d / "host.c").write_text(C_HOST)
-    subprocess.run([cc, "-O1", "-o", str(d / "host"), str(d / "host.c"), "-ldl"], check=True, capture_output=True)
-    return d / "host"
+    return compile_c_host(tmp_path_factory.mktemp("c_host"), C_HOST, "-ldl")
 
 
 def _plant_binary(project_fmus, tmp_path):
