@@ -289,19 +289,86 @@ SWEEP_TARGET_RATIO = 0.65  # sweep wall on 2 workers / the same samples one afte
 SWEEP_TARGET_OVERHEAD = 0.15  # overhead per sample / a sample's own run time
 
 
-def bench_sweep(fmu_dir: Path | None = None, n: int = 40, workers: int = 2, spec: Path = SWEEP_SPEC) -> dict:
-    """In one run: the first ``n`` samples of ``spec`` (a) one after another in this process through
-    pztsim.run (FMUs loaded before the clock starts), (b) through ``pztsim.sweep`` on a LocalCluster of
-    ``workers`` processes.  Overhead per sample = (sweep wall x workers - the samples' own run times
-    measured inside the workers) / n, with the sweep wall taken both from first submit to last result
-    ("compute": scheduling, transfer, results, idle tail) and over the whole call (plus starting the
-    cluster, sending and loading the FMUs, validating the samples)."""
+def _import_distributed_s() -> float:
+    """Seconds to import dask.distributed in a fresh interpreter that has numpy and fmpy imported, as a
+    pztsim process has when it starts a sweep (median of three)."""
+    code = ("import time, numpy, fmpy; t = time.perf_counter(); import distributed; "
+            "print(time.perf_counter() - t)")
+    out = [float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
+           for _ in range(3)]
+    return sorted(out)[1]
+
+
+def _bench_share(fmu_dir: str, spec: str, n: int, share: list, go, done):
+    """One process of the no-Dask bound: load the FMUs, wait for ``go``, run the samples ``share``."""
     import dataclasses
+
+    from .runner import run
+    from .sweep import load_spec, relative_bases, sample_scenarios
+
+    s = load_spec(spec)
+    s = dataclasses.replace(s, samples=n)
+    scenarios = [scn for _, scn in sample_scenarios(s, relative_bases(s, Path(fmu_dir)))]
+    labels = [c.label for c in s.scenario.controllers]
+    for lb in labels:
+        run(scenarios[0].only(lb), fmu_dir=fmu_dir, build=False)  # FMUs loaded before the clock starts
+    done.put(None)
+    go.wait()
+    for i in share:
+        for lb in labels:
+            run(scenarios[i].only(lb), fmu_dir=fmu_dir, build=False)
+    done.put(time.perf_counter())
+
+
+def _no_dask_bound_s(fmu_dir: Path, spec: Path, n: int, workers: int) -> float:
+    """Wall of ``workers`` plain processes (multiprocessing, no Dask) running the ``n`` samples between
+    them (sample i in process i mod workers), from a common start to the last one done: what the machine's
+    cores give without any engine."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    go, done = ctx.Event(), ctx.Queue()
+    procs = [ctx.Process(target=_bench_share, args=(str(fmu_dir), str(spec), n, list(range(k, n, workers)), go, done))
+             for k in range(workers)]
+    for pr in procs:
+        pr.start()
+    try:
+        for _ in procs:
+            done.get(timeout=300)
+        begin = time.perf_counter()
+        go.set()
+        end = max(done.get(timeout=600) for _ in procs)
+    finally:
+        for pr in procs:
+            pr.join(timeout=30)
+            if pr.is_alive():
+                pr.kill()
+    return end - begin
+
+
+def bench_sweep(fmu_dir: Path | None = None, n: int = 40, workers: int = 2, spec: Path = SWEEP_SPEC,
+                repeat: int = 1) -> dict:
+    """The first ``n`` samples of ``spec``, ``repeat`` times in turn: (a) one after another in this process
+    through pztsim.run (libraries imported and FMUs loaded before the clock starts), (b) one
+    ``pztsim.sweep`` call that starts a LocalCluster of ``workers`` processes, sends them the FMUs, runs
+    the samples and stops the cluster (dask.distributed imported before the clock, as fmpy is for (a); its
+    import time is measured apart, in a fresh interpreter).  Then (c) one more sweep on a cluster kept
+    running across calls (``client=``, after one untimed sweep on it).  Overhead per sample = (sweep wall
+    x workers - the samples' own run times measured inside the workers) / n, with the wall taken from
+    first submit to last result ("compute": scheduling, transfer, results, idle tail) and over the whole
+    call.  Last, (d) the machine's bound: ``workers`` plain processes without Dask running the samples
+between them.  Ratios are per turn (a, b side by side), those of (c) and (d) against the median turn's
+sequential wall; the figures returned are those of the median turn."""
+    import dataclasses
+
+    import distributed  # noqa: F401  (imported before the clock: see above)
 
     from .build import DEFAULT_OUT
     from .runner import prepare, run
-    from .sweep import load_spec, relative_bases, sample_scenarios, sweep
+    from .sweep import _start_client, load_spec, relative_bases, sample_scenarios, sweep
 
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
+        raise ValueError(f"repeat: expected a whole number >= 1, got {repeat!r}")
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
     s = load_spec(spec)
     s = dataclasses.replace(s, samples=n)
@@ -309,34 +376,56 @@ def bench_sweep(fmu_dir: Path | None = None, n: int = 40, workers: int = 2, spec
     scenarios = [scn for _, scn in sample_scenarios(s, relative_bases(s, fmu_dir))]
     labels = [c.label for c in s.scenario.controllers]
     run(scenarios[0].only(labels[0]), fmu_dir=fmu_dir, build=False)  # FMUs loaded before the clock starts
-    seq = {}
-    begin, cpu0 = time.perf_counter(), time.process_time()
-    for i, scn in enumerate(scenarios):  # the same work as a worker: one run per controller
-        seq[i] = {lb: run(scn.only(lb), fmu_dir=fmu_dir, build=False).runs[lb].metrics for lb in labels}
-    seq_s, seq_cpu = time.perf_counter() - begin, time.process_time() - cpu0
-    begin = time.perf_counter()
-    res = sweep(s, workers=workers, fmu_dir=fmu_dir, build=False, plots=False)
-    call_s = time.perf_counter() - begin
-    t = res.timing
-    mean_run = t["run"] / n
-    same = all(r["status"] == "ok" and r["max_abs_error_m"] == seq[r["sample"]][r["label"]]["max_abs_error_m"]
-               for r in res.rows)
-    return {
-        "n": n, "workers": t["workers"], "sequential_s": seq_s, "sequential_per_sample_s": seq_s / n,
-        "sweep_s": call_s, "cluster_s": t["cluster"], "compute_s": t["compute"], "run_sum_s": t["run"],
-        "mean_run_s": mean_run, "sequential_cpu_s": seq_cpu, "run_cpu_sum_s": t["run_cpu"],
-        "ratio_total": call_s / seq_s, "ratio_compute": t["compute"] / seq_s,
-        "overhead_compute_s": (t["compute"] * t["workers"] - t["run"]) / n,
-        "overhead_total_s": (call_s * t["workers"] - t["run"]) / n,
-        "same_metrics": same, "failed": res.failed,
-    }
+
+    def same(res, seq):
+        return all(r["status"] == "ok" and r["max_abs_error_m"] == seq[r["sample"]][r["label"]]["max_abs_error_m"]
+                   for r in res.rows)
+
+    turns = []
+    for _ in range(repeat):
+        seq = {}
+        begin, cpu0 = time.perf_counter(), time.process_time()
+        for i, scn in enumerate(scenarios):  # the same work as a worker: one run per controller
+            seq[i] = {lb: run(scn.only(lb), fmu_dir=fmu_dir, build=False).runs[lb].metrics for lb in labels}
+        seq_s, seq_cpu = time.perf_counter() - begin, time.process_time() - cpu0
+        begin = time.perf_counter()
+        res = sweep(s, workers=workers, fmu_dir=fmu_dir, build=False, plots=False)
+        call_s = time.perf_counter() - begin
+        t = res.timing
+        turns.append({
+            "workers": t["workers"], "sequential_s": seq_s, "sequential_per_sample_s": seq_s / n,
+            "sweep_s": call_s, "cluster_s": t["cluster"], "compute_s": t["compute"], "run_sum_s": t["run"],
+            "mean_run_s": t["run"] / n, "sequential_cpu_s": seq_cpu, "run_cpu_sum_s": t["run_cpu"],
+            "ratio_total": call_s / seq_s, "ratio_compute": t["compute"] / seq_s,
+            "overhead_compute_s": (t["compute"] * t["workers"] - t["run"]) / n,
+            "overhead_total_s": (call_s * t["workers"] - t["run"]) / n,
+            "same_metrics": same(res, seq), "failed": res.failed,
+        })
+    median = sorted(turns, key=lambda tr: tr["ratio_total"])[(len(turns) - 1) // 2]
+    bound_s = _no_dask_bound_s(fmu_dir, Path(spec), n, workers)
+    client, cluster, _ = _start_client(None, workers)
+    try:
+        sweep(s, client=client, fmu_dir=fmu_dir, build=False, plots=False)  # FMUs onto the workers, untimed
+        begin = time.perf_counter()
+        warm = sweep(s, client=client, fmu_dir=fmu_dir, build=False, plots=False)
+        warm_s = time.perf_counter() - begin
+    finally:
+        client.close()
+        cluster.close()
+    return {**median, "n": n, "repeat": repeat, "turns": turns, "import_s": _import_distributed_s(),
+            "warm_s": warm_s, "ratio_warm": warm_s / median["sequential_s"],
+            "bound_s": bound_s, "ratio_bound": bound_s / median["sequential_s"],
+            "same_metrics": all(tr["same_metrics"] for tr in turns) and same(warm, seq),
+            "failed": max(tr["failed"] for tr in turns) + warm.failed}
 
 
 def format_sweep(r: dict) -> str:
     oc, ot = r["overhead_compute_s"] / r["mean_run_s"], r["overhead_total_s"] / r["mean_run_s"]
     ok = lambda good: "meets" if good else "MISSES"  # noqa: E731
-    return "\n".join([
-        f"sweep throughput: {r['n']} samples of x_cubic_5mms_plants, {r['workers']} local worker processes:",
+    with_import = (r["sweep_s"] + r["import_s"]) / r["sequential_s"]
+    lines = [
+        f"sweep throughput: {r['n']} samples of x_cubic_5mms_plants, {r['workers']} local worker processes"
+        + (f", median of {r['repeat']} turns (sequential, then sweep):" if r["repeat"] > 1 else ":"),
         f"  one after another in one process  {r['sequential_s']:7.2f} s  ({r['sequential_per_sample_s']:.3f} s "
         f"per sample)",
         f"  pztsim.sweep, whole call          {r['sweep_s']:7.2f} s  (cluster start + FMUs onto the workers "
@@ -344,6 +433,17 @@ def format_sweep(r: dict) -> str:
         f"  wall ratio sweep/sequential: whole call {r['ratio_total']:.2f}, compute phase {r['ratio_compute']:.2f} "
         f"(target <= {SWEEP_TARGET_RATIO}: whole call {ok(r['ratio_total'] <= SWEEP_TARGET_RATIO)}, compute "
         f"{ok(r['ratio_compute'] <= SWEEP_TARGET_RATIO)})",
+    ]
+    if r["repeat"] > 1:
+        lines.append("  every turn's whole-call ratio: " + ", ".join(f"{tr['ratio_total']:.2f}" for tr in r["turns"]))
+    lines += [
+        f"  importing dask.distributed, once per process (in neither figure, as fmpy's import and the FMU "
+        f"loading are not in the sequential one): {r['import_s']:.2f} s; with it the whole call's ratio is "
+        f"{with_import:.2f}",
+        f"  a sweep on a cluster kept running across calls (client=): {r['warm_s']:.2f} s, ratio "
+        f"{r['ratio_warm']:.2f}",
+        f"  the machine's bound: {r['workers']} plain processes (no Dask) running the samples between them: "
+        f"{r['bound_s']:.2f} s, ratio {r['ratio_bound']:.2f}",
         f"  a sample's own run time in a worker {r['mean_run_s']:.3f} s; overhead per sample "
         f"(wall x workers - run times) / n: compute phase {r['overhead_compute_s'] * 1e3:.1f} ms = {oc:.1%}, "
         f"whole call {r['overhead_total_s'] * 1e3:.1f} ms = {ot:.1%} (target <= {SWEEP_TARGET_OVERHEAD:.0%}: "
@@ -352,4 +452,5 @@ def format_sweep(r: dict) -> str:
         f"{r['run_cpu_sum_s'] / r['n']:.3f} s (wall in the workers {r['mean_run_s']:.3f} s: the rest is waiting for "
         f"a core)",
         f"  same metrics as the sequential runs: {r['same_metrics']}; failed samples: {r['failed']}",
-    ])
+    ]
+    return "\n".join(lines)

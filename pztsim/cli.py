@@ -68,7 +68,7 @@ def _cmd_bench(args) -> int:
     from . import bench
 
     if args.sweep:
-        print(bench.format_sweep(bench.bench_sweep(Path(args.fmu_dir))))
+        print(bench.format_sweep(bench.bench_sweep(Path(args.fmu_dir), repeat=args.repeat)))
         return 0
     print(bench.format_plant(bench.bench_plant(Path(args.fmu_dir), args.steps)))
     print()
@@ -231,6 +231,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR")
     p.add_argument("--sweep", action="store_true", help="sweep throughput instead: 40 samples on 2 local Dask "
                                                         "workers against the same 40 in one process")
+    p.add_argument("--repeat", type=_positive_int, default=1, metavar="N",
+                   help="with --sweep: N turns of (sequential, sweep), the median turn's figures")
 
     p = _add(sub, "sweep", _cmd_sweep, "Monte Carlo / grid robustness study of a scenario on Dask (docs/sweep.md).")
     p.add_argument("spec", help="sweep spec TOML file")

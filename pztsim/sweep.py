@@ -27,7 +27,8 @@ makes an impossible scenario for some draw fails up front (ScenarioError naming 
 [[vary]] key and the sample), nothing is run or written.
 
 Execution.  Dask distributed: by default a LocalCluster of ``workers`` single-threaded worker processes
-(default: the CPU count), or an existing cluster at ``scheduler``.  The client builds the FMUs once and
+(default: the CPU count), an existing cluster at ``scheduler``, or a running ``client`` that the caller
+keeps open across sweeps (one cluster start for many sweeps).  The client builds the FMUs once and
 registers them as a worker plugin (the bytes are sent once per worker process, also to workers that join
 or restart later); each worker process unpacks them once into a temporary folder keyed by their content
 hash and loads them once (pztsim.runner.load_model).  Tasks are batches of samples.  Inside a batch
@@ -567,10 +568,29 @@ def _metric_names(results: dict) -> list:
     return names
 
 
-def _start_client(scheduler, workers):
+def _check_client(client, scheduler, workers):
+    from distributed import Client
+
+    if not isinstance(client, Client):
+        raise UserError(f"client: expected a distributed.Client, got {type(client).__name__}")
+    if scheduler is not None or workers is not None:
+        raise UserError("client: give a client, or scheduler/workers to make one, not both")
+    if client.status != "running":
+        raise UserError(f"client: expected a running distributed.Client, its status is {client.status!r}")
+
+
+def _start_client(scheduler, workers, client=None):
+    """(client, cluster, owned): the given client (left open), one connected to ``scheduler``, or one on a
+    new LocalCluster of ``workers`` processes; ``owned``: closed by the caller."""
     import dask
     from distributed import Client, LocalCluster
 
+    if client is not None:
+        try:
+            client.wait_for_workers(1, timeout=60)
+        except TimeoutError:
+            raise UserError(f"client: no Dask worker joined its scheduler {client.scheduler.address} within 60 s") from None
+        return client, None, False
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout="20s")
@@ -582,7 +602,7 @@ def _start_client(scheduler, workers):
         except TimeoutError:
             client.close()
             raise UserError(f"scheduler {scheduler}: no Dask worker joined within 60 s") from None
-        return client, None
+        return client, None, True
     n = workers or os.cpu_count() or 1
     # One retry after a worker death; one task at a time per worker thread (worker-saturation 1.0, not
     # Dask's 1.1, which sends a second task ahead): a dying worker then takes only the running batch down,
@@ -592,11 +612,11 @@ def _start_client(scheduler, workers):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                scheduler_port=0, silence_logs=50)
         client = Client(cluster)
-    return client, cluster
+    return client, cluster, True
 
 
 def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, progress=None, fmu_dir=None,
-          build=True, batch_size=None) -> SweepResult:
+          build=True, batch_size=None, client=None) -> SweepResult:
     """Run a sweep (a spec file or a SweepSpec) and return its rows and summary.
 
     out         results folder: when given, ``out/<name>/`` gets samples.csv, summary.json and, with
@@ -607,6 +627,9 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
     fmu_dir     where the project FMUs are (default: the project's fmus/); built there when missing or
                 stale unless ``build=False``
     batch_size  samples per task (default: about four tasks per worker, at most 10 samples)
+    client      a running ``distributed.Client`` to submit to instead (not with scheduler/workers); it is
+                left open, so that several sweeps share one cluster and pay its start once (the FMUs are
+                registered for each call and unpacked once per worker process and content)
 
     Raises ScenarioError/UserError for mistakes in the spec (before anything runs or is written),
     BuildError, OSError for a failed write.  Failed samples do not raise: see ``result.failed``.
@@ -618,6 +641,8 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
     spec = spec_or_path if isinstance(spec_or_path, SweepSpec) else load_spec(spec_or_path)
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise UserError(f"workers: expected a whole number >= 1, got {workers!r}")
+    if client is not None:
+        _check_client(client, scheduler, workers)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
     prepare([spec.scenario], fmu_dir, build=build)  # builds what is missing, checks the base scenario
     bases = relative_bases(spec, fmu_dir)
@@ -628,7 +653,7 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
     faults = _faults()
 
     t0 = time.perf_counter()
-    client, cluster = _start_client(scheduler, workers)
+    client, cluster, owned = _start_client(scheduler, workers, client)
     results: dict = {}
     run_s: dict = {}
     run_cpu: dict = {}
@@ -686,9 +711,10 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
             client.unregister_worker_plugin(plugin_name)
         except Exception:
             pass
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        if owned:
+            client.close()
+            if cluster is not None:
+                cluster.close()
 
     metrics = _metric_names(results)
     labels = sorted(ct.label for ct in spec.scenario.controllers)

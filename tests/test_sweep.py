@@ -276,6 +276,43 @@ def test_external_scheduler_gives_identical_samples_csv(reference, tmp_path, pro
     assert (tmp_path / "out/mc/samples.csv").read_bytes() == (ref / "out/mc/samples.csv").read_bytes()
 
 
+def test_sweeps_on_one_open_client_give_identical_samples_csv(reference, tmp_path, project_fmus, external_cluster):
+    """``client=``: two sweeps share one cluster, each gives the reference's samples.csv, and the caller's
+    client stays open (the second call finds the FMUs unpacked on the workers)."""
+    from distributed import Client
+
+    ref, _ = reference
+    with Client(external_cluster, timeout="30s") as client:
+        for k in (1, 2):
+            out = tmp_path / f"out{k}"
+            res = sweep(write(tmp_path), out=out, client=client, fmu_dir=project_fmus, build=False, plots=False,
+                        batch_size=3)
+            assert (out / "mc/samples.csv").read_bytes() == (ref / "out/mc/samples.csv").read_bytes()
+            assert client.status == "running" and res.timing["workers"] == 2
+        assert client.submit(sum, [1, 2]).result() == 3  # still usable
+        # the samples ran on this client's workers: each has the FMUs unpacked, once
+        unpacked = client.run(lambda: sorted(__import__("pztsim.sweep", fromlist=["_FMU_DIRS"])._FMU_DIRS))
+        assert len(unpacked) == 2 and all(len(v) == 1 for v in unpacked.values())
+
+
+def test_bad_client_is_a_user_error(tmp_path, project_fmus, external_cluster):
+    from distributed import Client
+
+    with Client(external_cluster, timeout="30s") as live:
+        closed = Client(external_cluster, timeout="30s")
+        closed.close()
+        for kwargs, message in [
+            ({"client": "tcp://127.0.0.1:1"}, "client: expected a distributed.Client, got str"),
+            ({"client": live, "workers": 2}, "client: give a client, or scheduler/workers to make one, not both"),
+            ({"client": live, "scheduler": external_cluster}, "client: give a client, or scheduler/workers"),
+            ({"client": closed}, "client: expected a running distributed.Client, its status is 'closed'"),
+        ]:
+            with pytest.raises(UserError, match=message):
+                sweep(write(tmp_path), fmu_dir=project_fmus, build=False, out=tmp_path / "out", **kwargs)
+            assert live.status == "running"
+    assert not (tmp_path / "out").exists()
+
+
 def test_killed_worker_and_failing_sample(reference, tmp_path, project_fmus, monkeypatch):
     """A worker process that dies mid-sweep costs a retry (nothing lost); a sample that raises twice is
     recorded with its error and the rest of its batch is kept."""
@@ -396,3 +433,20 @@ def test_bad_scheduler_address_is_a_user_error(tmp_path, project_fmus):
     with pytest.raises(UserError, match="scheduler nonsense://x: expected the address of a running Dask"):
         sweep(write(tmp_path), scheduler="nonsense://x", fmu_dir=project_fmus, build=False, out=tmp_path / "out")
     assert not (tmp_path / "out" / "mc").exists()
+
+
+def test_the_throughput_benchmark_runs_the_same_samples(project_fmus):
+    """`pztsim bench --sweep`'s measurement end to end on a few samples: the sequential runs, the sweep
+    on a new cluster and the sweep on a kept cluster give the same metrics (figures are printed, not
+    judged: they belong to the benchmark)."""
+    from pztsim.bench import bench_sweep, format_sweep
+
+    r = bench_sweep(project_fmus, n=3, workers=1, repeat=2)
+    assert r["same_metrics"] is True and r["failed"] == 0 and len(r["turns"]) == 2 and r["workers"] == 1
+    assert r["ratio_total"] == min(tr["ratio_total"] for tr in r["turns"])  # the lower median of two
+    assert r["import_s"] > 0 and r["warm_s"] > 0 and r["bound_s"] > 0
+    text = format_sweep(r)
+    assert "median of 2 turns" in text and "cluster kept running across calls (client=)" in text
+    assert "plain processes (no Dask)" in text
+    with pytest.raises(ValueError, match="repeat: expected a whole number >= 1, got 0"):
+        bench_sweep(project_fmus, n=3, repeat=0)
