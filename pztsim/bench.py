@@ -314,16 +314,17 @@ def _bench_share(fmu_dir: str, spec: str, n: int, share: list, go, done):
         run(scenarios[0].only(lb), fmu_dir=fmu_dir, build=False)  # FMUs loaded before the clock starts
     done.put(None)
     go.wait()
+    cpu0 = time.process_time()
     for i in share:
         for lb in labels:
             run(scenarios[i].only(lb), fmu_dir=fmu_dir, build=False)
-    done.put(time.perf_counter())
+    done.put((time.perf_counter(), time.process_time() - cpu0))
 
 
-def _no_dask_bound_s(fmu_dir: Path, spec: Path, n: int, workers: int) -> float:
-    """Wall of ``workers`` plain processes (multiprocessing, no Dask) running the ``n`` samples between
-    them (sample i in process i mod workers), from a common start to the last one done: what the machine's
-    cores give without any engine."""
+def _no_dask_bound(fmu_dir: Path, spec: Path, n: int, workers: int) -> tuple[float, float]:
+    """(wall, CPU seconds summed over the processes) of ``workers`` plain processes (multiprocessing, no
+    Dask) running the ``n`` samples between them (sample i in process i mod workers), the wall from a
+    common start to the last one done: what the machine's cores give without any engine."""
     import multiprocessing
 
     ctx = multiprocessing.get_context("spawn")
@@ -337,13 +338,13 @@ def _no_dask_bound_s(fmu_dir: Path, spec: Path, n: int, workers: int) -> float:
             done.get(timeout=300)
         begin = time.perf_counter()
         go.set()
-        end = max(done.get(timeout=600) for _ in procs)
+        ends = [done.get(timeout=600) for _ in procs]
     finally:
         for pr in procs:
             pr.join(timeout=30)
             if pr.is_alive():
                 pr.kill()
-    return end - begin
+    return max(end for end, _ in ends) - begin, sum(cpu for _, cpu in ends)
 
 
 def bench_sweep(fmu_dir: Path | None = None, n: int = 40, workers: int = 2, spec: Path = SWEEP_SPEC,
@@ -402,7 +403,7 @@ sequential wall; the figures returned are those of the median turn."""
             "same_metrics": same(res, seq), "failed": res.failed,
         })
     median = sorted(turns, key=lambda tr: tr["ratio_total"])[(len(turns) - 1) // 2]
-    bound_s = _no_dask_bound_s(fmu_dir, Path(spec), n, workers)
+    bound_s, bound_cpu = _no_dask_bound(fmu_dir, Path(spec), n, workers)
     client, cluster, _ = _start_client(None, workers)
     try:
         sweep(s, client=client, fmu_dir=fmu_dir, build=False, plots=False)  # FMUs onto the workers, untimed
@@ -414,7 +415,7 @@ sequential wall; the figures returned are those of the median turn."""
         cluster.close()
     return {**median, "n": n, "repeat": repeat, "turns": turns, "import_s": _import_distributed_s(),
             "warm_s": warm_s, "ratio_warm": warm_s / median["sequential_s"],
-            "bound_s": bound_s, "ratio_bound": bound_s / median["sequential_s"],
+            "bound_s": bound_s, "ratio_bound": bound_s / median["sequential_s"], "bound_cpu_s": bound_cpu,
             "same_metrics": all(tr["same_metrics"] for tr in turns) and same(warm, seq),
             "failed": max(tr["failed"] for tr in turns) + warm.failed}
 
@@ -450,7 +451,7 @@ def format_sweep(r: dict) -> str:
         f"compute {ok(oc <= SWEEP_TARGET_OVERHEAD)}, whole call {ok(ot <= SWEEP_TARGET_OVERHEAD)})",
         f"  CPU time per sample: one process {r['sequential_cpu_s'] / r['n']:.3f} s, in the workers "
         f"{r['run_cpu_sum_s'] / r['n']:.3f} s (wall in the workers {r['mean_run_s']:.3f} s: the rest is waiting for "
-        f"a core)",
+        f"a core), in the plain processes {r['bound_cpu_s'] / r['n']:.3f} s",
         f"  same metrics as the sequential runs: {r['same_metrics']}; failed samples: {r['failed']}",
     ]
     return "\n".join(lines)
