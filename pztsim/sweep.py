@@ -607,8 +607,11 @@ def _start_client(scheduler, workers, client=None):
     # One retry after a worker death; one task at a time per worker thread (worker-saturation 1.0, not
     # Dask's 1.1, which sends a second task ahead): a dying worker then takes only the running batch down,
     # and the blame of a worker death falls on the sample that caused it, not on one queued behind it.
+    # No statistical profiler in the workers (it samples the task thread's stack every 10 ms for the
+    # dashboard, which a sweep does not start): measured with it, about 8 % more wall per sample on 2 cores.
     with dask.config.set({"distributed.scheduler.allowed-failures": 1,
-                          "distributed.scheduler.worker-saturation": 1.0}):
+                          "distributed.scheduler.worker-saturation": 1.0,
+                          "distributed.worker.profile.enabled": False}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                scheduler_port=0, silence_logs=50)
         client = Client(cluster)

@@ -295,6 +295,27 @@ def test_sweeps_on_one_open_client_give_identical_samples_csv(reference, tmp_pat
         assert len(unpacked) == 2 and all(len(v) == 1 for v in unpacked.values())
 
 
+def test_the_local_cluster_settings():
+    """The LocalCluster a sweep starts: one retry after a worker death, one task at a time per worker, no
+    statistical profiler in the workers (docs/sweep.md)."""
+    import dask
+
+    from pztsim.sweep import _start_client
+
+    client, cluster, owned = _start_client(None, 1)
+    try:
+        assert owned and len(client.scheduler_info()["workers"]) == 1
+        settings = client.run_on_scheduler(lambda dask_scheduler: (dask_scheduler.allowed_failures,
+                                                                   dask_scheduler.WORKER_SATURATION))
+        assert settings == (1, 1.0)
+        key = "distributed.worker.profile.enabled"
+        assert list(client.run(lambda: dask.config.get(key)).values()) == [False]
+    finally:
+        client.close()
+        cluster.close()
+    assert dask.config.get(key) is True  # the caller's configuration is left as it was
+
+
 def test_bad_client_is_a_user_error(tmp_path, project_fmus, external_cluster):
     from distributed import Client
 
