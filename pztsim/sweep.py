@@ -568,6 +568,17 @@ def _metric_names(results: dict) -> list:
     return names
 
 
+# The Dask settings of the LocalCluster a sweep starts.  One retry after a worker death; one task at a
+# time per worker thread (worker-saturation 1.0, not Dask's 1.1, which sends a second task ahead): a dying
+# worker then takes only the running batch down, and the blame of a worker death falls on the sample that
+# caused it, not on one queued behind it.  No statistical profiler in the workers (it samples the task
+# thread's stack every 10 ms for the dashboard, which a sweep does not start): with it, 5-10 % more
+# wall time per sample on 2 cores (python tools/sweep_profiler.py).
+LOCAL_CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 1,
+                        "distributed.scheduler.worker-saturation": 1.0,
+                        "distributed.worker.profile.enabled": False}
+
+
 def _check_client(client, scheduler, workers):
     from distributed import Client
 
@@ -604,14 +615,7 @@ def _start_client(scheduler, workers, client=None):
             raise UserError(f"scheduler {scheduler}: no Dask worker joined within 60 s") from None
         return client, None, True
     n = workers or os.cpu_count() or 1
-    # One retry after a worker death; one task at a time per worker thread (worker-saturation 1.0, not
-    # Dask's 1.1, which sends a second task ahead): a dying worker then takes only the running batch down,
-    # and the blame of a worker death falls on the sample that caused it, not on one queued behind it.
-    # No statistical profiler in the workers (it samples the task thread's stack every 10 ms for the
-    # dashboard, which a sweep does not start): measured with it, about 8 % more wall per sample on 2 cores.
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1,
-                          "distributed.scheduler.worker-saturation": 1.0,
-                          "distributed.worker.profile.enabled": False}):
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                scheduler_port=0, silence_logs=50)
         client = Client(cluster)
