@@ -10,7 +10,9 @@ filter is the kinematic (constant-velocity) observer of the position, in its exa
 
 which puts both poles of the estimation error at z = p (a double real pole: no overshoot), i.e. a
 continuous-time bandwidth of f_v.  It is of type 2: a constant velocity is estimated without
-error, a constant acceleration a with a position lag a / (2 pi f_v)^2 and no velocity lag.  The gains
+error; a constant acceleration a is followed with constant lags, 14.8 ms times a in velocity and 1.38 um at
+0.03 m/s2 in position at f_v = 20 Hz, h = 2.5 ms (docs/controllers.md; tests/test_controllers.py checks the
+velocity lag).  The gains
 follow the actual step h, so a master that changes the communication step still gets a filter of
 bandwidth f_v.  ``estimate(y)`` gives the corrected (x, v) at the sample without committing it;
 ``advance(h)`` commits the last sample and predicts to t_k + h.  See docs/controllers.md for the choice
