@@ -507,7 +507,8 @@ def test_defaults_are_the_papers():
 
 
 # --- the sampled API ----------------------------------------------------------------------------------------
-@pytest.mark.parametrize("cls, params", [(FATLaw, {}), (PIDLaw, {}), (FATLaw, {"f_vd": 150.0}), (PIDLaw, {"f_vd": 150.0})])
+@pytest.mark.parametrize("cls, params", [(FATLaw, {}), (PIDLaw, {}), (FATLaw, {"f_vd": 150.0}), (PIDLaw, {"f_vd": 150.0}),
+                                         (FATLaw, {"de_filtered": 1})])
 def test_compute_commits_nothing_and_state_replays(cls, params):
     law = cls(**params)
     law.reset(0.0)
@@ -581,3 +582,32 @@ def test_the_damping_term_reads_its_own_velocity_estimate(cls):
             law.advance(h)
         ref.advance(h)
     assert abs(own.de_d + 1e-3) < 0.2 * abs(shared.de + 1e-3)  # closer to the true -1 mm/s
+
+
+def test_the_update_laws_velocity_error_can_see_the_reference_through_the_same_filter():
+    """A slide that follows a constant-acceleration reference exactly (x_meas = x_ref): the velocity filter's
+    estimate lags (about 14.8 ms times a at f_v = 20 Hz, 400 Hz), so de = v_ref - v_hat reads that lag as a
+    velocity error; with de_filtered = 1 the reference goes through the same filter and de is zero.  The
+    control law's damping term keeps v_ref - v_hat (same command), only the update law's s changes."""
+    h, a = 0.0025, 0.03
+    raw, filt = FATLaw(), FATLaw(de_filtered=1)
+    for law in (raw, filt):
+        law.reset(0.0)
+    for k in range(400):
+        t = k * h
+        x, v = 0.5 * a * t * t, a * t
+        u_raw, u_filt = raw.compute(t, x, x, v, a), filt.compute(t, x, x, v, a)
+        assert filt.de_d == raw.de_d == raw.de
+        assert filt.de == pytest.approx(0.0, abs=1e-12)
+        if k == 0:
+            assert u_filt == u_raw
+        for law in (raw, filt):
+            law.advance(h)
+    assert raw.de == pytest.approx(0.0148 * a, rel=0.01)  # the filter's lag, read as a velocity error
+    assert filt.s == pytest.approx(filt._bP[0] * filt.e, abs=1e-15)  # s sees the position error only
+
+
+def test_de_filtered_is_a_switch():
+    for bad in (2, -1, 0.5, True):
+        with pytest.raises(ControllerParameterError, match=r"de_filtered: expected 0 or 1"):
+            FATLaw(de_filtered=bad).reset(0.0)

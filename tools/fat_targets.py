@@ -205,7 +205,7 @@ def _overrides(items):
     out = {}
     for item in items:
         k, v = item.split("=", 1)
-        out[k] = int(v) if k in ("basis", "friction_model", "friction_velocity") else float(v)
+        out[k] = int(v) if k in ("basis", "friction_model", "friction_velocity", "de_filtered") else float(v)
     return out
 
 

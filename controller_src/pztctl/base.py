@@ -6,7 +6,7 @@ keyword arguments.  Every value is SI.  ``rule`` says what ``reset()`` accepts:
 
     "finite"    any finite number          "positive"  > 0          "nonneg"  >= 0
     "model"     Integer 0, 1 or 2 (friction_model)        "velocity"  Integer 0 or 1 (friction_velocity)
-    "basis"     Integer 0 or 1 (the FAT's basis)
+    "basis"     Integer 0 or 1 (the FAT's basis)         "flag"      Integer 0 or 1 (a switch)
 """
 
 import math
@@ -44,6 +44,10 @@ def validate(table, p, owner):
             if value not in (0, 1) or isinstance(value, bool):
                 raise ControllerParameterError(
                     f"{owner}: parameter {name}: expected 0 (paper) or 1 (directional), got {value!r}")
+            continue
+        if spec.rule == "flag":
+            if value not in (0, 1) or isinstance(value, bool):
+                raise ControllerParameterError(f"{owner}: parameter {name}: expected 0 or 1, got {value!r}")
             continue
         if spec.rule == "velocity":
             if value not in (0, 1) or isinstance(value, bool):

@@ -16,6 +16,8 @@ Friction velocity (``friction_velocity``): the velocity v_f that drives the LuGr
        (|v_hat| > |v_ref|, same sign).  While the slide lags (starting, stuck) the estimate is a
        feedforward along the reference; while it outruns the reference (a slip in the Stribeck band)
        it follows the measured motion and cancels the Stribeck drop.  docs/controllers.md says why.
+de = v_ref - v_hat (the law's damping term and the FAT's update law); with the FAT's de_filtered = 1 the
+update law's de is v_ref_hat - v_hat instead, v_ref_hat = x_ref through the same velocity filter (fat.py).
 Eq (8)'s "stuck" test is |v| < delta for both v_hat and v_f (for mode 0 they are the same).
 In the stuck branches the total friction compensation F_hat - f_hat is set to the actuating force
 Kc u(t_k-1) that static friction is currently balancing (clipped to f_max), see observer.py, and the
@@ -91,6 +93,8 @@ class SampledLaw:
         self.vf = VelocityFilter(p["f_v"])
         # the damping term's own velocity estimate (f_vd > 0), or the shared one (f_vd = 0)
         self.vfd = VelocityFilter(p["f_vd"]) if p["f_vd"] > 0.0 else None
+        # the reference through the shared filter (de_filtered = 1, FAT): de = v_ref_hat - v_hat, lag against lag
+        self.vfr = VelocityFilter(p["f_v"]) if p.get("de_filtered", 0) else None
         self.observer = LuGreObserver(p)
         self._fm = int(p["friction_model"])
         self._vmode = int(p["friction_velocity"])
@@ -121,8 +125,10 @@ class SampledLaw:
             raise NotComputedError(f"{self.NAME}.compute: call reset(t0) first")
         _, v_hat = self.vf.estimate(x_meas)
         e = x_ref - x_meas
-        de = v_ref - v_hat
+        de = v_ref - v_hat  # the damping term's (with f_vd = 0)
         self.de_d = (v_ref - self.vfd.estimate(x_meas)[1]) if self.vfd is not None else de  # for the damping term
+        if self.vfr is not None:
+            de = self.vfr.estimate(x_ref)[1] - v_hat  # the error's velocity as the filter sees it (update law)
         u_fb, f_hat = self._feedback(t, e, de, a_ref)
         v_f = friction_velocity(self._vmode, v_hat, v_ref)
         branch = LUGRE
@@ -180,6 +186,8 @@ class SampledLaw:
         self.vf.advance(h)
         if self.vfd is not None:
             self.vfd.advance(h)
+        if self.vfr is not None:
+            self.vfr.advance(h)
         self.u_prev = u
         self.pending = None
 
@@ -190,6 +198,7 @@ class SampledLaw:
             raise NotComputedError(f"{self.NAME}.get_state: call reset(t0) first")
         return {"params": dict(self.p), "t0": self.t0, "u_prev": self.u_prev, "filter": self.vf.get_state(),
                 "filter_d": self.vfd.get_state() if self.vfd is not None else None, "de_d": self.de_d,
+                "filter_r": self.vfr.get_state() if self.vfr is not None else None,
                 "observer": self.observer.get_state(), "law": self._state(),
                 "pending": list(self.pending) if self.pending is not None else None,
                 "last": [self.e, self.de, self.v_hat, self.F_hat, self.f_hat, self.u, self.branch]}
@@ -202,6 +211,8 @@ class SampledLaw:
         if self.vfd is not None:
             self.vfd.set_state(s["filter_d"])
         self.de_d = s["de_d"]
+        if self.vfr is not None:
+            self.vfr.set_state(s["filter_r"])
         self.observer.set_state(s["observer"])
         self._load(s["law"])
         self.pending = tuple(s["pending"]) if s["pending"] is not None else None

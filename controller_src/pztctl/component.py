@@ -36,7 +36,7 @@ DIAGNOSTICS = {
     "F_hat": ("N", "Friction estimate in use (LuGre or eq (8))"),
     "f_hat": ("N", "Learned model error W'Z(t) (FAT)"),
 }
-INTEGER_RULES = ("model", "velocity", "basis")
+INTEGER_RULES = ("model", "velocity", "basis", "flag")
 # Upper bounds on |parameter| checked at exitInitializationMode (ControllerComponent._check_magnitudes):
 # 1e6 on the adaptation gain (default 10: beyond, the weights' update overflows within a few steps), and
 # 1e12 on everything else (six orders above the largest default, Q11 = 2e6).
@@ -164,11 +164,18 @@ class ControllerComponent(Component):
         saved = [(f.x_pred, f.v_pred) for f in filters]
         for f in filters:
             f.x_pred, f.v_pred = x_hat, f.v_corr  # the filters then read x_hat with no innovation
+        x_ref_next = xr + h * vr + 0.5 * h * h * ar
+        vfr = getattr(law, "vfr", None)  # the reference's filter (FAT de_filtered = 1): held the same way
+        saved_r = (vfr.x_pred, vfr.v_pred) if vfr is not None else None
+        if vfr is not None:
+            vfr.x_pred, vfr.v_pred = x_ref_next, vfr.v_corr
         try:
-            self._u_next = law.compute(self.time, x_hat, xr + h * vr + 0.5 * h * h * ar, vr + h * ar, ar)
+            self._u_next = law.compute(self.time, x_hat, x_ref_next, vr + h * ar, ar)
         finally:
             for f, (xp, vp) in zip(filters, saved):
                 f.x_pred, f.v_pred = xp, vp
+            if vfr is not None:
+                vfr.x_pred, vfr.v_pred = saved_r
             law.pending = None  # a prediction is never committed
 
     def _state(self):

@@ -65,6 +65,11 @@ FAT_PARAMS = {
                    "Reference speed above which the direction d(t) of the directional basis follows sgn(v_ref)",
                    "nonneg"),
     "c_d": Param(3.0, "1", "Amplitude c_d of the direction term c_d d(t) of the directional basis", "positive"),
+    # 0: E = [e, v_ref - v_hat] in the update law; 1: [e, v_ref_hat - v_hat], the reference through the same
+    # velocity filter as the encoder, so the filter's lag (14.8 ms times a_ref at f_v = 20 Hz) is not read as a
+    # velocity error (docs/controllers.md, "The adaptation's velocity error"); the control law's k1 de is unchanged
+    "de_filtered": Param(0, "", "Velocity error in the update law's s = b'P E: 0 v_ref - v_hat, 1 the reference "
+                         "through the same velocity filter as the encoder reading, minus v_hat", "flag"),
     "friction_model": Param(KARNOPP_MODEL, "", "Friction estimate F_hat: 0 none, 1 LuGre, 2 Karnopp-modified LuGre",
                             "model"),
     "friction_velocity": Param(V_REFERENCE, "", "Velocity driving the friction estimate: 0 v_hat, 1 reference-led",
