@@ -12,7 +12,8 @@ from scipy.signal import cont2discrete
 
 from fmu_common import paper
 from pztctl.base import ControllerParameterError
-from pztctl.fat import N_BASIS, PAPER_PRESET, FATLaw, direction, directional_basis, fourier_basis, lyapunov_P
+from pztctl.fat import (N_BASIS, PAPER_PRESET, FATLaw, direction, directional_basis, fourier_basis, lyapunov_P,
+                        velocity_terms)
 from pztctl.observer import LUGRE, SATURATED, STICK, LuGreObserver, karnopp
 from pztctl.pid import PIDLaw
 from pztctl.trajectory import CubicTrajectory
@@ -472,6 +473,9 @@ def test_velocity_filter_tracks_a_ramp_and_quantization():
     (FATLaw, "basis", 0.5, r"parameter basis: expected 0 \(paper\) or 1"),
     (FATLaw, "c_d", 0.0, r"parameter c_d: expected > 0"),
     (FATLaw, "v_dir", -1e-4, r"parameter v_dir: expected >= 0"),
+    (FATLaw, "c_v", -1.0, r"parameter c_v: expected >= 0"),
+    (FATLaw, "v_nom", 0.0, r"parameter v_nom: expected > 0"),
+    (FATLaw, "n_norm", -1.0, r"parameter n_norm: expected >= 0"),
     (PIDLaw, "Kp", -1.0, r"parameter Kp: expected >= 0"),
     (PIDLaw, "KD", -7.0, r"parameter KD: expected >= 0"),
     (PIDLaw, "KI", -0.2, r"parameter KI: expected >= 0"),
@@ -508,7 +512,8 @@ def test_defaults_are_the_papers():
 
 # --- the sampled API ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("cls, params", [(FATLaw, {}), (PIDLaw, {}), (FATLaw, {"f_vd": 150.0}), (PIDLaw, {"f_vd": 150.0}),
-                                         (FATLaw, {"de_filtered": 1})])
+                                         (FATLaw, {"de_filtered": 1}),
+                                         (FATLaw, {"de_filtered": 1, "c_v": 6.0, "n_norm": 18.0})])
 def test_compute_commits_nothing_and_state_replays(cls, params):
     law = cls(**params)
     law.reset(0.0)
@@ -611,3 +616,42 @@ def test_de_filtered_is_a_switch():
     for bad in (2, -1, 0.5, True):
         with pytest.raises(ControllerParameterError, match=r"de_filtered: expected 0 or 1"):
             FATLaw(de_filtered=bad).reset(0.0)
+
+
+def test_velocity_terms_are_bounded_one_per_direction_and_off_by_default():
+    """c_v > 0 adds [c_v max(r, 0), c_v min(r, 0)], r = v_ref / v_nom clipped to [-1, 1], to the directional
+    basis (20 terms); c_v = 0 (the default) and the paper's basis have none."""
+    assert velocity_terms(2.5e-3, 5e-3, 6.0) == [3.0, 0.0]
+    assert velocity_terms(-2.5e-3, 5e-3, 6.0) == [0.0, -3.0]
+    assert velocity_terms(8e-3, 5e-3, 6.0) == [6.0, 0.0] and velocity_terms(-1.0, 5e-3, 6.0) == [0.0, -6.0]
+    assert velocity_terms(0.0, 5e-3, 6.0) == [0.0, 0.0]
+    for params, n in [({}, 18), ({"c_v": 6.0}, 20), ({"c_v": 6.0, "basis": 0}, 17)]:
+        law = FATLaw(**params)
+        law.reset(0.0)
+        law.compute(0.0, 0.0, 0.0, 4e-3, 0.0)
+        assert len(law.W) == len(law._Z) == n
+    assert law.f_hat == 0.0
+
+
+def test_the_normalized_gradient_bounds_the_gain_along_the_basis():
+    """One update step from W = 0: the plain gradient's f_hat change is -h Qf_inv |Z|^2 s, growing with
+    |Z|^2 (the velocity terms add up to c_v^2); with n_norm it is -h Qf_inv min(|Z|^2, n_norm) s."""
+    h, e, v = 0.0025, 1e-6, 8e-3  # the reference beyond v_nom: the velocity term saturated at c_v
+    steps = {}
+    for name, params in [("plain", {"c_v": 6.0, "sigma_f": 0.0}), ("norm", {"c_v": 6.0, "n_norm": 18.0, "sigma_f": 0.0}),
+                         ("small", {"n_norm": 100.0, "sigma_f": 0.0})]:
+        law = FATLaw(**params)
+        law.reset(0.0)
+        law.compute(0.0, 0.0, e, v, 0.0)
+        Z = list(law._Z)
+        law.advance(h)
+        zz = sum(z * z for z in Z)
+        df = sum(w * z for w, z in zip(law.W, Z))  # f_hat at the same Z after the step
+        steps[name] = (df, zz, law.s)
+    df, zz, s = steps["plain"]
+    assert zz == pytest.approx(18.0 + 36.0, rel=1e-6)
+    assert df == pytest.approx(-h * 10.0 * zz * s, rel=1e-9)
+    df, zz, s = steps["norm"]
+    assert df == pytest.approx(-h * 10.0 * 18.0 * s, rel=1e-9)
+    df, zz, s = steps["small"]  # |Z|^2 = 18 < n_norm: the plain gradient
+    assert df == pytest.approx(-h * 10.0 * zz * s, rel=1e-9)

@@ -12,7 +12,14 @@ Approximation:    f_hat = W' Z,  Z a known function of the time and of the refer
                            reference moves the other way faster than v_dir (0 before the first move);
                            the default (Q11 = 1.5e6, T_basis = 1000 s, c_d = 3, v_dir = 0.2 mm/s,
                            sigma_f = 0.001 1/s; Table 1's 0.1 is PAPER_PRESET's)
+    velocity terms (directional basis, c_v > 0, opt-in): Z = [F(t), c_d d(t), c_v r+, c_v r-] (20 terms),
+                           r = v_ref / v_nom clipped to [-1, 1], r+ = max(r, 0), r- = min(r, 0): one term per
+                           direction, so a speed-dependent model error (the y driver's droop) is learned as
+                           such and its share of f_hat vanishes when the reference stops
 Update law (14):  W' = -Qf_inv Z b'P E - sigma_f W,    A'P + PA = -Q  (closed form, ``lyapunov_P``);
+                  with n_norm > 0 the gradient is normalized, W' = -Qf_inv Z b'P E / max(1, |Z|^2 / n_norm)
+                  - sigma_f W, so the adaptation's gain along Z, Qf_inv |Z|^2, never exceeds Qf_inv n_norm
+                  (the velocity terms add up to c_v^2 to |Z|^2; docs/controllers.md);
                   directional basis: while eq (8)'s stuck branch replaces F_hat - f_hat (the slide at rest,
                   f_hat not applied, (10) not the applied law) only W' = -sigma_f W (no gradient step)
 
@@ -70,6 +77,12 @@ FAT_PARAMS = {
     # velocity error (docs/controllers.md, "The adaptation's velocity error"); the control law's k1 de is unchanged
     "de_filtered": Param(0, "", "Velocity error in the update law's s = b'P E: 0 v_ref - v_hat, 1 the reference "
                          "through the same velocity filter as the encoder reading, minus v_hat", "flag"),
+    # opt-in (c_v = 0, n_norm = 0: off): docs/controllers.md, "Velocity terms and the normalized gradient"
+    "c_v": Param(0.0, "1", "Amplitude c_v of the directional basis's two velocity terms c_v max(r, 0) and "
+                 "c_v min(r, 0), r = v_ref / v_nom clipped to [-1, 1] (0 = no velocity terms)", "nonneg"),
+    "v_nom": Param(5.0e-3, "m/s", "Reference speed at which the velocity terms saturate", "positive"),
+    "n_norm": Param(0.0, "1", "Normalized gradient: the update's step is divided by max(1, |Z|^2 / n_norm) "
+                    "(0 = plain gradient)", "nonneg"),
     "friction_model": Param(KARNOPP_MODEL, "", "Friction estimate F_hat: 0 none, 1 LuGre, 2 Karnopp-modified LuGre",
                             "model"),
     "friction_velocity": Param(V_REFERENCE, "", "Velocity driving the friction estimate: 0 v_hat, 1 reference-led",
@@ -124,6 +137,13 @@ def directional_basis(t, w, d, c_d):
     return Z
 
 
+def velocity_terms(v_ref, v_nom, c_v):
+    """[c_v max(r, 0), c_v min(r, 0)], r = v_ref / v_nom clipped to [-1, 1]: one bounded term per direction."""
+    r = v_ref / v_nom
+    r = 1.0 if r > 1.0 else -1.0 if r < -1.0 else r
+    return [c_v * r, 0.0] if r > 0.0 else [0.0, c_v * r]
+
+
 class FATLaw(SampledLaw):
     PARAMS = FAT_PARAMS
     NAME = "FATController"
@@ -146,7 +166,11 @@ class FATLaw(SampledLaw):
         self._basis = int(p["basis"])
         self._v_dir = float(p["v_dir"])
         self._c_d = float(p["c_d"])
-        self._n = BASIS_SIZE[self._basis]
+        # the velocity terms: only with the directional basis (the paper's basis stays Table 1's)
+        self._c_v = float(p["c_v"]) if self._basis != PAPER_BASIS else 0.0
+        self._v_nom = float(p["v_nom"])
+        self._n_norm = float(p["n_norm"])
+        self._n = BASIS_SIZE[self._basis] + (2 if self._c_v > 0.0 else 0)
         self.W = [0.0] * self._n
         self.d = 0.0  # committed direction of the planned motion (directional basis)
         self._Z = None
@@ -161,7 +185,10 @@ class FATLaw(SampledLaw):
     def _basis_at(self, t, d):
         if self._basis == PAPER_BASIS:
             return fourier_basis(t - self.t0, self._w)
-        return directional_basis(t - self.t0, self._w, d, self._c_d)
+        Z = directional_basis(t - self.t0, self._w, d, self._c_d)
+        if self._c_v > 0.0:
+            Z.extend(velocity_terms(self._v_ref, self._v_nom, self._c_v))
+        return Z
 
     def _feedback(self, t, e, de, a_ref):
         self._d_k = direction(self._v_ref, self.d, self._v_dir) if self._basis != PAPER_BASIS else self.d
@@ -179,6 +206,12 @@ class FATLaw(SampledLaw):
         self.s = s
         decay = math.exp(-self._sigma * h)
         g = h * self._gamma * s
+        if self._n_norm > 0.0:
+            zz = 0.0
+            for z in Z:
+                zz += z * z
+            if zz > self._n_norm:
+                g *= self._n_norm / zz  # the normalized gradient: gain along Z at most Qf_inv n_norm
         if self._basis != PAPER_BASIS and self.pending is not None and self.pending[6] != LUGRE:
             # eq (8)'s stuck branches: the applied command is not (10) (F_hat - f_hat is replaced by the
             # stuck friction C, so f_hat has no effect on the slide) and the error equation the gradient
@@ -190,11 +223,12 @@ class FATLaw(SampledLaw):
         self.d = self._d_k
 
     def _state(self):
-        return {"W": list(self.W), "s": self.s, "d": self.d, "d_k": self._d_k}
+        return {"W": list(self.W), "s": self.s, "d": self.d, "d_k": self._d_k, "v_ref": self._v_ref}
 
     def _load(self, s):
         self.W = [float(w) for w in s["W"]]
         self.s = s["s"]
         self.d = float(s["d"])
         self._d_k = float(s["d_k"])
+        self._v_ref = float(s.get("v_ref", 0.0))
         self._Z = None
