@@ -326,6 +326,7 @@ def _no_dask_bound(fmu_dir: Path, spec: Path, n: int, workers: int) -> tuple[flo
     Dask) running the ``n`` samples between them (sample i in process i mod workers), the wall from a
     common start to the last one done: what the machine's cores give without any engine."""
     import multiprocessing
+    import queue
 
     ctx = multiprocessing.get_context("spawn")
     go, done = ctx.Event(), ctx.Queue()
@@ -333,12 +334,20 @@ def _no_dask_bound(fmu_dir: Path, spec: Path, n: int, workers: int) -> tuple[flo
              for k in range(workers)]
     for pr in procs:
         pr.start()
+    def report(timeout):
+        try:
+            return done.get(timeout=timeout)
+        except queue.Empty:
+            codes = [pr.exitcode for pr in procs]
+            raise RuntimeError(f"bench --sweep: a plain process did not report within {timeout} s "
+                               f"(exit codes {codes})") from None
+
     try:
         for _ in procs:
-            done.get(timeout=300)
+            report(300)
         begin = time.perf_counter()
         go.set()
-        ends = [done.get(timeout=600) for _ in procs]
+        ends = [report(600) for _ in procs]
     finally:
         for pr in procs:
             pr.join(timeout=30)

@@ -600,7 +600,8 @@ def _start_client(scheduler, workers, client=None):
         try:
             client.wait_for_workers(1, timeout=60)
         except TimeoutError:
-            raise UserError(f"client: no Dask worker joined its scheduler {client.scheduler.address} within 60 s") from None
+            raise UserError(f"client: no Dask worker joined its scheduler {client.scheduler.address} "
+                            "within 60 s") from None
         return client, None, False
     if scheduler is not None:
         try:
