@@ -299,25 +299,36 @@ def _import_distributed_s() -> float:
     return sorted(out)[1]
 
 
-def _bench_share(fmu_dir: str, spec: str, n: int, share: list, go, done):
-    """One process of the no-Dask bound: load the FMUs, wait for ``go``, run the samples ``share``."""
+def bench_samples(spec: Path, n: int, fmu_dir: Path):
+    """(the spec with ``n`` samples, their scenarios, the controller labels) of a sweep benchmark, with
+    every controller's FMUs loaded once, so that no clock started afterwards includes loading them."""
     import dataclasses
 
-    from .runner import run
     from .sweep import load_spec, relative_bases, sample_scenarios
 
-    s = load_spec(spec)
-    s = dataclasses.replace(s, samples=n)
+    s = dataclasses.replace(load_spec(spec), samples=n)
     scenarios = [scn for _, scn in sample_scenarios(s, relative_bases(s, Path(fmu_dir)))]
     labels = [c.label for c in s.scenario.controllers]
-    for lb in labels:
-        run(scenarios[0].only(lb), fmu_dir=fmu_dir, build=False)  # FMUs loaded before the clock starts
+    run_samples(scenarios[:1], labels, fmu_dir)
+    return s, scenarios, labels
+
+
+def run_samples(scenarios: list, labels: list, fmu_dir: Path) -> list:
+    """The samples one after another through pztsim.run, one run per controller, as a sweep worker does:
+    [{label: metrics}] in the order of ``scenarios``."""
+    from .runner import run
+
+    return [{lb: run(scn.only(lb), fmu_dir=fmu_dir, build=False).runs[lb].metrics for lb in labels}
+            for scn in scenarios]
+
+
+def _bench_share(fmu_dir: str, spec: str, n: int, share: list, go, done):
+    """One process of the no-Dask bound: load the FMUs, wait for ``go``, run the samples ``share``."""
+    _, scenarios, labels = bench_samples(Path(spec), n, Path(fmu_dir))
     done.put(None)
     go.wait()
     cpu0 = time.process_time()
-    for i in share:
-        for lb in labels:
-            run(scenarios[i].only(lb), fmu_dir=fmu_dir, build=False)
+    run_samples([scenarios[i] for i in share], labels, Path(fmu_dir))
     done.put((time.perf_counter(), time.process_time() - cpu0))
 
 
@@ -369,23 +380,17 @@ def bench_sweep(fmu_dir: Path | None = None, n: int = 40, workers: int = 2, spec
     call.  Last, (d) the machine's bound: ``workers`` plain processes without Dask running the samples
 between them.  Ratios are per turn (a, b side by side), those of (c) and (d) against the median turn's
 sequential wall; the figures returned are those of the median turn."""
-    import dataclasses
-
     import distributed  # noqa: F401  (imported before the clock: see above)
 
     from .build import DEFAULT_OUT
-    from .runner import prepare, run
-    from .sweep import _start_client, load_spec, relative_bases, sample_scenarios, sweep
+    from .runner import prepare
+    from .sweep import _start_client, load_spec, sweep
 
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
         raise ValueError(f"repeat: expected a whole number >= 1, got {repeat!r}")
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
-    s = load_spec(spec)
-    s = dataclasses.replace(s, samples=n)
-    prepare([s.scenario], fmu_dir)  # builds what is missing
-    scenarios = [scn for _, scn in sample_scenarios(s, relative_bases(s, fmu_dir))]
-    labels = [c.label for c in s.scenario.controllers]
-    run(scenarios[0].only(labels[0]), fmu_dir=fmu_dir, build=False)  # FMUs loaded before the clock starts
+    prepare([load_spec(spec).scenario], fmu_dir)  # builds what is missing
+    s, scenarios, labels = bench_samples(spec, n, fmu_dir)
 
     def same(res, seq):
         return all(r["status"] == "ok" and r["max_abs_error_m"] == seq[r["sample"]][r["label"]]["max_abs_error_m"]
@@ -393,10 +398,8 @@ sequential wall; the figures returned are those of the median turn."""
 
     turns = []
     for _ in range(repeat):
-        seq = {}
         begin, cpu0 = time.perf_counter(), time.process_time()
-        for i, scn in enumerate(scenarios):  # the same work as a worker: one run per controller
-            seq[i] = {lb: run(scn.only(lb), fmu_dir=fmu_dir, build=False).runs[lb].metrics for lb in labels}
+        seq = run_samples(scenarios, labels, fmu_dir)
         seq_s, seq_cpu = time.perf_counter() - begin, time.process_time() - cpu0
         begin = time.perf_counter()
         res = sweep(s, workers=workers, fmu_dir=fmu_dir, build=False, plots=False)

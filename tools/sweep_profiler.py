@@ -14,7 +14,6 @@ benchmark, like `pztsim bench --sweep`: run it on an otherwise idle machine.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import importlib
 import statistics
 import time
@@ -22,8 +21,9 @@ from pathlib import Path
 
 import distributed  # noqa: F401  (imported before any clock, as in pztsim bench --sweep)
 
+from pztsim.bench import bench_samples, run_samples
 from pztsim.build import DEFAULT_OUT
-from pztsim.runner import prepare, run
+from pztsim.runner import prepare
 
 sw = importlib.import_module("pztsim.sweep")  # the module (pztsim.sweep is also the function)
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,15 +36,10 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=40)
     ap.add_argument("--pairs", type=int, default=4)
     args = ap.parse_args(argv)
-    spec = dataclasses.replace(sw.load_spec(SPEC), samples=args.samples)
-    prepare([spec.scenario], DEFAULT_OUT)
-    scenarios = [scn for _, scn in sw.sample_scenarios(spec, sw.relative_bases(spec, DEFAULT_OUT))]
-    labels = [c.label for c in spec.scenario.controllers]
-    run(scenarios[0].only(labels[0]), fmu_dir=DEFAULT_OUT, build=False)  # FMUs loaded before the clock
+    prepare([sw.load_spec(SPEC).scenario], DEFAULT_OUT)
+    spec, scenarios, labels = bench_samples(SPEC, args.samples, DEFAULT_OUT)
     begin = time.perf_counter()
-    for scn in scenarios:
-        for lb in labels:
-            run(scn.only(lb), fmu_dir=DEFAULT_OUT, build=False)
+    run_samples(scenarios, labels, DEFAULT_OUT)
     seq = time.perf_counter() - begin
     print(f"one after another in one process: {seq:.2f} s")
     base = dict(sw.LOCAL_CLUSTER_CONFIG)
