@@ -226,7 +226,8 @@ def test_fat_halves_the_contour_error_of_the_circle(contours):
 @pytest.mark.xfail(strict=True, reason="the slip after a break-away at rest (issue #14, still open) at the square's "
                    "corners: FAT 8.9 um contour error (x stops a few um short of a corner, eq (8) breaks it away and the "
                    "Stribeck drop carries it past) against the PID's 2.0 um; at rest every corner is 0.0 um (the "
-                   "opt-in set of docs/controllers.md gives 1.5 um, not the default: it costs nominal x runs)")
+                   "opt-in set of docs/controllers.md gives 1.5 um, with y's own mass 0.51 um, not the default: it costs "
+                   "nominal x runs)")
 def test_square_contour_and_corner_rest(contours):
     """On the square one axis moves at a time and both controllers keep the contour within a few encoder
     counts (the corners' overshoot); FAT is no worse than the PID there, and at rest at every corner both
@@ -240,24 +241,33 @@ def test_square_contour_and_corner_rest(contours):
 
 
 CONTOUR_OPTION = {"de_filtered": 1, "c_v": 6.0, "n_norm": 18.0}  # docs/controllers.md (opt-in, issue #14)
+Y_MASS = {"m": 0.40, "Q11": 534375.0}  # y only: its slide's mass, Q11 = 1.5e6 * 0.1425 / 0.40 (x's mass over y's)
 
 
 @pytest.mark.fmu
 @pytest.mark.scenario
-def test_the_opt_in_contour_set_keeps_the_square_within_the_pid(contours, project_fmus):
+@pytest.mark.parametrize("y_mass", [False, True], ids=["table1-mass", "y-mass"])
+def test_the_opt_in_contour_set_keeps_the_square_within_the_pid(contours, project_fmus, y_mass):
     """The opt-in set of docs/controllers.md (the update law's lag-free velocity error, bounded velocity
     terms, the normalized gradient) on both axes: the square's contour error within the PID's and 2 um, every
-    corner at rest within 0.3 um, and the circle still at most half the PID's."""
+    corner at rest within 0.3 um, and the circle still at most half the PID's.  With y's own mass as well
+    (m = 0.40 kg, Q11 scaled by x's mass over y's; docs/controllers.md "y's own mass") the square meets issue
+    #14's target, at most half the PID's; without it y leads and stops 1.5 um past the 3.0 s corner."""
     for path, key in ((SQUARE, "xy_square_5mm_5mms"), (CIRCLE, "xy_circle_1mm_0p5hz")):
-        scn = pztsim.load_scenario(path).only("fat")
-        scn = scn.with_overrides(**{f"axes.{a}.controllers.fat": CONTOUR_OPTION for a in "xy"})
-        fat = pztsim.run(scn, fmu_dir=project_fmus).runs["fat"].metrics
+        scn = pztsim.load_scenario(path)
+        scn = scn.with_overrides(**{"axes.x.controllers.fat": CONTOUR_OPTION,
+                                    "axes.y.controllers.fat": CONTOUR_OPTION | (Y_MASS if y_mass else {})})
+        fat = pztsim.run(scn.only("fat"), fmu_dir=project_fmus).runs["fat"].metrics
         pid = contours[key]["pid-karnopp"].metrics
         if path == SQUARE:
             assert fat["max_contour_error_m"] <= pid["max_contour_error_m"] + 1e-7  # one encoder count
             assert fat["max_contour_error_m"] <= 2 * UM
             assert max(fat["corner_steady_state_m"].values()) <= 0.3 * UM
             assert max(fat["steady_state_error_m"].values()) <= 0.3 * UM
+            if y_mass:
+                assert fat["max_contour_error_m"] <= 0.5 * pid["max_contour_error_m"]
+            else:
+                assert fat["max_contour_error_m"] > 0.5 * pid["max_contour_error_m"]
         else:
             assert fat["max_contour_error_m"] <= 0.5 * pid["max_contour_error_m"]
 
