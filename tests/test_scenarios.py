@@ -242,18 +242,24 @@ def test_nominal_runs_are_no_worse_than_the_papers_law_on_the_same_plant(stem, s
     assert new["max_moving_error_m"] <= paper["max_moving_error_m"] + slack_um * UM + 1e-12
 
 
+# the X-Y contour set (docs/controllers.md "The X-Y contour set", issue #14): the only FAT parameters a scenario
+# sets beyond the identified friction, and only in the two X-Y files' per-axis tables
+CONTOUR_SET = {"x": {"de_filtered", "c_v", "n_norm"}, "y": {"de_filtered", "c_v", "n_norm", "m", "Q11"}}
+
+
 def test_one_fat_parameter_set_everywhere():
-    """The paper's claim: no scenario tunes the FAT; its parameters are the FMU's defaults plus the axis's
-    identified friction model."""
+    """The paper's claim: no single-axis scenario tunes the FAT; its parameters are the FMU's defaults plus the
+    axis's identified friction model.  The X-Y contour files add the contour set, per axis, and nothing else."""
     from pztsim.identification import FRICTION_PARAMETERS
 
     for p in SCENARIOS:
         doc = tomllib.loads(p.read_text())
-        tables = [c.get("parameters", {}) for c in doc["controller"] if c["label"] == "fat"]
-        for axis in doc.get("axes", {}).values():
-            tables += [axis.get("controllers", {}).get("fat", {})]
-        for params in tables:
-            assert set(params) <= set(FRICTION_PARAMETERS), (p.stem, sorted(set(params) - set(FRICTION_PARAMETERS)))
+        tables = [(None, c.get("parameters", {})) for c in doc["controller"] if c["label"] == "fat"]
+        for name, axis in doc.get("axes", {}).items():
+            tables += [(name, axis.get("controllers", {}).get("fat", {}))]
+        for axis, params in tables:
+            allowed = set(FRICTION_PARAMETERS) | (CONTOUR_SET[axis] if axis and p.stem.startswith("xy_") else set())
+            assert set(params) <= allowed, (p.stem, axis, sorted(set(params) - allowed))
 
 
 @pytest.mark.parametrize("stem", ["x_cubic_5mms", "y_cubic_5mms"])

@@ -195,12 +195,12 @@ def test_bad_two_axis_files_name_file_and_key(tmp_path, edit, match):
 def test_per_axis_controller_parameters_override_the_common_ones(tmp_path):
     text = CIRCLE.read_text().replace('[[controller]]\nlabel = "fat"\nfmu = "FATController"',
                                       '[[controller]]\nlabel = "fat"\nfmu = "FATController"\n[controller.parameters]\n'
-                                      'Fc_pos = 0.5\nQ11 = 1.0e6')
+                                      'Fc_pos = 0.5\nT_basis = 500.0')
     p = tmp_path / "c.toml"
     p.write_text(text)
     scn = pztsim.load_scenario(p)
     fat = next(c for c in scn.controllers if c.label == "fat")
-    assert fat.parameters["x"]["Q11"] == fat.parameters["y"]["Q11"] == 1.0e6  # common to both axes
+    assert fat.parameters["x"]["T_basis"] == fat.parameters["y"]["T_basis"] == 500.0  # common to both axes
     assert fat.parameters["x"]["Fc_pos"] != 0.5 and fat.parameters["y"]["Fc_pos"] != 0.5  # each axis's own wins
     assert fat.parameters["y"]["Fc_pos"] > 2 * fat.parameters["x"]["Fc_pos"]  # y's friction is three times x's
     assert scn.plants["x"]["x0"] == pytest.approx(1e-3) and scn.plants["y"]["x0"] == 0.0  # the path's start
@@ -223,51 +223,43 @@ def test_fat_halves_the_contour_error_of_the_circle(contours):
 
 @pytest.mark.fmu
 @pytest.mark.scenario
-@pytest.mark.xfail(strict=True, reason="the slip after a break-away at rest (issue #14, still open) at the square's "
-                   "corners: FAT 8.9 um contour error (x stops a few um short of a corner, eq (8) breaks it away and the "
-                   "Stribeck drop carries it past) against the PID's 2.0 um; at rest every corner is 0.0 um (the "
-                   "opt-in set of docs/controllers.md gives 1.5 um, with y's own mass 0.51 um, not the default: it costs "
-                   "nominal x runs)")
-def test_square_contour_and_corner_rest(contours):
-    """On the square one axis moves at a time and both controllers keep the contour within a few encoder
-    counts (the corners' overshoot); FAT is no worse than the PID there, and at rest at every corner both
-    axes are within 0.3 um."""
+def test_square_halves_the_pid_contour_error_with_every_corner_at_rest(contours):
+    """Issue #14's target on the committed square: with the contour set the scenario files carry (docs/controllers.md
+    "The X-Y contour set") the FAT's contour error is at most half the PID-Karnopp's (0.5 um against 2.0), and at
+    rest at every corner and at the end both axes are within 0.3 um."""
     runs = contours["xy_square_5mm_5mms"]
     fat, pid = runs["fat"].metrics, runs["pid-karnopp"].metrics
-    assert fat["max_contour_error_m"] <= pid["max_contour_error_m"] + 1e-7  # one encoder count
-    assert fat["max_contour_error_m"] <= 2 * UM
+    assert fat["max_contour_error_m"] <= 0.5 * pid["max_contour_error_m"]
+    assert fat["max_contour_error_m"] <= 1 * UM
     assert max(fat["corner_steady_state_m"].values()) <= 0.3 * UM
     assert max(fat["steady_state_error_m"].values()) <= 0.3 * UM
 
 
-CONTOUR_OPTION = {"de_filtered": 1, "c_v": 6.0, "n_norm": 18.0}  # docs/controllers.md (opt-in, issue #14)
+CONTOUR_SET = {"de_filtered": 1, "c_v": 6.0, "n_norm": 18.0}  # both axes (docs/controllers.md, issue #14)
 Y_MASS = {"m": 0.40, "Q11": 534375.0}  # y only: its slide's mass, Q11 = 1.5e6 * 0.1425 / 0.40 (x's mass over y's)
+
+
+def test_the_contour_files_carry_the_contour_set_and_y_its_own_mass():
+    for path in (CIRCLE, SQUARE):
+        fat = next(c for c in pztsim.load_scenario(path).controllers if c.label == "fat")
+        assert {k: fat.parameters["x"][k] for k in CONTOUR_SET} == CONTOUR_SET
+        assert {k: fat.parameters["y"][k] for k in CONTOUR_SET | Y_MASS} == CONTOUR_SET | Y_MASS
+        assert "m" not in fat.parameters["x"] and "Q11" not in fat.parameters["x"]  # x: Table 1's mass and Q11
 
 
 @pytest.mark.fmu
 @pytest.mark.scenario
-@pytest.mark.parametrize("y_mass", [False, True], ids=["table1-mass", "y-mass"])
-def test_the_opt_in_contour_set_keeps_the_square_within_the_pid(contours, project_fmus, y_mass):
-    """The opt-in set of docs/controllers.md (the update law's lag-free velocity error, bounded velocity
-    terms, the normalized gradient) on both axes: the square's contour error within the PID's and 2 um, every
-    corner at rest within 0.3 um, and the circle still at most half the PID's.  With y's own mass as well
-    (m = 0.40 kg, Q11 scaled by x's mass over y's; docs/controllers.md "y's own mass") the square meets issue
-    #14's target, at most half the PID's; without it y leads and stops 1.5 um past the 3.0 s corner."""
+def test_without_y_mass_y_leads_past_the_square_corner(contours, project_fmus):
+    """What y's own mass does: with Table 1's m = 0.1425 kg on y (the contour set alone) y's 0.40 kg slide is
+    short of 0.26 kg x a_ref of braking at the end of each y side, so it leads and stops 1.5 um past the
+    3.0 s corner (within the PID's 2.0 um, not half of it); the circle stays at most half the PID's either way."""
     for path, key in ((SQUARE, "xy_square_5mm_5mms"), (CIRCLE, "xy_circle_1mm_0p5hz")):
-        scn = pztsim.load_scenario(path)
-        scn = scn.with_overrides(**{"axes.x.controllers.fat": CONTOUR_OPTION,
-                                    "axes.y.controllers.fat": CONTOUR_OPTION | (Y_MASS if y_mass else {})})
+        scn = pztsim.load_scenario(path).with_overrides(**{"axes.y.controllers.fat": {"m": 0.1425, "Q11": 1.5e6}})
         fat = pztsim.run(scn.only("fat"), fmu_dir=project_fmus).runs["fat"].metrics
         pid = contours[key]["pid-karnopp"].metrics
         if path == SQUARE:
-            assert fat["max_contour_error_m"] <= pid["max_contour_error_m"] + 1e-7  # one encoder count
-            assert fat["max_contour_error_m"] <= 2 * UM
+            assert 1 * UM < fat["max_contour_error_m"] <= pid["max_contour_error_m"] + 1e-7  # one encoder count
             assert max(fat["corner_steady_state_m"].values()) <= 0.3 * UM
-            assert max(fat["steady_state_error_m"].values()) <= 0.3 * UM
-            if y_mass:
-                assert fat["max_contour_error_m"] <= 0.5 * pid["max_contour_error_m"]
-            else:
-                assert fat["max_contour_error_m"] > 0.5 * pid["max_contour_error_m"]
         else:
             assert fat["max_contour_error_m"] <= 0.5 * pid["max_contour_error_m"]
 
