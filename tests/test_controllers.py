@@ -413,6 +413,95 @@ def test_stick_gain_is_checked():
         FATLaw(stick_gain=-0.1).reset(0.0)
 
 
+def _break_away(law, held, x_ref=5e-6, speed=4e-4, n=12, h=0.0025):
+    """A slide at rest holding ``held`` N (the last command), 5 um short of a reference at rest: one stuck sample,
+    then the encoder shows it moving towards the reference at ``speed``.  The samples' (u, branch, F_hat - f_hat)."""
+    law.reset(0.0)
+    law.compute(0.0, 0.0, 0.0, 0.0, 0.0)
+    law.advance(h)
+    law.u_prev = held
+    out = []
+    for k in range(1, n):
+        x = max(0.0, (k - 1) * speed * h)  # at rest for the first stuck sample, then moving
+        out.append((law.compute(k * h, x, x_ref, 0.0, 0.0), law.branch, law.F_hat - law.f_hat))
+        law.advance(h)
+    return out
+
+
+@pytest.mark.parametrize("Law", [FATLaw, PIDLaw])
+def test_breakaway_release_limits_the_held_force_to_the_kinetic_level(Law):
+    """breakaway_release = 1: when the slide breaks away from eq (8)'s stuck branch while the reference is at rest,
+    the compensation holding more than the kinetic friction of the direction of motion is set to that kinetic
+    friction (Fc_pos here), and held there; until the break-away every sample is the same as without it."""
+    off = _break_away(Law(friction_model=2), 0.68)
+    on = _break_away(Law(friction_model=2, breakaway_release=1), 0.68)
+    k = next(i for i, (_, b, _) in enumerate(on) if b == LUGRE)  # the break-away sample
+    assert k >= 1 and all(b != LUGRE for _, b, _ in on[:k])
+    assert on[:k] == off[:k]
+    Fc = Law().p["Fc_pos"]
+    assert off[k][2] > Fc + 0.05  # without: the held (break-away) level
+    assert on[k][2] == pytest.approx(Fc, abs=1e-12)
+    assert on[k][0] < off[k][0] - 0.05
+    for u, b, comp in on[k + 1:]:
+        if b == LUGRE:  # the observer held at the released force (FAT: v_f = v_ref = 0; PID: v_hat drives it on)
+            assert comp <= Fc + 0.02 if Law is PIDLaw else comp == pytest.approx(Fc, abs=0.02)
+
+
+@pytest.mark.parametrize("held, x_ref, speed", [(-0.3, 5e-6, 4e-4),     # the held force opposes the motion: kept
+                                                (0.3, 5e-6, 4e-4),      # below the kinetic level: kept
+                                                (0.68, 5e-6, 0.0)])     # no break-away: nothing to release
+def test_breakaway_release_keeps_what_it_does_not_release(held, x_ref, speed):
+    for Law in (FATLaw, PIDLaw):
+        assert (_break_away(Law(friction_model=2, breakaway_release=1), held, x_ref, speed)
+                == _break_away(Law(friction_model=2), held, x_ref, speed))
+
+
+def test_breakaway_release_needs_the_reference_at_rest():
+    """A reference that is still moving keeps the LuGre estimate: no release, the same samples."""
+    def moving(law, h=0.0025):
+        law.reset(0.0)
+        out = []
+        for k in range(40):
+            t = k * h
+            x_meas = 0.0 if k < 10 else (k - 10) * 1e-6  # sticks, then moves
+            out.append(law.compute(t, x_meas, 2e-4 * t, 2e-4, 0.0))
+            law.advance(h)
+        return out
+    assert moving(FATLaw(breakaway_release=1)) == moving(FATLaw())
+
+
+def test_breakaway_release_state_survives_a_json_round_trip():
+    """The armed state (a stuck branch at rest) is part of get_state: a replay from the state taken after the
+    stuck sample releases at the same sample with the same command."""
+    h = 0.0025
+    law = FATLaw(breakaway_release=1)
+    law.reset(0.0)
+    law.compute(0.0, 0.0, 0.0, 0.0, 0.0)
+    law.advance(h)
+    law.u_prev = 0.68
+    law.compute(h, 0.0, 5e-6, 0.0, 0.0)
+    assert law.branch == STICK
+    law.advance(h)
+    saved = json.loads(json.dumps(law.get_state()))
+    assert saved["stuck_at_rest"] is True
+    replay = FATLaw(breakaway_release=1)
+    replay.set_state(saved)
+    released = False
+    for k in range(2, 12):
+        x = (k - 1) * 1e-6
+        assert replay.compute(k * h, x, 5e-6, 0.0, 0.0) == law.compute(k * h, x, 5e-6, 0.0, 0.0)
+        released |= law.branch == LUGRE and law.F_hat - law.f_hat == pytest.approx(law.p["Fc_pos"], abs=1e-12)
+        replay.advance(h)
+        law.advance(h)
+    assert released
+
+
+def test_breakaway_release_is_a_switch():
+    with pytest.raises(ControllerParameterError, match="breakaway_release"):
+        FATLaw(breakaway_release=2).reset(0.0)
+    assert FATLaw().p["breakaway_release"] == 0 and PIDLaw().p["breakaway_release"] == 0  # opt-in
+
+
 def test_observer_reproduces_the_plant_friction():
     """Given the plant's true parameters and true velocity, the observer's F equals the plant's
     friction (PZTStageModel, an independent implementation: adaptive RK with its own bristle update)."""

@@ -244,7 +244,8 @@ def test_nominal_runs_are_no_worse_than_the_papers_law_on_the_same_plant(stem, s
 
 # the X-Y contour set (docs/controllers.md "The X-Y contour set", issue #14): the only FAT parameters a scenario
 # sets beyond the identified friction, and only in the two X-Y files' per-axis tables
-CONTOUR_SET = {"x": {"de_filtered", "c_v", "n_norm"}, "y": {"de_filtered", "c_v", "n_norm", "m", "Q11"}}
+CONTOUR_SET = {"x": {"de_filtered", "c_v", "n_norm", "breakaway_release"},
+               "y": {"de_filtered", "c_v", "n_norm", "breakaway_release", "m", "Q11"}}
 
 
 def test_one_fat_parameter_set_everywhere():

@@ -235,7 +235,7 @@ def test_square_halves_the_pid_contour_error_with_every_corner_at_rest(contours)
     assert max(fat["steady_state_error_m"].values()) <= 0.3 * UM
 
 
-CONTOUR_SET = {"de_filtered": 1, "c_v": 6.0, "n_norm": 18.0}  # both axes (docs/controllers.md, issue #14)
+CONTOUR_SET = {"de_filtered": 1, "c_v": 6.0, "n_norm": 18.0, "breakaway_release": 1}  # both axes (docs/controllers.md)
 Y_MASS = {"m": 0.40, "Q11": 534375.0}  # y only: its slide's mass, Q11 = 1.5e6 * 0.1425 / 0.40 (x's mass over y's)
 
 
@@ -245,6 +245,38 @@ def test_the_contour_files_carry_the_contour_set_and_y_its_own_mass():
         assert {k: fat.parameters["x"][k] for k in CONTOUR_SET} == CONTOUR_SET
         assert {k: fat.parameters["y"][k] for k in CONTOUR_SET | Y_MASS} == CONTOUR_SET | Y_MASS
         assert "m" not in fat.parameters["x"] and "Q11" not in fat.parameters["x"]  # x: Table 1's mass and Q11
+
+
+RELEASE_OFF = {"breakaway_release": 0}
+
+
+def _fat_plain(scenario, **over):
+    scn = pztsim.load_scenario(scenario).with_overrides(**over)
+    return pztsim.run(scn.only("fat"), backend="plain").runs["fat"]
+
+
+def test_the_release_leaves_the_committed_square_as_it_was():
+    """No axis breaks away from eq (8)'s stuck branch at a corner of the committed square: with and without
+    breakaway_release every sample is the same (plain back end)."""
+    on = _fat_plain(SQUARE).data
+    off = _fat_plain(SQUARE, **{f"axes.{a}.controllers.fat": RELEASE_OFF for a in "xy"}).data
+    assert all(np.array_equal(on[n], off[n]) for n in on.dtype.names)
+
+
+@pytest.mark.parametrize("points, without_um", [
+    ([(0.0, 0.0), (4e-3, 0.0), (4e-3, 2e-3), (0.0, 2e-3), (0.0, 0.0)], 13.7),          # 4 x 2 mm rectangle
+    ([(0.0, 0.0), (3e-3, 0.0), (3e-3, 3e-3), (0.0, 3e-3), (0.0, 0.0)], 13.3),          # 3 mm square, 5 mm/s
+])
+def test_the_release_removes_the_slip_after_a_break_away_at_a_corner(points, without_um):
+    """Contours not in the repository where an axis stops short of a corner, eq (8) breaks it away and, without the
+    release, the break-away force carries it 10-16 um past (docs/controllers.md "Release after a break-away at
+    rest"): with it the contour error is within 3 um and every corner at rest within 0.3 um."""
+    path = {"path": {"points": [list(p) for p in points]}}
+    off = _fat_plain(SQUARE, **path, **{f"axes.{a}.controllers.fat": RELEASE_OFF for a in "xy"}).metrics
+    on = _fat_plain(SQUARE, **path).metrics
+    assert off["max_contour_error_m"] == pytest.approx(without_um * UM, abs=0.2 * UM)
+    assert on["max_contour_error_m"] <= 3 * UM
+    assert max(on["corner_steady_state_m"].values()) <= 0.3 * UM
 
 
 @pytest.mark.fmu

@@ -24,6 +24,11 @@ Kc u(t_k-1) that static friction is currently balancing (clipped to f_max), see 
 step added to it is the larger of the law's feedback (eq (8) as published) and stick_gain's part of the
 way to the observer's presliding force for the error (``_stuck_step``; halved when the master delays
 the command).
+Release after a break-away at rest (``breakaway_release = 1``, opt-in): once a stuck branch has been active with
+the reference at rest (|v_ref| < delta), the first sample at which the slide moves (the LuGre branch with
+|e| > phi) limits the compensation F_hat - f_hat to the kinetic friction Fc of sgn(v_hat) if it holds more than
+that in that direction (the observer's bristles are set to carry it); a held force that opposes the motion or is
+below Fc is kept.  docs/controllers.md, "Release after a break-away at rest".
 """
 
 from fmu_common import paper
@@ -102,6 +107,8 @@ class SampledLaw:
         self._umax = float(p["u_max"])
         self._karnopp = (float(p["delta"]), float(p["phi"]), float(p["f_max"]))
         self._stick_gain = float(p["stick_gain"])
+        self._release = int(p["breakaway_release"])
+        self._stuck_at_rest = False  # eq (8)'s stuck branch has been active since the reference came to rest
         self._bind()
         self.pending = None
         self.u_prev = 0.0  # the command applied over the last step (the actuating force of eq (8))
@@ -132,6 +139,7 @@ class SampledLaw:
         u_fb, f_hat = self._feedback(t, e, de, a_ref)
         v_f = friction_velocity(self._vmode, v_hat, v_ref)
         branch = LUGRE
+        release = 0  # 1: broke away from a stuck branch at rest this sample; 2: and the compensation was limited
         if self._fm == NONE:
             F = 0.0
         else:
@@ -143,9 +151,17 @@ class SampledLaw:
                 if branch != LUGRE:
                     F = C + f_hat  # the total compensation F_hat - f_hat is the stuck friction C
                     u_fb = self._stuck_step(u_fb, C, e)
+                elif self._release and self._stuck_at_rest and abs(v_ref) < delta and abs(e) > phi:
+                    # the slide has broken away from eq (8)'s stuck branch while the reference is at rest
+                    # (breakaway_release): what the compensation holds beyond the kinetic friction of the
+                    # direction of motion is released
+                    release = 1
+                    Fk = self.observer.kinetic_force(v_hat)
+                    if (F - f_hat) * Fk > 0.0 and abs(F - f_hat) > abs(Fk):
+                        F, release = Fk + f_hat, 2
         u = clip((u_fb + F - f_hat) / self._Kc, self._umax)
         self.e, self.de, self.v_hat, self.F_hat, self.f_hat, self.u, self.branch = e, de, v_hat, F, f_hat, u, branch
-        self.pending = (t, e, de, v_f, u, F, branch)
+        self.pending = (t, e, de, v_f, u, F, branch, release, abs(v_ref) < self._karnopp[0])
         return u
 
     def _stuck_step(self, u_fb, C, e):
@@ -177,11 +193,16 @@ class SampledLaw:
         """Commit the sample of the last compute() and advance every state over [t_k, t_k + h]."""
         if self.pending is None:
             raise NotComputedError(f"{self.NAME}.advance: no sample computed at this step (call compute first)")
-        t, e, de, v_f, u, F, branch = self.pending
+        t, e, de, v_f, u, F, branch, release, ref_rest = self.pending
         self._commit(h, t, e, de, u)
+        if self._release:
+            # armed by a stuck branch while the reference is at rest, disarmed by the release (until the slide
+            # sticks again) and by the reference moving
+            self._stuck_at_rest = ref_rest and (branch != LUGRE or (self._stuck_at_rest and not release))
         if self._fm != NONE:
-            if branch != LUGRE:
-                self.observer.hold(F)  # stuck: the bristles carry F_hat (bumpless return to LuGre)
+            if branch != LUGRE or release == 2:
+                # stuck: the bristles carry F_hat (bumpless return to LuGre); released: the limited force
+                self.observer.hold(F)
             self.observer.advance(v_f, h)
         self.vf.advance(h)
         if self.vfd is not None:
@@ -196,7 +217,8 @@ class SampledLaw:
         """Complete internal state as a JSON-able dict."""
         if not self._ready:
             raise NotComputedError(f"{self.NAME}.get_state: call reset(t0) first")
-        return {"params": dict(self.p), "t0": self.t0, "u_prev": self.u_prev, "filter": self.vf.get_state(),
+        return {"params": dict(self.p), "t0": self.t0, "u_prev": self.u_prev,
+                "stuck_at_rest": self._stuck_at_rest, "filter": self.vf.get_state(),
                 "filter_d": self.vfd.get_state() if self.vfd is not None else None, "de_d": self.de_d,
                 "filter_r": self.vfr.get_state() if self.vfr is not None else None,
                 "observer": self.observer.get_state(), "law": self._state(),
@@ -207,6 +229,7 @@ class SampledLaw:
         self.p = merge_params(self.PARAMS, s["params"], self.NAME)
         self.reset(s["t0"])
         self.u_prev = s["u_prev"]
+        self._stuck_at_rest = bool(s.get("stuck_at_rest", False))
         self.vf.set_state(s["filter"])
         if self.vfd is not None:
             self.vfd.set_state(s["filter_d"])

@@ -83,6 +83,10 @@ KARNOPP_PARAMS = {
     # the PID keeps eq (8) as published (pid.py)
     "stick_gain": Param(0.5, "1", "Stuck branch of eq (8): fraction of the way to the observer's presliding force "
                         "for the error e taken per sample (0 = eq (8) as published)", "nonneg"),
+    # opt-in (0: off): docs/controllers.md, "Release after a break-away at rest"
+    "breakaway_release": Param(0, "", "Eq (8): when the slide breaks away from the stuck branch while the reference "
+                               "is at rest, limit the held friction compensation to the kinetic friction Fc of the "
+                               "direction of motion (0 = off)", "flag"),
 }
 
 
@@ -131,6 +135,10 @@ class LuGreObserver:
         zmax = max(self._pos[1], self._neg[1]) / self.s0
         z = F / self.s0
         self.z = zmax if z > zmax else (-zmax if z < -zmax else z)
+
+    def kinetic_force(self, v):
+        """The Coulomb (kinetic) friction of the direction of v."""
+        return math.copysign(self._params(v)[0], v)
 
     def presliding_force(self, F, dx):
         """Friction after a quasi-static presliding displacement dx [m] from a slide at rest carrying F [N].
