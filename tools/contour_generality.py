@@ -84,11 +84,8 @@ Y_TABLE1 = {"m": 0.1425, "Q11": 1.5e6}  # y's contour-set mass and Q11 back to T
 
 def _variants(scn, pid=None):
     """(name, scenario with only the controllers of that column)."""
-    if pid:
-        scn_pid = scn.with_overrides(**{f"axes.{a}.controllers.pid-karnopp": pid for a in "xy"})
-        yield "pid", scn_pid.only("pid-karnopp")
-    else:
-        yield "pid", scn.only("pid-karnopp")
+    pid_scn = scn.with_overrides(**{f"axes.{a}.controllers.pid-karnopp": pid for a in "xy"}) if pid else scn
+    yield "pid", pid_scn.only("pid-karnopp")
     yield "defaults", scn.with_overrides(**{"axes.x.controllers.fat": FAT_DEFAULTS_OFF,
                                             "axes.y.controllers.fat": FAT_DEFAULTS_OFF | Y_TABLE1}).only("fat")
     off = {"breakaway_release": 0}
