@@ -78,16 +78,23 @@ CASES = [
     ("circle 1 mm 1 Hz", CIRCLE, {"frequency": 1.0}),
 ]
 
-FAT_DEFAULTS_OFF = {"de_filtered": 0, "c_v": 0.0, "n_norm": 0.0, "breakaway_release": 0}  # the contour set off
-Y_TABLE1 = {"m": 0.1425, "Q11": 1.5e6}  # y's contour-set mass and Q11 back to Table 1's
+def _contour_set_off(scn) -> dict:
+    """Overrides that put every FAT parameter a file's per-axis table sets beyond the identified friction (its
+    contour set) back to the FATController default."""
+    from pztctl.fat import FAT_PARAMS
+
+    from pztsim.identification import FRICTION_PARAMETERS
+
+    tables = {a: t.get("controllers", {}).get("fat", {}) for a, t in scn.raw["axes"].items()}
+    return {f"axes.{a}.controllers.fat": {k: FAT_PARAMS[k].default for k in t if k not in FRICTION_PARAMETERS}
+            for a, t in tables.items()}
 
 
 def _variants(scn, pid=None):
     """(name, scenario with only the controllers of that column)."""
     pid_scn = scn.with_overrides(**{f"axes.{a}.controllers.pid-karnopp": pid for a in "xy"}) if pid else scn
     yield "pid", pid_scn.only("pid-karnopp")
-    yield "defaults", scn.with_overrides(**{"axes.x.controllers.fat": FAT_DEFAULTS_OFF,
-                                            "axes.y.controllers.fat": FAT_DEFAULTS_OFF | Y_TABLE1}).only("fat")
+    yield "defaults", scn.with_overrides(**_contour_set_off(scn)).only("fat")
     off = {"breakaway_release": 0}
     yield "no release", scn.with_overrides(**{"axes.x.controllers.fat": off,
                                               "axes.y.controllers.fat": off}).only("fat")
