@@ -140,6 +140,7 @@ class SampledLaw:
         v_f = friction_velocity(self._vmode, v_hat, v_ref)
         branch = LUGRE
         release = 0  # 1: broke away from a stuck branch at rest this sample; 2: and the compensation was limited
+        ref_rest = abs(v_ref) < self._karnopp[0]  # the reference at rest, by eq (8)'s own test (delta)
         if self._fm == NONE:
             F = 0.0
         else:
@@ -151,7 +152,7 @@ class SampledLaw:
                 if branch != LUGRE:
                     F = C + f_hat  # the total compensation F_hat - f_hat is the stuck friction C
                     u_fb = self._stuck_step(u_fb, C, e)
-                elif self._release and self._stuck_at_rest and abs(v_ref) < delta and abs(e) > phi:
+                elif self._release and self._stuck_at_rest and ref_rest and abs(e) > phi:
                     # the slide has broken away from eq (8)'s stuck branch while the reference is at rest
                     # (breakaway_release): what the compensation holds beyond the kinetic friction of the
                     # direction of motion is released
@@ -161,7 +162,7 @@ class SampledLaw:
                         F, release = Fk + f_hat, 2
         u = clip((u_fb + F - f_hat) / self._Kc, self._umax)
         self.e, self.de, self.v_hat, self.F_hat, self.f_hat, self.u, self.branch = e, de, v_hat, F, f_hat, u, branch
-        self.pending = (t, e, de, v_f, u, F, branch, release, abs(v_ref) < self._karnopp[0])
+        self.pending = (t, e, de, v_f, u, F, branch, release, ref_rest)
         return u
 
     def _stuck_step(self, u_fb, C, e):
