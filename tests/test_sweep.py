@@ -297,7 +297,8 @@ def test_sweeps_on_one_open_client_give_identical_samples_csv(reference, tmp_pat
 
 def test_the_local_cluster_settings():
     """The LocalCluster a sweep starts: one retry after a worker death, one task at a time per worker, no
-    statistical profiler in the workers (docs/sweep.md)."""
+    statistical profiler in the workers, and their monitors (health tick, system, memory) every second in
+    the worker, its nanny and the scheduler (docs/sweep.md)."""
     import dask
 
     from pztsim.sweep import _start_client
@@ -310,6 +311,16 @@ def test_the_local_cluster_settings():
         assert settings == (1, 1.0)
         key = "distributed.worker.profile.enabled"
         assert list(client.run(lambda: dask.config.get(key)).values()) == [False]
+
+        def every(server, names=("tick", "monitor", "memory_monitor")):
+            return {n: server.periodic_callbacks[n].callback_time for n in names if n in server.periodic_callbacks}
+
+        worker = list(client.run(lambda dask_worker: every(dask_worker)).values())
+        nanny = [every(n) for n in cluster.workers.values()]
+        scheduler = client.run_on_scheduler(lambda dask_scheduler: every(dask_scheduler))
+        one_second = {"tick": 1000, "monitor": 1000, "memory_monitor": 1000}
+        assert worker == [one_second] and nanny == [one_second]
+        assert scheduler == {"tick": 1000, "monitor": 1000}
     finally:
         client.close()
         cluster.close()
