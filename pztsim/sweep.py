@@ -576,8 +576,8 @@ def _metric_names(results: dict) -> list:
 # wall time per sample on 2 cores (python tools/sweep_profiler.py).  The event-loop health tick (20 ms),
 # the system monitor (500 ms, for the dashboard) and the memory monitor (100 ms; pause at 80 %, the
 # nanny's kill at 95 %) every 1 s: in the client process (scheduler, one nanny per worker) and in each
-# worker these wake-ups took 7 % of a core together while idle, 2 % at 1 s (python tools/sweep_idle.py),
-# CPU and GIL turns taken from the samples.
+# worker these wake-ups took 8.0 % of a core together while idle, 2.3 % at 1 s (medians of
+# python tools/sweep_idle.py): CPU and GIL turns taken from the samples.
 LOCAL_CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 1,
                         "distributed.scheduler.worker-saturation": 1.0,
                         "distributed.worker.profile.enabled": False,
