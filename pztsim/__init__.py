@@ -20,7 +20,8 @@ are in plant_src/, controller_src/ and fmu_common/; ``build`` packages them with
 __version__ = "0.1.0"
 
 from .errors import BuildError, FmuError, ScenarioError, UserError
-from .runner import RunData, ScenarioResult, run
+from .results import RunData, ScenarioResult
+from .runner import run
 from .scenario import Scenario, load_scenario
 from .ssp_export import export_ssp
 from .ssp_run import run_ssp

@@ -29,6 +29,7 @@ from pathlib import Path
 
 from .atomic import atomic_file
 from .errors import BuildError
+from .registry import FMUS as REGISTRY
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "fmus"
@@ -49,17 +50,8 @@ class FmuSpec:
 
 
 COMMON = ROOT / "fmu_common"  # bundled into every FMU: paper constants, LuGre, the FMI layer
-FMUS = {
-    "PZTStage": FmuSpec("PZTStage", ROOT / "plant_src" / "PZTStage.py", (ROOT / "plant_src" / "pztstage_model", COMMON)),
-    "FATController": FmuSpec("FATController", ROOT / "controller_src" / "FATController.py",
-                             (ROOT / "controller_src" / "pztctl", COMMON)),
-    "PIDController": FmuSpec("PIDController", ROOT / "controller_src" / "PIDController.py",
-                             (ROOT / "controller_src" / "pztctl", COMMON)),
-    "TrajectoryGenerator": FmuSpec("TrajectoryGenerator", ROOT / "controller_src" / "TrajectoryGenerator.py",
-                                   (ROOT / "controller_src" / "pztctl", COMMON)),
-    "PathGenerator": FmuSpec("PathGenerator", ROOT / "controller_src" / "PathGenerator.py",
-                             (ROOT / "controller_src" / "pztctl", COMMON)),
-}
+# every project FMU's build, from the one registry (pztsim/registry.py)
+FMUS = {name: FmuSpec(name, ROOT / f.script, tuple(ROOT / p for p in f.packages)) for name, f in REGISTRY.items()}
 
 # --- units ----------------------------------------------------------------------------------------------
 _BASE = ("kg", "m", "s", "A")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import re
+import tomllib
 from pathlib import Path
 
 from .errors import ScenarioError
@@ -77,3 +78,20 @@ class Checker:
         if not is_safe_name(value):
             self.fail(key, what, value)
         return value
+
+
+def load_toml(path, what: str = "scenario") -> dict:
+    """The parsed TOML input file ``path`` (a ``what`` file: scenario, sweep spec, suite, ...); ScenarioError
+    naming the file when it is missing, a folder, not TOML or not UTF-8."""
+    path = Path(path)
+    if path.is_dir():
+        raise ScenarioError(f"{path}: expected a {what} .toml file, got a folder")
+    if not path.is_file():
+        raise ScenarioError(f"{path}: no such {what} file")
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None

@@ -48,19 +48,18 @@ def _cmd_build(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .runner import format_table, prepare, run_into, writable_dir
+    from .runner import prepare, run_prepared, writable_dir
 
     preps = prepare([Path(s) for s in args.scenario], Path(args.fmu_dir), log=lambda m: _err(f"pztsim: {m}"))
     writable_dir(Path(args.out), "--out")
     for prep in preps:
-        # streamed: the CSVs are written while the runs go, only the metric/figure columns stay in memory
-        result = run_into(prep, Path(args.out), plots=not args.no_plots,
-                          progress=_progress_bar(not args.no_progress), keep_data=False)
+        result = run_prepared(prep, progress=_progress_bar(not args.no_progress))
+        folder = result.write(Path(args.out), plots=not args.no_plots)
         for label, r in result.runs.items():
             for line in r.warnings:
                 _err(f"pztsim: {prep.scn.name}/{label}: {line}")
-        print(format_table(prep.scn.name, {k: r.metrics for k, r in result.runs.items()}))
-        print(f"results: {result.folder}\n")
+        print(result.table())
+        print(f"results: {folder}\n")
     return 0
 
 

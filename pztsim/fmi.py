@@ -8,6 +8,7 @@ terminate/freeInstance are attempted (``close`` is safe to call in ``finally``).
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import math
 import shutil
@@ -86,6 +87,32 @@ class FmuModel:
         if self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
+
+
+_LOADED: dict = {}  # (resolved path, mtime, size) -> FmuModel: each FMU file loaded (extracted) once per process
+
+
+def load_fmu(path: Path) -> FmuModel:
+    """The FmuModel of ``path``, loaded once per process (a rebuilt file is loaded again); every folder it
+    extracts is removed when the process ends (``release_all``)."""
+    path = Path(path).resolve()
+    try:
+        st = path.stat()
+    except OSError:
+        raise UserError(f"FMU {path} does not exist") from None
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key not in _LOADED:
+        if not _LOADED:
+            atexit.register(release_all)
+        _LOADED[key] = FmuModel(path)
+    return _LOADED[key]
+
+
+def release_all() -> None:
+    """Remove the folders every loaded FMU was extracted into (at exit; the instances are freed by then)."""
+    for model in _LOADED.values():
+        model.cleanup()
+    _LOADED.clear()
 
 
 class FmuInstance:

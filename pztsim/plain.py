@@ -12,32 +12,12 @@ from __future__ import annotations
 import math
 
 from .errors import FmuError, UserError
+from .registry import component_class
 
 
-def component_class(fmu_name: str):
-    """The component class that the project FMU ``fmu_name`` runs."""
-    if fmu_name == "PZTStage":
-        from pztstage_model.component import StageComponent
-
-        return StageComponent
-    if fmu_name == "FATController":
-        from pztctl.fat_component import FATComponent
-
-        return FATComponent
-    if fmu_name == "PIDController":
-        from pztctl.pid_component import PIDComponent
-
-        return PIDComponent
-    if fmu_name == "TrajectoryGenerator":
-        from pztctl.component import TrajectoryComponent
-
-        return TrajectoryComponent
-    if fmu_name == "PathGenerator":
-        from pztctl.component import PathComponent
-
-        return PathComponent
-    raise UserError(f"no plain back end for {fmu_name!r}: expected a project FMU (PZTStage, FATController, "
-                    "PIDController, TrajectoryGenerator, PathGenerator)")
+def component_variables(fmu_name: str, causality=None) -> list:
+    """The variable names of the project FMU ``fmu_name``'s component (of one causality, or all)."""
+    return [v.name for v in component_class(fmu_name).VARIABLES if causality is None or v.causality == causality]
 
 
 class PlainInstance:

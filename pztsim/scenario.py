@@ -1,52 +1,88 @@
-"""Scenario files: load, validate, and turn into one validated ``Scenario`` object.
+"""Scenario files: one validated ``Scenario`` for one axis or the two axes of the X-Y table.
+
+One axis (SI units throughout)::
 
     name = "x_cubic_5mms"            # optional, default: the file's stem
     description = "..."
-    [run]         step = 0.0025, stop = <s, default: end of trajectory>, coupling, delay_steps
-    [plant]       preset = "x" | "y", then any PZTStage parameter by its FMU name
-    [trajectory]  kind = "cubic": waypoints, speed, dwell | kind = "sine": amplitude, frequency, cycles,
-                  offset, dwell
-    [[controller]] label, fmu, [controller.parameters]
+    model = "data/identified/x_axis.json"   # optional: the controllers' friction model (pztsim/models.py);
+                                     #   default: the committed identification of the plant's preset
+    [run]         step = 0.0025, stop = <s, default: end of the reference>, coupling, delay_steps
+    [plant]       preset = "x" | "y", then any PZTStage parameter by its FMU name (the plant's truth)
+    [trajectory]  kind = "cubic" | "sine" (pztsim/references.py)
+    [[controller]] label, fmu (a project FMU name or a path to an .fmu), [controller.parameters]
     [identify]    read by `pztsim identify` only (pztsim/identification/plan.py validates it)
 
-Everything is SI.  Every problem raises ScenarioError with one line: the file, the key, what was
-expected and what was found.  Unknown keys are errors.  FMU parameter names of controllers are checked
-against the FMU's modelDescription.xml by ``check_fmu_parameters`` once the FMU is at hand.
+Two axes: ``[axes.x]`` and ``[axes.y]`` instead of ``[plant]`` and a top-level ``model``, and ``[path]``
+instead of ``[trajectory]``::
+
+    [axes.x.plant]                 preset = "x" (default for x), any PZTStage parameter  (likewise y)
+    [axes.y]  model = "..."        optional: that axis's controllers' friction model (default: its preset's)
+    [axes.y.controllers.<label>]   that controller's parameters on the y axis (over [controller.parameters])
+    [path]                         kind = "circle" | "polyline"
+    [[controller]]                 one controller per axis: the same FMU on both
+
+The project's controllers (PIDController, FATController) get the identified friction model of their axis
+for the parameters their law uses (Fc, Fs, vs, sigma2 per direction; f_max for eq (8)), then the file's
+own parameters over it.  Their parameters are validated by their law when the file is loaded; a user
+FMU's parameter names are checked against its modelDescription.xml once it is at hand (pztsim/runner.py).
+
+Every problem raises ScenarioError with one line: the file, the key, what was expected and what was
+found.  Unknown keys are errors.
 """
 
 from __future__ import annotations
 
+import copy
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from pztctl.trajectory import KINDS, TrajectoryError
 from pztstage_model.model import ParameterError, validate_parameters
 from pztstage_model.presets import PARAMETERS as PLANT_PARAMETERS, PRESETS
 
-from .checks import Checker, is_number
+from .checks import Checker, is_number, load_toml
 from .errors import ScenarioError
-from .master import COUPLINGS
-MAX_WAYPOINTS = 16  # the TrajectoryGenerator FMU's waypoints[1..16]
-TOP_KEYS = {"name", "description", "run", "plant", "trajectory", "controller", "identify"}
+from .models import FRICTION_PARAMETERS, default_model_file, load_model, resolve_model_file
+from .references import KINDS, extent, reference_table
+from .registry import CONTROLLERS, law_class
+
+COUPLINGS = ("feedthrough", "jacobi")
+AXES = ("x", "y")
 RUN_KEYS = {"step", "stop", "coupling", "delay_steps"}
-TRAJ_KEYS = {
-    "cubic": {"kind": None, "waypoints": None, "speed": None, "dwell": 0.5},
-    "sine": {"kind": None, "amplitude": None, "frequency": None, "cycles": None, "offset": 0.0, "dwell": 0.5},
-}
+ONE_AXIS_KEYS = {"name", "description", "model", "run", "plant", "trajectory", "controller", "identify"}
+TWO_AXIS_KEYS = {"name", "description", "run", "axes", "path", "controller"}
+AXIS_KEYS = {"plant", "controllers", "model"}
 CONTROLLER_KEYS = {"label", "fmu", "parameters"}
 
 
-@dataclass
+@dataclass(frozen=True)
+class AxisSpec:
+    """One axis: its plant (every PZTStage parameter, SI: the preset and the file's overrides) and the
+    friction model its controllers are given (``model_file`` None: none applies)."""
+
+    name: str
+    preset: str
+    plant: dict
+    plant_overrides: dict
+    model: dict
+    model_file: Path | None
+
+
+@dataclass(frozen=True)
 class ControllerSpec:
+    """One [[controller]]: ``parameters[axis]`` is what that axis's instance is given (the identified model
+    where the law uses it, the common parameters, then the axis's own)."""
+
     label: str
-    fmu: str  # a project FMU name or a path to an .fmu
-    parameters: dict = field(default_factory=dict)
+    fmu: str  # a project FMU name or the path of a user's .fmu
+    parameters: dict
 
 
-@dataclass
+@dataclass(frozen=True)
 class Scenario:
+    """A validated scenario (SI units).  ``axes`` in order (x before y); one axis keeps the single-axis column
+    names, two are the X-Y table."""
+
     path: Path
     name: str
     description: str
@@ -54,86 +90,114 @@ class Scenario:
     stop: float
     coupling: str
     delay_steps: int
-    plant_preset: str
-    plant: dict  # every PZTStage parameter, SI (preset + overrides)
-    plant_overrides: dict
-    trajectory_kind: str
-    trajectory: dict  # the [trajectory] table with defaults filled in (no "kind")
-    controllers: list
-    identify: dict
-    raw: dict
+    axes: dict
+    reference_kind: str
+    reference: dict  # the [trajectory] or [path] table, defaults filled in, without "kind"
+    controllers: tuple
+    identify: dict = field(default_factory=dict)
+    raw: dict = field(default_factory=dict, repr=False)
 
     @property
     def n_steps(self) -> int:
         return int(round(self.stop / self.step))
 
-    def make_trajectory(self):
-        return KINDS[self.trajectory_kind](**self.trajectory)
+    @property
+    def two_axes(self) -> bool:
+        return len(self.axes) > 1
 
-    def with_overrides(self, *, plant=None, trajectory=None, controllers=None, run=None, name=None) -> "Scenario":
+    @property
+    def reference_section(self) -> str:
+        return KINDS[self.reference_kind].section
+
+    def make_reference(self):
+        """The reference object (pztctl.trajectory / pztctl.path): ``ref(t)``, ``moving(t)``, ``duration``."""
+        return KINDS[self.reference_kind].make(self.reference)
+
+    @property
+    def axis(self) -> AxisSpec:
+        """The axis of a one-axis scenario."""
+        if self.two_axes:
+            raise ScenarioError(f"{self.path}: a two-axis scenario: expected one axis here (use .axes[name])")
+        return next(iter(self.axes.values()))
+
+    @property
+    def plant(self) -> dict:
+        """One-axis scenarios: every PZTStage parameter of the plant."""
+        return self.axis.plant
+
+    def controller(self, label: str) -> ControllerSpec:
+        for c in self.controllers:
+            if c.label == label:
+                return c
+        raise ScenarioError(f"{self.path}: [[controller]] {label}: no controller with that label; expected one of "
+                            f"{[c.label for c in self.controllers]}")
+
+    def with_overrides(self, *, plant=None, trajectory=None, path=None, controllers=None, run=None, axes=None,
+                       name=None) -> "Scenario":
         """A new Scenario with some values replaced, validated exactly as a file would be.
 
-        plant        {PZTStage parameter: value}, as in [plant]
-        trajectory   {key: value}, as in [trajectory] (e.g. speed, waypoints, amplitude)
-        controllers  {label: {parameter: value}}, merged into that controller's parameters
+        plant        {PZTStage parameter: value}, as in [plant] (one-axis scenarios)
+        trajectory   {key: value}, as in [trajectory] (one axis; e.g. speed, waypoints, amplitude)
+        path         {key: value}, as in [path] (two axes)
+        controllers  {label: {parameter: value}}, merged into that controller's [controller.parameters]
+        axes         {axis: {"plant": {...}, "controllers": {label: {...}}, "model": "..."}} (two axes)
         run          {key: value}, as in [run] (step, stop, coupling, delay_steps)
         name         a new scenario name
         Raises ScenarioError naming this scenario's file and the key.
         """
-        import copy
-
         doc = copy.deepcopy(self.raw)
         if name is not None:
             doc["name"] = name
-        if plant:
-            doc.setdefault("plant", {}).update(plant)
-        if trajectory:
-            doc.setdefault("trajectory", {}).update(trajectory)
+        for key, values in (("plant", plant), ("trajectory", trajectory), ("path", path)):
+            if values:
+                if (key == "path") != self.two_axes:
+                    raise ScenarioError(f"{self.path}: {key}=: not a table of this {len(self.axes)}-axis scenario")
+                doc.setdefault(key, {}).update(values)
         if run:
             doc.setdefault("run", {}).update(run)
+        for axis, tables in (axes or {}).items():
+            if axis not in self.axes or not self.two_axes:
+                raise ScenarioError(f"{self.path}: axes={{{axis!r}: ...}}: expected an axis of this two-axis scenario "
+                                    f"({list(self.axes)})")
+            entry = doc.setdefault("axes", {}).setdefault(axis, {})
+            for key, values in tables.items():
+                if key == "model":
+                    entry["model"] = values
+                elif key == "controllers":
+                    for label, params in values.items():
+                        entry.setdefault("controllers", {}).setdefault(label, {}).update(params)
+                else:
+                    entry.setdefault(key, {}).update(values)
         for label, params in (controllers or {}).items():
-            entry = next((c for c in doc.get("controller", []) if isinstance(c, dict) and c.get("label") == label),
-                         None)
-            if entry is None:
-                raise ScenarioError(f"{self.path}: [[controller]] {label}: no controller with that label; expected "
-                                    f"one of {[c.label for c in self.controllers]}")
+            self.controller(label)
+            entry = next(c for c in doc["controller"] if c.get("label") == label)
             entry.setdefault("parameters", {}).update(params)
         return scenario_from_document(doc, self.path)
 
     def only(self, *labels) -> "Scenario":
         """The same scenario with only the named controllers (ScenarioError for an unknown label)."""
-        unknown = [lb for lb in labels if lb not in {c.label for c in self.controllers}]
-        if unknown:
-            raise ScenarioError(f"{self.path}: [[controller]] {unknown[0]}: no controller with that label; expected "
-                                f"one of {[c.label for c in self.controllers]}")
-        return replace(self, controllers=[c for c in self.controllers if c.label in labels])
+        for lb in labels:
+            self.controller(lb)
+        return replace(self, controllers=tuple(c for c in self.controllers if c.label in labels))
 
 
-def load_toml(path: Path) -> dict:
+# --- reading the file ------------------------------------------------------------------------------------
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario file (one or two axes); raise ScenarioError naming the file and the key."""
     path = Path(path)
-    if path.is_dir():
-        raise ScenarioError(f"{path}: expected a scenario .toml file, got a folder")
-    if not path.is_file():
-        raise ScenarioError(f"{path}: no such scenario file")
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
+    return scenario_from_document(load_toml(path, "scenario"), path)
 
 
 def plant_parameters(doc: dict, path: Path, *, key: str = "plant", default_preset: str = "x") -> tuple[str, dict, dict]:
-    """(preset name, all PZTStage parameters, the overrides) from a scenario's [plant] table (``doc[key]``;
-    errors name it as ``[key]``, e.g. ``[axes.x.plant]`` when ``key`` is that dotted path)."""
+    """(preset name, all PZTStage parameters, the overrides) from a scenario's [plant] table (``doc[key]``, a
+    dotted path such as "axes.x.plant"; errors name it as ``[key]``)."""
     c = Checker(path)
     plant = doc
     for part in key.split("."):
         plant = plant.get(part, {}) if isinstance(plant, dict) else None
-    if not isinstance(plant, dict):
-        c.fail(f"[{key}]", "a table", plant)
     where = f"[{key}]"
+    if not isinstance(plant, dict):
+        c.fail(where, "a table", plant)
     preset = plant.get("preset", default_preset)
     if preset not in PRESETS:
         c.fail(f"{where} preset", f"one of {sorted(PRESETS)}", preset)
@@ -153,106 +217,7 @@ def plant_parameters(doc: dict, path: Path, *, key: str = "plant", default_prese
     return preset, params, overrides
 
 
-def kind_table(c: Checker, table: dict, section: str, specs: dict, value) -> tuple[str, dict]:
-    """A ``[section]`` table whose ``kind`` selects its keys (specs: {kind: {key: default, None = required}}):
-    the kind and the keys are checked, required keys demanded, defaults filled in, and ``value(key, v)``
-    checks and converts every given value.  Returns (kind, {key: value}) without "kind"."""
-    kind = table.get("kind")
-    if kind not in specs:
-        c.fail(f"[{section}] kind", f"one of {sorted(specs)}", kind)
-    spec = specs[kind]
-    c.keys(table, set(spec), f"[{section}] ")
-    out = {}
-    for k, default in spec.items():
-        if k == "kind":
-            continue
-        if k not in table:
-            if default is None:
-                c.fail(f"[{section}] {k}", f"a value (required for kind = \"{kind}\")", None)
-            out[k] = default
-        else:
-            out[k] = value(k, table[k])
-    return kind, out
-
-
-def _trajectory(doc, c: Checker):
-    traj = c.table(doc, "trajectory")
-    if not traj:
-        c.fail("[trajectory]", "a table with kind = \"cubic\" or \"sine\"", None)
-
-    def value(k, v):
-        if k == "waypoints":
-            if not isinstance(v, list) or not 2 <= len(v) <= MAX_WAYPOINTS:
-                c.fail("[trajectory] waypoints", f"a list of 2 to {MAX_WAYPOINTS} positions in m", v)
-            return [c.number(w, f"[trajectory] waypoints[{i}]") for i, w in enumerate(v)]
-        if k == "cycles":
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                c.fail("[trajectory] cycles", "a whole number >= 1", v)
-            return v
-        return c.number(v, f"[trajectory] {k}")
-
-    kind, out = kind_table(c, traj, "trajectory", TRAJ_KEYS, value)
-    try:
-        KINDS[kind](**out)
-    except TrajectoryError as exc:
-        raise ScenarioError(f"{c.path}: [trajectory] {exc}") from None
-    return kind, out
-
-
-def _controllers(doc, c: Checker):
-    ctrls = doc.get("controller")
-    if not isinstance(ctrls, list) or not ctrls or not all(isinstance(x, dict) for x in ctrls):
-        c.fail("[[controller]]", "at least one [[controller]] table", ctrls)
-    out, labels = [], set()
-    for i, ct in enumerate(ctrls):
-        where = f"[[controller]] #{i + 1} "
-        c.keys(ct, CONTROLLER_KEYS, where)
-        label = ct.get("label")
-        c.name(label, where + "label", "a file-safe name: letters, digits, '_', '-', '.'")
-        if label in labels:
-            c.fail(where + "label", "a label not used by another controller", label)
-        labels.add(label)
-        fmu = ct.get("fmu")
-        if not isinstance(fmu, str) or not fmu:
-            c.fail(f"[[controller]] {label} fmu", "a project FMU name (FATController, PIDController) or a path "
-                   "to an .fmu", fmu)
-        params = ct.get("parameters", {})
-        if not isinstance(params, dict):
-            c.fail(f"[[controller]] {label} parameters", "a table of FMU parameter values", params)
-        for k, v in params.items():
-            if isinstance(v, bool):
-                continue
-            if not is_number(v):
-                c.fail(f"[[controller]] {label} parameters.{k}", "a finite number or a boolean", v)
-        out.append(ControllerSpec(label, fmu, dict(params)))
-    return out
-
-
-def load_scenario(path):
-    """Read and validate a scenario file; raise ScenarioError naming the file and the key.
-
-    A single-axis file gives a ``Scenario``; a file with ``[axes.x]``/``[axes.y]`` and ``[path]`` an
-    ``XYScenario`` (pztsim/xy.py)."""
-    path = Path(path)
-    doc = load_toml(path)
-    if "axes" in doc:
-        from .xy import xy_scenario_from_document
-
-        return xy_scenario_from_document(doc, path)
-    return scenario_from_document(doc, path)
-
-
-def header(doc: dict, c: Checker, path: Path) -> tuple[str, str]:
-    """(name, description) of a scenario document (single- or two-axis)."""
-    name = c.name(doc.get("name", path.stem), "name")
-    description = doc.get("description", "")
-    if not isinstance(description, str):
-        c.fail("description", "a string", description)
-    return name, description
-
-
-def run_table(doc: dict, c: Checker) -> tuple[dict, float, str, int]:
-    """([run] table, step, coupling, delay_steps) of a scenario document, checked."""
+def _run_table(doc: dict, c: Checker) -> tuple[dict, float, str, int]:
     run = c.table(doc, "run")
     c.keys(run, RUN_KEYS, "[run] ")
     step = c.number(run.get("step", 0.0025), "[run] step", positive=True)
@@ -263,9 +228,8 @@ def run_table(doc: dict, c: Checker) -> tuple[dict, float, str, int]:
     return run, step, coupling, delay
 
 
-def run_stop(run: dict, step: float, duration: float, c: Checker) -> float:
-    """[run] stop, a whole number of steps; default: the end of the reference (``duration``) rounded up to
-    whole steps (the extra time is spent at rest)."""
+def _run_stop(run: dict, step: float, duration: float, c: Checker) -> float:
+    """[run] stop, a whole number of steps; default: the end of the reference rounded up to whole steps."""
     if "stop" in run:
         stop = c.number(run["stop"], "[run] stop", positive=True)
         n = stop / step
@@ -275,39 +239,156 @@ def run_stop(run: dict, step: float, duration: float, c: Checker) -> float:
     return math.ceil(duration / step - 1e-9) * step
 
 
+def _axis(doc, c: Checker, path: Path, name, plant_key: str, model_key: str, model_value, index: int, kind, table,
+          ref) -> AxisSpec:
+    """One axis (``name`` None: a one-axis file's, named by its plant preset): its plant (x0 defaults to the
+    reference's start), checked against the travel, and its controllers' friction model."""
+    preset, plant, overrides = plant_parameters(doc, path, key=plant_key, default_preset=name or "x")
+    name = name or preset
+    where = f"[{plant_key}]"
+    if "x0" not in overrides:
+        start = ref.start
+        plant["x0"] = start[index] if isinstance(start, (tuple, list)) else start
+    lo, hi = plant["x_min"], plant["x_max"]
+    if not lo < plant["x0"] < hi:
+        c.fail(f"{where} x0", f"a start inside the travel [{lo}, {hi}] m", plant["x0"])
+    travel = f"inside the travel [{lo}, {hi}] m"
+    if kind == "cubic":
+        for i, w in enumerate(table["waypoints"]):
+            if not lo < w < hi:
+                c.fail(f"[trajectory] waypoints[{i}]", f"a position {travel}", w)
+    else:
+        low, high = extent(kind, table, index)
+        if not (lo < low and high < hi):
+            if kind == "sine":
+                c.fail("[trajectory] amplitude", f"offset +- amplitude {travel}", table["amplitude"])
+            c.fail("[path]", f"a path inside the {name} travel [{lo}, {hi}] m", [low, high])
+    if model_value is None:
+        model_file = default_model_file(preset)
+        model = load_model(model_file, f"{path}: the default model of preset {preset!r}") if model_file.is_file() else {}
+    else:
+        model_file = resolve_model_file(model_value, path, model_key)
+        model = load_model(model_file, f"{path}: {model_key}")
+    return AxisSpec(name, preset, plant, overrides, model, model_file if model else None)
+
+
+def _axes(doc, c: Checker, path: Path, kind, table, ref) -> dict:
+    if not KINDS[kind].two_axes:
+        axis = _axis(doc, c, path, None, "plant", "model", doc.get("model"), 0, kind, table, ref)
+        return {axis.name: axis}
+    axes_doc = c.table(doc, "axes")
+    c.keys(axes_doc, set(AXES), "[axes] ")
+    out = {}
+    for i, axis in enumerate(AXES):
+        if not isinstance(axes_doc.get(axis), dict):
+            c.fail(f"[axes.{axis}]", "a table (both axes are required)", axes_doc.get(axis))
+        c.keys(axes_doc[axis], AXIS_KEYS, f"[axes.{axis}] ")
+        out[axis] = _axis(doc, c, path, axis, f"axes.{axis}.plant", f"[axes.{axis}] model",
+                          axes_doc[axis].get("model"), i, kind, table, ref)
+    return out
+
+
+def _model_keys(fmu: str, given: dict) -> list:
+    """The friction-model parameters that the law of the project controller ``fmu`` uses with the
+    parameters ``given`` (its composition decides: none without a friction estimate, f_max only for eq (8))."""
+    law = law_class(fmu)
+    merged = {name: spec.default for name, spec in law.PARAMS.items()}
+    merged.update(given)
+    unused = law.unused_parameters(merged) if hasattr(law, "unused_parameters") else \
+        ({*FRICTION_PARAMETERS} if merged.get("friction_model") == 0 else
+         ({"f_max"} if merged.get("friction_model") != 2 else set()))
+    return [k for k in FRICTION_PARAMETERS if k not in unused and k not in given]
+
+
+def check_project_controller(scenario_path: Path, label: str, fmu_name: str, parameters: dict):
+    """The project's controllers: their law validates every value when the file is loaded (ScenarioError)."""
+    from pztctl.base import ControllerParameterError
+
+    from pztctl.component import COMPONENT_PARAMS  # transitional: until the law validates these too
+
+    dc = parameters.get("delay_compensation", 0)
+    if isinstance(dc, bool) or dc not in (0, 1):
+        raise ScenarioError(f"{scenario_path}: [[controller]] {label} parameters.delay_compensation: expected 0 "
+                            f"(direct feedthrough) or 1 (one step of input delay compensated), got {dc!r}")
+    try:
+        law_class(fmu_name)(**{k: v for k, v in parameters.items() if k not in COMPONENT_PARAMS}).reset(0.0)
+    except ControllerParameterError as exc:
+        raise ScenarioError(f"{scenario_path}: [[controller]] {label} parameters: {exc}") from None
+
+
+def _controllers(doc, c: Checker, axes: dict, two_axes: bool) -> tuple:
+    ctrls = doc.get("controller")
+    if not isinstance(ctrls, list) or not ctrls or not all(isinstance(x, dict) for x in ctrls):
+        c.fail("[[controller]]", "at least one [[controller]] table", ctrls)
+    specs, labels = [], []
+    for i, ct in enumerate(ctrls):
+        where = f"[[controller]] #{i + 1} "
+        c.keys(ct, CONTROLLER_KEYS, where)
+        label = ct.get("label")
+        c.name(label, where + "label", "a file-safe name: letters, digits, '_', '-', '.'")
+        if label in labels:
+            c.fail(where + "label", "a label not used by another controller", label)
+        labels.append(label)
+        fmu = ct.get("fmu")
+        if not isinstance(fmu, str) or not fmu:
+            c.fail(f"[[controller]] {label} fmu", f"a project FMU name ({', '.join(CONTROLLERS)}) or a path to an .fmu",
+                   fmu)
+        params = ct.get("parameters", {})
+        if not isinstance(params, dict):
+            c.fail(f"[[controller]] {label} parameters", "a table of FMU parameter values", params)
+        for k, v in params.items():
+            if not (is_number(v) or isinstance(v, bool)):
+                c.fail(f"[[controller]] {label} parameters.{k}", "a finite number or a boolean", v)
+        specs.append((label, fmu, dict(params)))
+    own = {}
+    for axis in axes:
+        tables = doc["axes"][axis].get("controllers", {}) if two_axes else {}
+        if not isinstance(tables, dict):
+            c.fail(f"[axes.{axis}.controllers]", f"a table of [axes.{axis}.controllers.<label>] tables", tables)
+        for label, params in tables.items():
+            if label not in labels:
+                c.fail(f"[axes.{axis}.controllers.{label}]", f"the label of a [[controller]] ({sorted(labels)})", label)
+            if not isinstance(params, dict) or not all(is_number(v) or isinstance(v, bool) for v in params.values()):
+                c.fail(f"[axes.{axis}.controllers.{label}]", "a table of finite numbers", params)
+        own[axis] = tables
+    out = []
+    for label, fmu, common in specs:
+        per_axis = {}
+        for axis, spec in axes.items():
+            given = dict(common, **own[axis].get(label, {}))
+            if fmu in CONTROLLERS:
+                given = {**{k: spec.model[k] for k in _model_keys(fmu, given) if k in spec.model}, **given}
+                check_project_controller(c.path, label, fmu, given)
+            per_axis[axis] = given
+        out.append(ControllerSpec(label, fmu, per_axis))
+    return tuple(out)
+
+
 def scenario_from_document(doc: dict, path: Path) -> Scenario:
     """Validate a scenario document (the parsed TOML of ``path``) into a Scenario."""
     path = Path(path)
     c = Checker(path)
-    c.keys(doc, TOP_KEYS, "")
-    name, description = header(doc, c, path)
-    run, step, coupling, delay = run_table(doc, c)
-
-    preset, plant, overrides = plant_parameters(doc, path)
-    kind, traj = _trajectory(doc, c)
-    trajectory = KINDS[kind](**traj)
-    if "x0" not in overrides:
-        plant["x0"] = trajectory.start
-    if not plant["x_min"] < plant["x0"] < plant["x_max"]:
-        c.fail("[plant] x0", f"a start inside the travel [{plant['x_min']}, {plant['x_max']}] m", plant["x0"])
-    travel = f"inside the travel [{plant['x_min']}, {plant['x_max']}] m"
-    for i, w in enumerate(traj.get("waypoints", [])):
-        if not plant["x_min"] < w < plant["x_max"]:
-            c.fail(f"[trajectory] waypoints[{i}]", f"a position {travel}", w)
-    if kind == "sine":
-        lo, hi = traj["offset"] - traj["amplitude"], traj["offset"] + traj["amplitude"]
-        if not (plant["x_min"] < lo and hi < plant["x_max"]):
-            c.fail("[trajectory] amplitude", f"offset +- amplitude {travel}", traj["amplitude"])
-    stop = run_stop(run, step, trajectory.duration, c)
-    controllers = _controllers(doc, c)
-    identify = c.table(doc, "identify")
+    two_axes = "axes" in doc or "path" in doc
+    c.keys(doc, TWO_AXIS_KEYS if two_axes else ONE_AXIS_KEYS, "")
+    name = c.name(doc.get("name", path.stem), "name")
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        c.fail("description", "a string", description)
+    run, step, coupling, delay = _run_table(doc, c)
+    if two_axes and not isinstance(doc.get("axes"), dict):
+        c.fail("[axes]", "the tables [axes.x] and [axes.y] (a file with [path] has two axes)", doc.get("axes"))
+    kind, table, ref = reference_table(c, doc, "path" if two_axes else "trajectory")
+    axes = _axes(doc, c, path, kind, table, ref)
+    stop = _run_stop(run, step, ref.duration, c)
+    controllers = _controllers(doc, c, axes, two_axes)
+    identify = c.table(doc, "identify") if not two_axes else {}
     return Scenario(path=path, name=name, description=description, step=step, stop=stop, coupling=coupling,
-                    delay_steps=delay, plant_preset=preset, plant=plant, plant_overrides=overrides,
-                    trajectory_kind=kind, trajectory=traj, controllers=controllers, identify=identify, raw=doc)
+                    delay_steps=delay, axes=axes, reference_kind=kind, reference=table, controllers=controllers,
+                    identify=identify, raw=doc)
 
 
 def check_fmu_parameters(scenario: Scenario, label: str, fmu_model, parameters: dict):
-    """Refuse names that are not parameters of the FMU, and values of the wrong type (ScenarioError)."""
+    """Refuse names that are not parameters of a user's FMU, and values of the wrong type (ScenarioError)."""
     known = {v.name: v for v in fmu_model.md.modelVariables if v.causality == "parameter"}
     for k, value in parameters.items():
         where = f"{scenario.path}: [[controller]] {label} parameters.{k}"
@@ -321,28 +402,3 @@ def check_fmu_parameters(scenario: Scenario, label: str, fmu_model, parameters: 
             raise ScenarioError(f"{where}: expected a number (a Real parameter), got {value!r}")
         if typ == "Boolean" and not isinstance(value, bool):
             raise ScenarioError(f"{where}: expected true or false (a Boolean parameter), got {value!r}")
-
-
-def check_project_controller(scenario: Scenario, label: str, fmu_name: str, parameters: dict):
-    """For the project's own controllers, the plain law validates the values before any FMU is started
-    (an FMU refusing its parameters can only report fmi2Fatal, after which pythonfmu is fragile)."""
-    if fmu_name == "FATController":
-        from pztctl.fat import FATLaw as Law
-    elif fmu_name == "PIDController":
-        from pztctl.pid import PIDLaw as Law
-    else:
-        return
-    from pztctl.base import ControllerParameterError
-    from pztctl.component import COMPONENT_PARAMS
-
-    dc = parameters.get("delay_compensation", 0)
-    if isinstance(dc, bool) or dc not in (0, 1):
-        raise ScenarioError(f"{scenario.path}: [[controller]] {label} parameters.delay_compensation: expected 0 "
-                            f"(direct feedthrough) or 1 (one step of input delay compensated), got {dc!r}")
-    md = parameters.get("m_delay", 1.0)
-    if not md > 0.0:
-        raise ScenarioError(f"{scenario.path}: [[controller]] {label} parameters.m_delay: expected > 0 kg, got {md!r}")
-    try:
-        Law(**{k: v for k, v in parameters.items() if k not in COMPONENT_PARAMS}).reset(0.0)
-    except ControllerParameterError as exc:
-        raise ScenarioError(f"{scenario.path}: [[controller]] {label} parameters: {exc}") from None

@@ -39,15 +39,6 @@ NAMESPACES = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS}
 for _prefix, _uri in NAMESPACES.items():
     ET.register_namespace(_prefix, _uri)
 
-TRAJECTORY, PLANT, PATH = "trajectory", "plant", "path"
-# (start element, start connector, end element, end connector); None = the controller's label
-LOOP = (
-    (TRAJECTORY, "x_ref", None, "x_ref"),
-    (TRAJECTORY, "v_ref", None, "v_ref"),
-    (TRAJECTORY, "a_ref", None, "a_ref"),
-    (PLANT, "x", None, "x_meas"),
-    (None, "u", PLANT, "u"),
-)
 _SSC_TYPES = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
               "String": "String"}
 
@@ -75,53 +66,33 @@ class SspComponent:
 # --- the system ------------------------------------------------------------------------------------------
 
 def closed_loop_components(scenario, label: str, fmu_dir) -> tuple[object, list[SspComponent], list]:
-    """(scenario, components, connections) for one controller of a scenario, validated the way
-    ``pztsim run`` validates it (and with the project FMUs built when missing or stale).
-
-    Single-axis: [trajectory, <label>, plant].  Two-axis (pztsim/xy.py): [path, <label>_x, plant_x,
-    <label>_y, plant_y], each axis's controller fed by the path's outputs of that axis."""
-    from .master import trajectory_parameters
-    from .runner import controller_parameters, prepare
+    """(scenario, components, connections) for one controller of a scenario: its system description
+    (pztsim/system.py) for a Jacobi master, validated the way ``pztsim run`` validates it (and with the
+    project FMUs built when missing or stale).  Connections are (start element, connector, end element,
+    connector)."""
+    from .fmi import load_fmu
+    from .runner import prepare
 
     prep = prepare([scenario], fmu_dir)[0]
     scn = prep.scn
-    labels = [spec.label for spec, _ in prep.controllers]
+    labels = [c.label for c in scn.controllers]
     if label not in labels:
         raise UserError(f"{scn.path}: --label {label!r}: expected one of the scenario's controllers {labels}")
     if scn.delay_steps:
         raise UserError(f"{scn.path}: [run] delay_steps = {scn.delay_steps}: an SSP archive cannot express a "
                         "computation delay; expected delay_steps = 0 for export-ssp")
-    spec, ctrl = next((s, m) for s, m in prep.controllers if s.label == label)
-    from dataclasses import replace
-
     # every SSP master this archive is for couples with one step of delay (Jacobi): the project's
     # controllers compensate it, exactly as `pztsim run` does with coupling = "jacobi"
-    jacobi = replace(scn, coupling="jacobi")
-
-    def delayed(params):
-        return controller_parameters(jacobi, spec.fmu, params)
-
-    if prep.xy:
-        comps = [SspComponent(PATH, prep.traj.path, prep.traj.md, scn.path_parameters())]
-        conns = []
-        for a in ("x", "y"):
-            c_name, p_name = f"{label}_{a}", f"{PLANT}_{a}"
-            comps += [SspComponent(c_name, ctrl.path, ctrl.md, delayed(spec.parameters[a])),
-                      SspComponent(p_name, prep.plant.path, prep.plant.md, dict(scn.plants[a]))]
-            conns += [(PATH, f"{a}_ref", c_name, "x_ref"), (PATH, f"v{a}_ref", c_name, "v_ref"),
-                      (PATH, f"a{a}_ref", c_name, "a_ref"), (p_name, "x", c_name, "x_meas"), (c_name, "u", p_name, "u")]
-    else:
-        comps = [
-            SspComponent(TRAJECTORY, prep.traj.path, prep.traj.md,
-                         trajectory_parameters(scn.trajectory_kind, scn.trajectory)),
-            SspComponent(label, ctrl.path, ctrl.md, delayed(spec.parameters)),
-            SspComponent(PLANT, prep.plant.path, prep.plant.md, dict(scn.plant)),
-        ]
-        conns = _connections(label)
+    system = prep.system(label, coupling="jacobi")
+    comps = []
+    for c in system.components:
+        model = load_fmu(prep.fmu_file(c))
+        comps.append(SspComponent(c.name, model.path, model.md, dict(c.parameters)))
+    conns = [(c.source, c.output, c.target, c.input) for c in system.connections]
     by_name = {}
     for c in comps:
         if by_name.setdefault(c.fmu.name, c.fmu) != c.fmu:
-            raise UserError(f"{scn.path}: [[controller]] {label} fmu: its file name {ctrl.path.name!r} collides with "
+            raise UserError(f"{scn.path}: [[controller]] {label} fmu: its file name {c.fmu.name!r} collides with "
                             "a project FMU inside the archive's resources/; rename the controller's .fmu")
     return scn, comps, conns
 
@@ -154,10 +125,6 @@ def parameter_set_xml(comp: SspComponent) -> bytes:
         ET.SubElement(p, qname("ssv", kind), {"value": text})
     ET.indent(root)
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
-
-
-def _connections(label):
-    return [(a or label, ac, b or label, bc) for a, ac, b, bc in LOOP]
 
 
 def system_structure_xml(name: str, comps: list[SspComponent], conns: list, step: float, start: float, stop: float,

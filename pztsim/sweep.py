@@ -65,7 +65,9 @@ import numpy as np
 
 from .checks import Checker, is_number
 from .errors import ScenarioError, UserError
-from .scenario import TRAJ_KEYS, Scenario, load_scenario, load_toml
+from .checks import load_toml
+from .references import KINDS
+from .scenario import Scenario, load_scenario
 
 TOP_KEYS = {"name", "description", "scenario", "samples", "seed", "vary"}
 VARY_KEYS = {"key", "uniform", "normal", "values", "relative", "group"}
@@ -189,9 +191,9 @@ def _vary(c: Checker, entry, n: int, scn: Scenario) -> Vary:
             c.fail(f"{where} key", f"plant.<a PZTStage parameter: one of {', '.join(PARAMETERS)}>", key)
     elif parts[0] == "trajectory" and len(parts) == 2:
         section, label, param = "trajectory", None, parts[1]
-        allowed = [k for k in TRAJ_KEYS[scn.trajectory_kind] if k not in ("kind", "waypoints")]
+        allowed = [k for k in KINDS[scn.reference_kind].keys if k not in ("kind", "waypoints")]
         if param not in allowed:
-            c.fail(f"{where} key", f"trajectory.<a number of the scenario's {scn.trajectory_kind} trajectory: one "
+            c.fail(f"{where} key", f"trajectory.<a number of the scenario's {scn.reference_kind} trajectory: one "
                    f"of {', '.join(allowed)}>", key)
     elif parts[0] == "controller" and len(parts) == 3:
         section, label, param = "controller", parts[1], parts[2]
@@ -225,9 +227,9 @@ def _vary(c: Checker, entry, n: int, scn: Scenario) -> Vary:
         c.fail(f"{where} relative", "true or false", relative)
     if relative and section == "plant" and not is_number(scn.plant.get(param)):
         c.fail(f"{where} relative", f"a key with a number in the scenario (plant.{param})", scn.plant.get(param))
-    if relative and section == "trajectory" and not is_number(scn.trajectory.get(param)):
+    if relative and section == "trajectory" and not is_number(scn.reference.get(param)):
         c.fail(f"{where} relative", f"a key with a number in the scenario (trajectory.{param})",
-               scn.trajectory.get(param))
+               scn.reference.get(param))
     group = entry.get("group", key)
     if "group" in entry:
         c.name(group, f"{where} group", "a group name: letters, digits, '_', '-', '.'")
@@ -300,7 +302,8 @@ def relative_bases(spec: SweepSpec, fmu_dir) -> dict:
     """{key: the scenario's value} of every relative key.  A controller parameter that the scenario does
     not set has its FMU's start value (so the FMU must be there).  Also checks that a varied controller
     parameter is a parameter of its FMU."""
-    from .runner import load_model, resolve_controller_fmu
+    from .fmi import load_fmu as load_model
+    from .runner import resolve_controller_fmu
 
     scn = spec.scenario
     c = Checker(spec.path)
@@ -309,7 +312,7 @@ def relative_bases(spec: SweepSpec, fmu_dir) -> dict:
         if v.section == "plant":
             base = scn.plant[v.param]
         elif v.section == "trajectory":
-            base = scn.trajectory.get(v.param)
+            base = scn.reference.get(v.param)
         else:
             ctrl = next(ct for ct in scn.controllers if ct.label == v.label)
             model = load_model(resolve_controller_fmu(scn, ctrl.fmu, fmu_dir))
@@ -317,7 +320,7 @@ def relative_bases(spec: SweepSpec, fmu_dir) -> dict:
             if var is None or var.causality != "parameter":
                 c.fail(f"{v.where} key", f"a parameter of {model.path.name} (one of "
                        f"{', '.join(model.names('parameter'))})", v.key)
-            base = ctrl.parameters.get(v.param, var.start)
+            base = ctrl.parameters[scn.axis.name].get(v.param, var.start)
             if isinstance(base, str):
                 try:
                     base = float(base)
@@ -387,7 +390,7 @@ def _make_plugin_class():
             self.blobs = blobs
 
         def setup(self, worker=None):
-            from .runner import load_model
+            from .fmi import load_fmu as load_model
 
             d = _unpack(self.digest, self.blobs)
             for name in self.blobs:

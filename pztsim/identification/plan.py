@@ -106,7 +106,8 @@ def load_job(path) -> Job:
     """Read and validate FILE's [plant] and [identify]; raise ScenarioError naming file and key."""
     from pztstage_model.model import ParameterError, validate_parameters
 
-    from ..scenario import load_toml, plant_parameters
+    from ..checks import load_toml
+    from ..scenario import plant_parameters
 
     path = Path(path)
     doc = load_toml(path)

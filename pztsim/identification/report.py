@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_folder
+from ..models import FRICTION_PARAMETERS, controller_model  # noqa: F401 (re-exported)
 from ..units import MM
 from .fit import fit_constrained, fit_direction, speed_means, static_friction, steady_speeds, stribeck_curve
 from .plan import DIRECTIONS, H, SIGN, Job
@@ -175,18 +176,3 @@ def plot_identification(result, title: str, path: Path):
     fig.suptitle(title)
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-FRICTION_PARAMETERS = ("Fc_pos", "Fs_pos", "vs_pos", "sigma2_pos", "Fc_neg", "Fs_neg", "vs_neg", "sigma2_neg", "f_max")
-
-
-def controller_model(summary: dict) -> dict:
-    """The LuGre friction parameters of a PIDController / FATController from an identification (identified.json):
-    Fc = alpha0, Fs = alpha0 + alpha1, vs, sigma2 per direction, and f_max = the larger Fs (Karnopp's bound)."""
-    out = {}
-    for d in DIRECTIONS:
-        p = summary[d]
-        out.update({f"Fc_{d}": p["alpha0"], f"Fs_{d}": p["alpha0"] + p["alpha1"], f"vs_{d}": p["vs"],
-                    f"sigma2_{d}": p["sigma2"]})
-    out["f_max"] = max(out["Fs_pos"], out["Fs_neg"])
-    return out

@@ -1,0 +1,81 @@
+"""Identified friction models: what the controllers believe about an axis's friction.
+
+``pztsim identify`` (Section III, pztsim/identification/) writes ``identified.json``: eq (5)'s alpha0, alpha1,
+sigma2, vs per direction.  The committed results for the two axes are ``data/identified/x_axis.json`` and
+``data/identified/y_axis.json``; a scenario's controllers get the model of their axis's plant preset unless
+the file names another (``model = "path/to/identified.json"``), and single values can still be set in
+``[controller.parameters]``.
+
+The controller parameters of a model (``controller_model``): Fc = alpha0, Fs = alpha0 + alpha1, vs, sigma2
+per direction, and f_max = the larger Fs (eq (8)'s bound), each rounded to 6 significant digits: the fit's
+95 % confidence intervals are in the third digit (docs/identification.md), so six digits carry the model
+exactly and read the same in a scenario file, a table and an SSP parameter set.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from .errors import ScenarioError
+
+DIRECTIONS = ("pos", "neg")
+FRICTION_PARAMETERS = ("Fc_pos", "Fs_pos", "vs_pos", "sigma2_pos", "Fc_neg", "Fs_neg", "vs_neg", "sigma2_neg", "f_max")
+DATA_ROOT = Path(__file__).resolve().parents[1]  # the folder holding data/identified/ (the source checkout)
+IDENTIFIED = DATA_ROOT / "data" / "identified"
+
+
+def _digits(value: float) -> float:
+    return float(f"{value:.6g}")
+
+
+def controller_model(summary: dict) -> dict:
+    """The LuGre friction parameters of a PIDController / FATController from an identification (identified.json's
+    dict): Fc = alpha0, Fs = alpha0 + alpha1, vs, sigma2 per direction, and f_max = the larger Fs, to 6
+    significant digits (the module docstring says why)."""
+    out = {}
+    for d in DIRECTIONS:
+        p = summary[d]
+        out.update({f"Fc_{d}": _digits(p["alpha0"]), f"Fs_{d}": _digits(p["alpha0"] + p["alpha1"]),
+                    f"vs_{d}": _digits(p["vs"]), f"sigma2_{d}": _digits(p["sigma2"])})
+    out["f_max"] = max(out["Fs_pos"], out["Fs_neg"])
+    return out
+
+
+def default_model_file(preset: str) -> Path:
+    """The committed identification of the axis whose plant preset is ``preset``."""
+    return IDENTIFIED / f"{preset}_axis.json"
+
+
+def resolve_model_file(value, scenario_path: Path, key: str) -> Path:
+    """The identified.json a scenario's ``model = "..."`` names: a path relative to the scenario file, or
+    else to the project folder that holds data/ (so ``model = "data/identified/y_axis.json"`` works from
+    any scenario folder)."""
+    if not isinstance(value, str) or not value:
+        raise ScenarioError(f"{scenario_path}: {key}: expected the path of an identified.json (pztsim identify), "
+                            f"got {value!r}")
+    p = Path(value)
+    candidates = [p] if p.is_absolute() else [Path(scenario_path).parent / p, DATA_ROOT / p]
+    for c in candidates:
+        if c.is_file():
+            return c.resolve()
+    raise ScenarioError(f"{scenario_path}: {key}: expected the path of an identified.json, relative to the scenario "
+                        f"file or to the project folder; no file at {' or '.join(str(c) for c in candidates)}")
+
+
+def load_model(path: Path, where: str) -> dict:
+    """The controller parameters of the identified.json at ``path``; ScenarioError naming ``where`` (the
+    scenario file and key) when it is not a readable identification."""
+    try:
+        summary = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(f"{where}: {path}: expected an identified.json (pztsim identify), cannot read it ({exc})") \
+            from None
+    for d in DIRECTIONS:
+        for k in ("alpha0", "alpha1", "sigma2", "vs"):
+            v = summary.get(d, {}).get(k) if isinstance(summary.get(d), dict) else None
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ScenarioError(f"{where}: {path}: {d}.{k}: expected a finite number (an identified.json of "
+                                    f"pztsim identify), got {v!r}")
+    return controller_model(summary)

@@ -1,0 +1,183 @@
+"""What a run gives back, and how it shows and saves itself.
+
+``RunData`` is one controller's run of a scenario: its samples (a ``Trace``), its metrics per axis and, on
+two axes, the contour metrics; ``ScenarioResult`` holds every controller's run of one scenario.  Computing
+writes nothing: ``ScenarioResult.write(out)`` writes ``out/<scenario name>/`` (one ``<label>.csv`` per
+controller, ``summary.json``, with ``plots`` the figures ``<label>.png``, ``comparison.png`` and, for
+repeated moves, ``learning.png``), assembled in a hidden sibling and renamed into place only when complete
+(pztsim/atomic.py): a failed write leaves no partial files, an older complete result stays untouched.
+
+summary.json: {"scenario", "description", "file", "step", "stop", "coupling", "delay_steps", "axes": [...],
+"runs": {label: metrics}}; a one-axis run's metrics are the keys of pztsim/metrics.py (SI units) with its
+"moves"; a two-axis run's are the contour metrics with "axes": {axis: that axis's metrics}.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_folder
+from .metrics import compute_metrics, contour_error, contour_metrics, move_metrics
+from .units import UM
+
+
+@dataclass
+class RunData:
+    """One controller's run of a scenario.
+
+    label      the controller's label in the scenario file
+    axes       {axis: metrics of that axis} (pztsim/metrics.py keys, SI units, with "moves")
+    contour    two axes: the contour metrics; None for one axis
+    trace      the samples (pztsim/trace.py): ``trace.column(name)``, ``trace.columns``
+    warnings   the instances' log lines that are not plain "ok" messages
+    """
+
+    label: str
+    axes: dict
+    contour: dict | None
+    trace: object
+    warnings: list
+
+    @property
+    def metrics(self) -> dict:
+        """The summary.json dict of the run: one axis's metrics, or the contour metrics with "axes"."""
+        if self.contour is None:
+            return next(iter(self.axes.values()))
+        return {**self.contour, "axes": self.axes}
+
+    @property
+    def data(self) -> np.ndarray:
+        """The samples as a numpy structured array, one field per CSV column (time [s], x_ref [m], ...)."""
+        return self.trace.structured()
+
+    def plot(self, title=None, path=None):
+        """The run's figure (position, error, command, friction); saved to ``path`` when given.
+        (Two-axis runs: ``ScenarioResult.plot``.)"""
+        from .plots import plot_run
+
+        return plot_run(self.trace, title or self.label, path)
+
+
+def evaluate(scenario, system, label: str, trace, stepped) -> RunData:
+    """The metrics of one run of ``system`` (compiled from ``scenario`` for ``label``)."""
+    ref = scenario.make_reference()
+    t = trace.column("time")
+    moving = np.fromiter((ref.moving(tk) for tk in t), dtype=bool, count=len(t))
+    moves = ref.moves() if hasattr(ref, "moves") else []
+    axes, series = {}, {}
+    for axis in system.axes:
+        cols = system.axis_columns(axis)
+        x_ref, v_ref, x, u = (trace.column(cols[n]) for n in ("x_ref", "v_ref", "x", "u"))
+        m = compute_metrics(t, x_ref, v_ref, x, u, moving, stepped.steps, stepped.wall_s)
+        m["moves"] = move_metrics(t, x_ref, x, moves)
+        axes[axis], series[axis] = m, (x_ref, v_ref, x, u)
+    contour = None
+    if scenario.two_axes:
+        e = contour_error(ref, series["x"][2], series["y"][2])
+        trace.add_column("contour_error", e)
+        contour = contour_metrics(t, series, e, ref, stepped.steps, stepped.wall_s)
+    warnings = [f"{name}: {line}" for name, lines in stepped.logs.items()
+                if system.component(name).role != "reference" for line in lines if not line.startswith("[ok]")]
+    return RunData(label, axes, contour, trace, warnings)
+
+
+class Runs(dict):
+    """{label: RunData}; a label that is not there is a KeyError naming the labels that are."""
+
+    def __missing__(self, label):
+        raise KeyError(f"no run labelled {label!r}; the runs are {list(self)}")
+
+
+@dataclass
+class ScenarioResult:
+    """What ``pztsim.run`` returns: the scenario, ``runs[label]`` per controller, and the folder written."""
+
+    scenario: object
+    runs: Runs = field(default_factory=Runs)
+    folder: Path | None = None
+
+    def summary(self) -> dict:
+        """The content of summary.json."""
+        s = self.scenario
+        return {"scenario": s.name, "description": s.description, "file": str(s.path), "step": s.step,
+                "stop": s.stop, "coupling": s.coupling, "delay_steps": s.delay_steps, "axes": list(s.axes),
+                "runs": {label: r.metrics for label, r in self.runs.items()}}
+
+    def plot(self, path=None):
+        """All controllers compared (errors and commands, or the contours); saved to ``path`` when given."""
+        from .plots import plot_comparison, plot_xy
+
+        traces = {k: r.trace for k, r in self.runs.items()}
+        if self.scenario.two_axes:
+            return plot_xy(traces, self.scenario.make_reference(), f"{self.scenario.name}: contours", path)
+        return plot_comparison(traces, f"{self.scenario.name}: controllers compared", path)
+
+    def table(self) -> str:
+        """The terminal table of the runs (um, V/s, s)."""
+        return format_table(self.scenario.name, self.runs)
+
+    def write(self, out, plots: bool = True) -> Path:
+        """Write ``out/<scenario name>/`` atomically (the module docstring's files); return the folder."""
+        with atomic_folder(Path(out), self.scenario.name) as tmp:
+            for label, r in self.runs.items():
+                r.trace.write_csv(tmp / f"{label}.csv")
+            (tmp / "summary.json").write_text(json.dumps(self.summary(), indent=2) + "\n")
+            if plots:
+                self._figures(tmp)
+        self.folder = Path(out) / self.scenario.name
+        return self.folder
+
+    def _figures(self, folder: Path) -> None:
+        from .plots import plot_learning, plot_run, plot_xy
+
+        scn = self.scenario
+        if scn.two_axes:
+            path = scn.make_reference()
+            for label, r in self.runs.items():
+                plot_xy({label: r.trace}, path, f"{scn.name}: {label}", folder / f"{label}.png")
+            self.plot(folder / "comparison.png")
+            return
+        for label, r in self.runs.items():
+            plot_run(r.trace, f"{scn.name}: {label}", folder / f"{label}.png")
+        self.plot(folder / "comparison.png")
+        moves = {k: r.metrics.get("moves", []) for k, r in self.runs.items()}
+        if max(len(m) for m in moves.values()) > 2:
+            plot_learning(moves, f"{scn.name}: error per move", folder / "learning.png")
+
+
+def _um(v, width, digits=2):
+    return f"{v / UM:{width}.{digits}f}" if v is not None else f"{'-':>{width}}"
+
+
+def format_table(name: str, runs: dict) -> str:
+    """The terminal table of one scenario's runs ({label: RunData}; um, V/s, s)."""
+    if any(r.contour is not None for r in runs.values()):
+        return _format_xy_table(name, runs)
+    head = (f"{'scenario':<18} {'controller':<14} {'max|e| um':>10} {'rms um':>8} {'steady um':>10} "
+            f"{'moving um':>10} {'reversal um':>12} {'TV(u) V/s':>10} {'wall s':>7}")
+    lines = [head, "-" * len(head)]
+    for label, r in runs.items():
+        m = r.metrics
+        lines.append(f"{name:<18} {label:<14} {_um(m['max_abs_error_m'], 10)} {_um(m['rms_error_m'], 8)} "
+                     f"{_um(m['steady_state_error_m'], 10, 3)} {_um(m['max_moving_error_m'], 10)} "
+                     f"{_um(m['reversal_peak_m'], 12)} {m['control_tv_V_per_s']:10.2f} {m['wall_s']:7.2f}")
+    return "\n".join(lines)
+
+
+def _format_xy_table(name: str, runs: dict) -> str:
+    um = lambda v: f"{v / UM:.2f}" if v is not None else "-"  # noqa: E731
+    head = (f"{'scenario':<20} {'controller':<14} {'contour max um':>14} {'rms um':>7} {'glitch um':>9} "
+            f"{'corner um':>9} {'x max um':>9} {'y max um':>9} {'steady x/y um':>14} {'wall s':>7}")
+    lines = [head, "-" * len(head)]
+    for label, r in runs.items():
+        m = r.contour
+        steady = f"{um(m['steady_state_error_m']['x'])}/{um(m['steady_state_error_m']['y'])}"
+        lines.append(f"{name:<20} {label:<14} {um(m['max_contour_error_m']):>14} {um(m['rms_contour_error_m']):>7} "
+                     f"{um(m['quadrant_glitch_m']):>9} {um(m['corner_error_m']):>9} "
+                     f"{um(m['max_axis_error_m']['x']):>9} {um(m['max_axis_error_m']['y']):>9} {steady:>14} "
+                     f"{m['wall_s']:7.2f}")
+    return "\n".join(lines)
