@@ -178,7 +178,8 @@ class Scenario:
         """The same scenario with only the named controllers (ScenarioError for an unknown label)."""
         for lb in labels:
             self.controller(lb)
-        return replace(self, controllers=tuple(c for c in self.controllers if c.label in labels))
+        doc = dict(self.raw, controller=[c for c in self.raw["controller"] if c.get("label") in labels])
+        return replace(self, controllers=tuple(c for c in self.controllers if c.label in labels), raw=doc)
 
 
 # --- reading the file ------------------------------------------------------------------------------------
@@ -250,8 +251,6 @@ def _axis(doc, c: Checker, path: Path, name, plant_key: str, model_key: str, mod
         start = ref.start
         plant["x0"] = start[index] if isinstance(start, (tuple, list)) else start
     lo, hi = plant["x_min"], plant["x_max"]
-    if not lo < plant["x0"] < hi:
-        c.fail(f"{where} x0", f"a start inside the travel [{lo}, {hi}] m", plant["x0"])
     travel = f"inside the travel [{lo}, {hi}] m"
     if kind == "cubic":
         for i, w in enumerate(table["waypoints"]):
@@ -263,6 +262,8 @@ def _axis(doc, c: Checker, path: Path, name, plant_key: str, model_key: str, mod
             if kind == "sine":
                 c.fail("[trajectory] amplitude", f"offset +- amplitude {travel}", table["amplitude"])
             c.fail("[path]", f"a path inside the {name} travel [{lo}, {hi}] m", [low, high])
+    if not lo < plant["x0"] < hi:
+        c.fail(f"{where} x0", f"a start inside the travel [{lo}, {hi}] m", plant["x0"])
     if model_value is None:
         model_file = default_model_file(preset)
         model = load_model(model_file, f"{path}: the default model of preset {preset!r}") if model_file.is_file() else {}

@@ -26,7 +26,10 @@ def test_run_returns_the_data_and_writes_nothing(project_fmus, tmp_path, monkeyp
     fat = res.runs["fat"]
     assert fat.data.dtype.names[:4] == ("time", "x_ref", "v_ref", "a_ref")
     assert len(fat.data) == res.scenario.n_steps + 1
-    np.testing.assert_array_equal(fat.data["x_ref"] - fat.data["x"], -(fat.data["x"] - fat.data["x_ref"]))
+    # the samples are the run's: the reference the analytic cubic of the file, on the exact time grid
+    ref = res.scenario.make_reference()
+    np.testing.assert_array_equal(fat.data["time"], np.arange(len(fat.data)) * res.scenario.step)
+    np.testing.assert_allclose(fat.data["x_ref"], [ref(t)[0] for t in fat.data["time"]], rtol=0, atol=1e-15)
     assert fat.metrics["max_abs_error_m"] == pytest.approx(np.abs(fat.data["x_ref"] - fat.data["x"]).max(),
                                                           rel=0, abs=0)
 
@@ -59,7 +62,7 @@ def test_the_plain_back_end_runs_the_same_code_as_the_fmus(project_fmus, path):
     fmu = pztsim.run(path, fmu_dir=project_fmus)
     plain = pztsim.run(path, backend="plain")
     for label, r in fmu.runs.items():
-        np.testing.assert_array_equal(plain.runs[label].result.data, r.result.data, err_msg=label)
+        np.testing.assert_array_equal(plain.runs[label].trace.data, r.trace.data, err_msg=label)
 
 
 def test_a_bad_scenario_raises_the_project_error(tmp_path):
@@ -75,13 +78,36 @@ def test_with_overrides_revalidates_and_names_the_key():
     scn = pztsim.load_scenario(X5)
     s2 = scn.with_overrides(plant={"Fc_pos": 0.6}, trajectory={"speed": 0.004}, controllers={"fat": {"Q11": 1e6}})
     assert s2.plant["Fc_pos"] == 0.6 and scn.plant["Fc_pos"] != 0.6
-    assert s2.trajectory["speed"] == 0.004 and s2.stop > scn.stop  # a slower move lasts longer
-    assert next(c for c in s2.controllers if c.label == "fat").parameters["Q11"] == 1e6
+    assert s2.reference["speed"] == 0.004 and s2.stop > scn.stop  # a slower move lasts longer
+    assert s2.controller("fat").parameters["x"]["Q11"] == 1e6
     with pytest.raises(pztsim.ScenarioError, match=r"\[plant\] M: expected > 0"):
         scn.with_overrides(plant={"M": -1.0})
     with pytest.raises(pztsim.ScenarioError, match=r"\[\[controller\]\] nope: no controller"):
         scn.with_overrides(controllers={"nope": {}})
     assert [c.label for c in scn.only("fat").controllers] == ["fat"]
+
+
+def test_an_unknown_run_label_names_the_labels_there_are():
+    res = pztsim.run(pztsim.load_scenario(X5).only("fat").with_overrides(run={"stop": 0.05}), backend="plain")
+    with pytest.raises(KeyError, match=r"no run labelled 'pid'; the runs are \['fat'\]"):
+        res.runs["pid"]
+
+
+def test_a_result_writes_itself_and_only_when_asked(tmp_path, monkeypatch):
+    """run() computes; ScenarioResult.write(out) writes out/<name>/ (the CSV of every run, summary.json): the
+    CSV holds exactly the samples of .data, summary.json exactly .summary()."""
+    monkeypatch.chdir(tmp_path)
+    res = pztsim.run(pztsim.load_scenario(X5).with_overrides(run={"stop": 0.5}), backend="plain")
+    assert list(tmp_path.iterdir()) == []
+    folder = res.write(tmp_path / "out", plots=False)
+    assert folder == res.folder == tmp_path / "out" / "x_cubic_5mms"
+    assert sorted(p.name for p in folder.iterdir()) == ["fat.csv", "pid-karnopp.csv", "summary.json"]
+    assert json.loads((folder / "summary.json").read_text()) == json.loads(json.dumps(res.summary()))
+    for label, r in res.runs.items():
+        csv = np.genfromtxt(folder / f"{label}.csv", delimiter=",", names=True)
+        assert csv.dtype.names == r.data.dtype.names
+        for name in csv.dtype.names:  # "%.12g": 12 significant digits
+            np.testing.assert_allclose(csv[name], r.data[name], rtol=1e-11, atol=1e-300)
 
 
 def test_library_modules_neither_print_nor_exit():

@@ -249,10 +249,8 @@ def test_directional_basis_takes_no_gradient_step_in_the_stuck_branch():
 
 
 def _per_move_peaks(run):
-    """max |e| (encoder) within each move of a cubic run (pztsim.RunData)."""
-    traj = run.result  # the samples
-    t, e = traj.column("time"), np.abs(traj.column("x_ref") - traj.column("x"))
-    return [float(e[(t >= ts) & (t < ts + T)].max()) for ts, T, _, _ in run.segments]
+    """max |e| (encoder) within each move of a run (pztsim.RunData: summary.json's "moves")."""
+    return [m["max_abs_error_m"] for m in run.metrics["moves"]]
 
 
 def test_paper_preset_is_todays_law(monkeypatch):
@@ -296,7 +294,6 @@ def test_directional_basis_learns_on_the_mismatched_plant():
     peaks = {}
     for name, params in (("new", {}), ("paper", PAPER_PRESET)):
         run = pztsim.run(scn.with_overrides(controllers={"fat": params}), backend="plain").runs["fat"]
-        run.segments = scn.make_trajectory().segments
         peaks[name] = _per_move_peaks(run)
     new, old = peaks["new"], peaks["paper"]
     assert new[-1] <= 0.6 * new[0] and new[-1] <= 7e-6

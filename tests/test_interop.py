@@ -21,8 +21,7 @@ import pytest
 from conftest import ROOT
 from pztsim.build import FMUS
 from pztsim.cli import main
-from pztsim.master import run_closed_loop, trajectory_parameters
-from pztsim.fmi import FmuInstance, FmuModel
+from pztsim.references import KINDS
 from pztsim.scenario import load_scenario
 from pztsim.ssp_export import NAMESPACES
 from pztsim.ssp_run import read_ssp_info
@@ -252,11 +251,11 @@ def test_ssp_archive_holds_the_closed_loop_and_the_scenario(ssp_5mms_fat):
     info = read_ssp_info(ssp_5mms_fat)
     plant = {k: float(v) for k, (t, v) in info.parameters["plant"].items()}
     assert plant == scn.plant  # every plant parameter, the preset's and the scenario's, x0 included
-    traj = trajectory_parameters(scn.trajectory_kind, scn.trajectory)
+    traj = KINDS[scn.reference_kind].parameters(scn.reference)
     assert {k: (int(v) if t == "Integer" else float(v)) for k, (t, v) in info.parameters["trajectory"].items()} == traj
     fat = next(c for c in scn.controllers if c.label == "fat")
     # the scenario's controller parameters, and the one-step delay compensation every SSP master needs
-    assert set(info.parameters["fat"]) == set(fat.parameters) | {"delay_compensation"}
+    assert set(info.parameters["fat"]) == set(fat.parameters[scn.axis.name]) | {"delay_compensation"}
     assert info.parameters["fat"]["delay_compensation"] == ("Integer", "1")
 
 
@@ -384,14 +383,11 @@ def test_libcosim_conventions_with_a_feedthrough_controller(pgain_case, pgain_fm
     assert main(["export-ssp", str(pgain_case), "--label", "p", "--out", str(ssp),
                  "--fmu-dir", str(project_fmus)]) == 0
     theirs = run_ssp(ssp, ["plant.x_true", "plant.u", "p.u"], tmp_path / "libcosim.csv")
+    import pztsim
+
     scn = load_scenario(pgain_case)
-    res = run_closed_loop(plant=FmuInstance(FmuModel(project_fmus / "PZTStage.fmu"), "plant"),
-                          traj=FmuInstance(FmuModel(project_fmus / "TrajectoryGenerator.fmu"), "trajectory"),
-                          ctrl=FmuInstance(FmuModel(pgain_fmu), "p"),
-                          plant_params=scn.plant, traj_params=trajectory_parameters(scn.trajectory_kind,
-                                                                                    scn.trajectory),
-                          ctrl_params=scn.controllers[0].parameters, step=scn.step, n_steps=scn.n_steps,
-                          coupling="jacobi")
+    assert scn.coupling == "jacobi"
+    res = pztsim.run(scn, fmu_dir=project_fmus).runs["p"].trace
     assert len(theirs["time"]) == scn.n_steps + 1
     np.testing.assert_allclose(theirs["time"], res.column("time"), rtol=0, atol=1e-12)
     # an input observed at sample k holds what the FMU stepped with over [t_(k-1), t_k]; the master's

@@ -12,7 +12,7 @@ import pytest
 from pztctl.trajectory import CubicTrajectory, SineTrajectory, cubic_coefficients
 from pztsim.cli import main
 from pztsim.fmi import FmuInstance, FmuModel
-from pztsim.master import run_closed_loop, trajectory_parameters
+from pztsim.references import KINDS
 
 
 # --- trajectories, analytically -------------------------------------------------------------------------
@@ -82,8 +82,8 @@ def test_trajectory_fmu_outputs_the_analytic_cubic(project_fmus):
     traj = CubicTrajectory([0.0, 4e-3, 1e-3], speed=2e-3, dwell=0.3)
     inst = FmuInstance(model, "traj")
     try:
-        inst.instantiate(0.0, trajectory_parameters("cubic", {"waypoints": [0.0, 4e-3, 1e-3], "speed": 2e-3,
-                                                              "dwell": 0.3}))
+        inst.instantiate(0.0, KINDS["cubic"].parameters({"waypoints": [0.0, 4e-3, 1e-3], "speed": 2e-3,
+                                                           "dwell": 0.3}))
         inst.exit_initialization()
         h = 0.0025
         for k in range(int(traj.duration / h)):
@@ -138,17 +138,29 @@ def double_integrator_reference(coupling, delay, Kp, M, h, n, ref):
     return np.array(xs), np.array(us)
 
 
+def loop_scenario(tmp_path, controller_fmu, *, coupling="feedthrough", delay=0, plant=None, stop=None, **params):
+    """A one-axis scenario file: a 1 mm cubic move at 5 mm/s, the x plant with ``plant`` over it, one
+    controller "controller" of ``controller_fmu`` with ``params``."""
+    lines = [f'[run]\nstep = 0.0025\ncoupling = "{coupling}"\ndelay_steps = {delay}\n' + (f"stop = {stop}\n" if stop else ""),
+             "[plant]\n" + "".join(f"{k} = {v!r}\n" for k, v in (plant or {}).items()),
+             '[trajectory]\nkind = "cubic"\nwaypoints = [0.0, 0.001]\nspeed = 0.005\ndwell = 0.25\n',
+             f'[[controller]]\nlabel = "controller"\nfmu = "{controller_fmu}"\n[controller.parameters]\n'
+             + "".join(f"{k} = {v!r}\n" for k, v in params.items())]
+    path = tmp_path / f"loop_{coupling}_{delay}.toml"
+    path.write_text("\n".join(lines))
+    return path
+
+
 @pytest.mark.fmu
 @pytest.mark.parametrize("coupling, delay", [("feedthrough", 0), ("feedthrough", 2), ("jacobi", 0)])
-def test_coupling_semantics_known_answer(project_fmus, pgain_fmu, coupling, delay):
+def test_coupling_semantics_known_answer(tmp_path, project_fmus, pgain_fmu, coupling, delay):
+    import pztsim
+
     Kp, M, h, n = 200.0, 0.1425, 0.0025, 160
-    traj = {"waypoints": [0.0, 1e-3], "speed": 5e-3, "dwell": 0.25}
-    ref = CubicTrajectory(**traj)
-    res = run_closed_loop(plant=FmuInstance(FmuModel(project_fmus / "PZTStage.fmu"), "plant"),
-                          traj=FmuInstance(FmuModel(project_fmus / "TrajectoryGenerator.fmu"), "trajectory"),
-                          ctrl=FmuInstance(FmuModel(pgain_fmu), "controller"), plant_params=dict(FRICTIONLESS, M=M),
-                          traj_params=trajectory_parameters("cubic", traj), ctrl_params={"Kp": Kp}, step=h,
-                          n_steps=n, coupling=coupling, delay_steps=delay)
+    ref = CubicTrajectory([0.0, 1e-3], speed=5e-3, dwell=0.25)
+    scn = loop_scenario(tmp_path, pgain_fmu, coupling=coupling, delay=delay, plant=dict(FRICTIONLESS, M=M),
+                        stop=n * h, Kp=Kp)
+    res = pztsim.run(scn, fmu_dir=project_fmus).runs["controller"].trace
     x_exp, u_exp = double_integrator_reference(coupling, delay, Kp, M, h, n, ref)
     assert np.abs(res.column("x_true")).max() > 5e-4  # it moved
     np.testing.assert_allclose(res.column("u_plant"), u_exp, rtol=1e-6, atol=1e-6)
@@ -198,7 +210,7 @@ BROKEN = [
     ("controller", '[[controller]]\nlabel = "fat"\nfmu = "FATController"\n[controller.parameters]\nm = -1.0\n',
      r"fat parameters: FATController: parameter m: expected > 0"),
     ("controller", '[[controller]]\nlabel = "pid"\nfmu = "PIDController"\n[controller.parameters]\n'
-     'friction_model = 1.5\n', r"parameters\.friction_model: expected a whole number"),
+     'friction_model = 1.5\n', r"pid parameters: PIDController: parameter friction_model: expected 0 \(none\), 1"),
 ]
 
 
@@ -244,7 +256,7 @@ def test_default_stop_is_the_trajectory_rounded_up_to_whole_steps(tmp_path):
     scn = load_scenario(path)
     assert scn.n_steps == 867  # ceil(2.16667 / 0.0025)
     assert scn.stop == pytest.approx(867 * 0.0025)
-    assert scn.stop >= scn.make_trajectory().duration
+    assert scn.stop >= scn.make_reference().duration
 
 
 def test_metrics_against_hand_computed_values():

@@ -76,16 +76,21 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_nothing(project_fmus, tmp_pat
     assert not (out / "faults").exists() and hidden(out) == []
 
 
-def test_stale_partial_folders_of_killed_runs_are_removed_by_the_next_run(project_fmus, tmp_path):
+def test_a_killed_run_leaves_nothing_and_stale_partial_folders_are_removed_by_the_next_run(project_fmus, tmp_path):
+    """The samples are spooled to an anonymous file while the loop runs, so a run killed in the stepping loop
+    leaves nothing in --out; the folder a run killed while writing leaves (a hidden .<name>.tmp.<pid>.<hex>)
+    and the older naming (tempfile.mkdtemp) are removed by the next run into the same --out."""
     out = tmp_path / "out"
     scn = scenario(tmp_path)
     proc = start(run_args(scn, out, project_fmus))
-    time.sleep(4.0)  # in the stepping loop: the CSV of the first controller is being written
+    time.sleep(4.0)  # in the stepping loop
     proc.kill()
     proc.wait(timeout=60)
-    left = hidden(out)
-    assert left and all(n.startswith(".faults.tmp.") for n in left), left
-    # and one of pztsim's older naming (tempfile.mkdtemp), from a kill long ago
+    assert hidden(out) == [] and not (out / "faults").exists()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    killed = out / f".faults.tmp.{int(dead.stdout)}.0123abcd"  # a writer whose process is gone
+    killed.mkdir(parents=True)
+    (killed / "fat.csv").write_text("time\n0\n")
     legacy = out / ".faults.k3j9x_2a"
     legacy.mkdir()
     (legacy / "fat.csv").write_text("time\n0\n")

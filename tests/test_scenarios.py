@@ -101,60 +101,90 @@ def test_fat_parameters_are_the_same_on_each_axis():
 
 def test_plant_truth_differs_from_the_controllers_model_like_the_rig():
     from pztctl.observer import OBSERVER_PARAMS
-    from pztstage_model.presets import PRESETS
 
-    for stem, doc in _docs().items():
-        plant = dict(PRESETS[doc["plant"].get("preset", "x")], **{k: v for k, v in doc["plant"].items()
-                                                                     if k != "preset"})
-        assert plant["offset_ripple"] > 0, stem  # the dead zone varies with position
-        assert plant["Kfv"] > 0 and plant["v_max"] > 0, stem  # driver damping and droop on
-        assert plant["encoder_resolution"] == pytest.approx(1e-7), stem
-        for c in doc["controller"]:
-            model = {name: spec.default for name, spec in OBSERVER_PARAMS.items()} | c.get("parameters", {})
-            # the bristle dynamics are never the plant's (not identifiable from steady-state runs)
-            for name in ("sigma0", "sigma1"):
-                assert model[name] != pytest.approx(plant[name], rel=0.05), (stem, c["label"], name)
-            # the identified model, never the plant's own numbers: sigma2 holds the driver's damping and droop
-            # too; Fc and Fs come out of the identification close to the truth (within 1 % and 0.1 %) but are
-            # not copied from it
-            for name in ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg"):
-                assert model[name] != pytest.approx(plant[name], rel=1e-9), (stem, c["label"], name)
-            for name in ("sigma2_pos", "sigma2_neg"):
-                assert model[name] != pytest.approx(plant[name], rel=0.1), (stem, c["label"], name)
+    import pztsim
+
+    for path in SCENARIOS:
+        scn = pztsim.load_scenario(path)
+        for axis in scn.axes.values():
+            plant = axis.plant
+            assert plant["offset_ripple"] > 0, path.stem  # the dead zone varies with position
+            assert plant["Kfv"] > 0 and plant["v_max"] > 0, path.stem  # driver damping and droop on
+            assert plant["encoder_resolution"] == pytest.approx(1e-7), path.stem
+            for c in scn.controllers:
+                model = {name: spec.default for name, spec in OBSERVER_PARAMS.items()} | c.parameters[axis.name]
+                # the bristle dynamics are never the plant's (not identifiable from steady-state runs)
+                for name in ("sigma0", "sigma1"):
+                    assert model[name] != pytest.approx(plant[name], rel=0.05), (path.stem, c.label, name)
+                # the identified model, never the plant's own numbers: sigma2 holds the driver's damping and
+                # droop too; Fc and Fs come out of the identification close to the truth (within 1 % and 0.1 %)
+                # but are not copied from it
+                for name in ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg"):
+                    assert model[name] != pytest.approx(plant[name], rel=1e-9), (path.stem, c.label, name)
+                for name in ("sigma2_pos", "sigma2_neg"):
+                    assert model[name] != pytest.approx(plant[name], rel=0.1), (path.stem, c.label, name)
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
 def test_controllers_use_the_identified_model_of_their_axis(path):
     """Every project controller of every scenario file (those added later too) gets its friction model from
-    `pztsim identify data/identify/<preset>_axis.toml` (the committed data/identified/<preset>_axis.json),
-    explicitly, so that no scenario hands a controller the plant's truth or an FMU default."""
-    from pztsim.identification import FRICTION_PARAMETERS, controller_model
+    `pztsim identify data/identify/<preset>_axis.toml` (the committed data/identified/<preset>_axis.json)
+    for every friction parameter its law uses: no scenario hands a controller the plant's truth or an FMU
+    default, and a y axis gets the y model without a line in the file."""
+    from pztsim.identification import FRICTION_PARAMETERS
 
     import pztsim
 
-    doc = tomllib.loads(path.read_text())
     scn = pztsim.load_scenario(path)
-    if "axes" in doc:  # two axes: each axis's controllers, by that axis's preset
-        per_axis = [(scn.presets[a], {c.label: c.parameters[a] for c in scn.controllers}) for a in ("x", "y")]
-    else:
-        per_axis = [(scn.plant_preset, {c.label: c.parameters for c in scn.controllers})]
-    fmus = {c["label"]: c["fmu"] for c in doc["controller"]}
     checked = 0
-    for preset, by_label in per_axis:
-        ident = json.loads((path.parents[1] / "data" / "identified" / f"{preset}_axis.json").read_text())
-        assert ident["source"]["preset"] == preset
-        expected = controller_model(ident)
-        for label, params in by_label.items():
-            if fmus[label] not in ("PIDController", "FATController"):
+    for axis in scn.axes.values():
+        ident = json.loads((path.parents[1] / "data" / "identified" / f"{axis.preset}_axis.json").read_text())
+        assert ident["source"]["preset"] == axis.preset
+        expected = {}
+        for d in ("pos", "neg"):
+            p = ident[d]
+            expected.update({f"Fc_{d}": p["alpha0"], f"Fs_{d}": p["alpha0"] + p["alpha1"], f"vs_{d}": p["vs"],
+                             f"sigma2_{d}": p["sigma2"]})
+        expected["f_max"] = max(expected["Fs_pos"], expected["Fs_neg"])
+        for c in scn.controllers:
+            if c.fmu not in ("PIDController", "FATController"):
                 continue
+            params = c.parameters[axis.name]
+            karnopp = params.get("friction_model", 2) == 2
             for name in FRICTION_PARAMETERS:
-                assert name in params, (path.stem, label, name)
-                assert params[name] == pytest.approx(expected[name], rel=1e-5), (path.stem, label, name)
+                if name == "f_max" and not karnopp:
+                    assert name not in params, (path.stem, c.label, name)  # eq (8)'s bound: no effect there
+                    continue
+                assert params[name] == pytest.approx(expected[name], rel=1e-5), (path.stem, c.label, name)
                 checked += 1
     assert checked > 0
 
 
-# --- issue #10: a FAT that learns when its model is wrong --------------------------------------------------
+def test_a_y_file_without_model_lines_gets_the_y_model_and_a_file_can_name_another(tmp_path):
+    """The y model by default (the x model gave a y plant's controllers 126 um, issue of the copies), and
+    ``model = "..."`` names another identification (relative to the file or the project folder)."""
+    import pztsim
+
+    y = pztsim.load_scenario(ROOT_SCN / "y_cubic_5mms.toml")
+    ident = json.loads((ROOT_SCN.parent / "data" / "identified" / "y_axis.json").read_text())
+    assert y.controller("fat").parameters["y"]["Fc_pos"] == pytest.approx(ident["pos"]["alpha0"], rel=1e-5)
+    text = (ROOT_SCN / "y_cubic_5mms.toml").read_text()
+    other = tmp_path / "y_with_x_model.toml"
+    other.write_text('model = "data/identified/x_axis.json"\n' + text)
+    fat = pztsim.load_scenario(other).controller("fat").parameters["y"]
+    assert fat["Fc_pos"] == pytest.approx(json.loads((ROOT_SCN.parent / "data" / "identified" / "x_axis.json")
+                                                     .read_text())["pos"]["alpha0"], rel=1e-5)
+    single = tmp_path / "single.toml"
+    single.write_text('model = "data/identified/x_axis.json"\n' + text.replace("[controller.parameters]\nfriction_model = 2",
+                                                                            "[controller.parameters]\nfriction_model = 2\nFc_pos = 0.65"))
+    assert pztsim.load_scenario(single).controller("pid-karnopp").parameters["y"]["Fc_pos"] == 0.65  # one value wins
+    bad = tmp_path / "bad.toml"
+    bad.write_text('model = "nowhere.json"\n' + text)
+    with pytest.raises(pztsim.ScenarioError, match=r"bad\.toml: model: expected the path of an identified\.json"):
+        pztsim.load_scenario(bad)
+
+
+# --- a FAT that learns when its model is wrong ----------------------------------------------------------
 MISMATCH = ("x_cubic_5mms_friction_high", "x_cubic_5mms_friction_low", "x_sine_1mm_0p5hz_friction_low")
 
 

@@ -136,7 +136,7 @@ def test_draws_are_a_function_of_seed_and_index_with_groups_and_relative(tmp_pat
     for i, (values, s) in enumerate(sample_scenarios(spec, bases)):
         d = spec.draws(i)
         assert s.plant["Fc_pos"] == values["plant.Fc_pos"] == scn.plant["Fc_pos"] * d["plant.Fc_pos"]
-        assert s.plant["M"] == d["plant.M"] and s.trajectory["speed"] == d["trajectory.speed"]
+        assert s.plant["M"] == d["plant.M"] and s.reference["speed"] == d["trajectory.speed"]
     other = load_spec(write(tmp_path, SPEC.replace("seed = 7", "seed = 8")))
     assert other.draws(0) != spec.draws(0)
 
@@ -166,7 +166,7 @@ def test_controller_keys_relative_to_the_fmu_default_and_checked_against_the_fmu
     assert bases["controller.fat.Q11"] == q11  # FATController's start value: the scenario does not set it
     samples = sample_scenarios(spec, bases, project_fmus)
     assert spec.samples == 2
-    assert [s.controllers[1].parameters["Q11"] for _, s in samples] == [0.5 * q11, 2.0 * q11]
+    assert [s.controllers[1].parameters["x"]["Q11"] for _, s in samples] == [0.5 * q11, 2.0 * q11]
     bad = load_spec(write(tmp_path, grid.replace("controller.fat.Q11", "controller.fat.nope")))
     with pytest.raises(ScenarioError) as exc:
         relative_bases(bad, project_fmus)

@@ -1,4 +1,4 @@
-"""The X-Y table (pztsim/xy.py, pztctl/path.py, PathGenerator.fmu): exact contour distances, the metrics on
+"""The X-Y table (pztsim/metrics.py, pztctl/path.py, PathGenerator.fmu): exact contour distances, the metrics on
 constructed traces, the paths' kinematics, the FMU against the plain path, two-axis scenario files, and
 the two committed contours."""
 
@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import pztsim
+from pztsim.references import KINDS
 from pztctl.path import CirclePath, PolylinePath
 from pztctl.trajectory import TrajectoryError
-from pztsim.xy import contour_metrics, reversal_times
+from pztsim.metrics import contour_error, contour_metrics, reversal_times
 
 ROOT = Path(__file__).resolve().parents[1]
 CIRCLE = ROOT / "scenarios" / "xy_circle_1mm_0p5hz.toml"
@@ -51,6 +52,13 @@ def _trace(path, h=0.0025):
     return t, ref
 
 
+def _contour(t, ref, x, y, path):
+    """(the two-axis metrics, the contour error) of measured (x, y) against the reference samples ``ref``."""
+    e = contour_error(path, x, y)
+    axes = {"x": (ref[:, 0], ref[:, 1], x, 0 * t), "y": (ref[:, 3], ref[:, 4], y, 0 * t)}
+    return contour_metrics(t, axes, e, path, len(t) - 1, 0.0), e
+
+
 def test_contour_metrics_of_a_known_offset_path():
     """The measured point on a circle of radius R + d (same angle): contour error d everywhere, though the
     axis errors are up to d; the glitch is d at any reversal."""
@@ -59,7 +67,7 @@ def test_contour_metrics_of_a_known_offset_path():
     d = 2e-6
     k = (1e-3 + d) / 1e-3
     x, y = ref[:, 0] * k, ref[:, 3] * k
-    m, contour = contour_metrics(t, ref[:, 0], ref[:, 3], ref[:, 1], ref[:, 4], x, y, 0 * t, 0 * t, path, len(t) - 1, 0.0)
+    m, contour = _contour(t, ref, x, y, path)
     assert m["max_contour_error_m"] == pytest.approx(d, rel=1e-9)
     assert m["rms_contour_error_m"] == pytest.approx(d, rel=1e-9)
     assert m["max_axis_error_m"]["x"] == pytest.approx(d, rel=1e-6)
@@ -82,7 +90,7 @@ def test_glitch_metric_counts_only_errors_near_an_axis_reversal():
     for i, spike in ((i_near, 7e-6), (i_far, 9e-6)):
         r = math.hypot(x[i], y[i])
         x[i], y[i] = x[i] * (r + spike) / r, y[i] * (r + spike) / r
-    m, _ = contour_metrics(t, ref[:, 0], ref[:, 3], ref[:, 1], ref[:, 4], x, y, 0 * t, 0 * t, path, len(t) - 1, 0.0)
+    m, _ = _contour(t, ref, x, y, path)
     assert m["quadrant_glitch_m"] == pytest.approx(7e-6, rel=1e-6)
     assert m["max_contour_error_m"] == pytest.approx(9e-6, rel=1e-6)
 
@@ -102,7 +110,7 @@ def test_corner_metrics_of_the_square():
     first = (t >= path.corner_times[0]) & (t < path.corner_times[0] + path.dwell)
     x = ref[:, 0] + np.where(first, 1e-6, 0.0)
     y = ref[:, 3].copy()
-    m, _ = contour_metrics(t, ref[:, 0], ref[:, 3], ref[:, 1], ref[:, 4], x, y, 0 * t, 0 * t, path, len(t) - 1, 0.0)
+    m, _ = _contour(t, ref, x, y, path)
     assert m["corner_error_m"] == pytest.approx(1e-6, rel=1e-9)
     assert m["max_contour_error_m"] == pytest.approx(1e-6, rel=1e-9)
     assert m["corner_steady_state_m"]["x"] == pytest.approx(1e-6, rel=1e-9)
@@ -155,11 +163,11 @@ def test_path_generator_fmu_gives_the_plain_path_on_the_exact_time_grid(project_
     from pztsim.fmi import FmuInstance, FmuModel
 
     scn = pztsim.load_scenario(scenario)
-    path = scn.make_path()
+    path = scn.make_reference()
     inst = FmuInstance(FmuModel(project_fmus / "PathGenerator.fmu"), "path")
     names = ["x_ref", "vx_ref", "ax_ref", "y_ref", "vy_ref", "ay_ref"]
     try:
-        inst.instantiate(0.0, scn.path_parameters())
+        inst.instantiate(0.0, KINDS[scn.reference_kind].parameters(scn.reference))
         inst.exit_initialization()
         port = inst.real_port(names)
         h = scn.step
@@ -203,7 +211,7 @@ def test_per_axis_controller_parameters_override_the_common_ones(tmp_path):
     assert fat.parameters["x"]["T_basis"] == fat.parameters["y"]["T_basis"] == 500.0  # common to both axes
     assert fat.parameters["x"]["Fc_pos"] != 0.5 and fat.parameters["y"]["Fc_pos"] != 0.5  # each axis's own wins
     assert fat.parameters["y"]["Fc_pos"] > 2 * fat.parameters["x"]["Fc_pos"]  # y's friction is three times x's
-    assert scn.plants["x"]["x0"] == pytest.approx(1e-3) and scn.plants["y"]["x0"] == 0.0  # the path's start
+    assert scn.axes["x"].plant["x0"] == pytest.approx(1e-3) and scn.axes["y"].plant["x0"] == 0.0  # the path's start
 
 
 # --- the committed contours ---------------------------------------------------------------------------------
@@ -259,7 +267,7 @@ def test_the_release_leaves_the_committed_square_as_it_was():
     """No axis breaks away from eq (8)'s stuck branch at a corner of the committed square: with and without
     breakaway_release every sample is the same (plain back end)."""
     on = _fat_plain(SQUARE).data
-    off = _fat_plain(SQUARE, **{f"axes.{a}.controllers.fat": RELEASE_OFF for a in "xy"}).data
+    off = _fat_plain(SQUARE, axes={a: {"controllers": {"fat": RELEASE_OFF}} for a in "xy"}).data
     assert all(np.array_equal(on[n], off[n]) for n in on.dtype.names)
 
 
@@ -272,7 +280,7 @@ def test_the_release_removes_the_slip_after_a_break_away_at_a_corner(points, wit
     release, the break-away force carries it 10-16 um past (docs/controllers.md "Release after a break-away at
     rest"): with it the contour error is within 3 um and every corner at rest within 0.3 um."""
     path = {"path": {"points": [list(p) for p in points]}}
-    off = _fat_plain(SQUARE, **path, **{f"axes.{a}.controllers.fat": RELEASE_OFF for a in "xy"}).metrics
+    off = _fat_plain(SQUARE, **path, axes={a: {"controllers": {"fat": RELEASE_OFF}} for a in "xy"}).metrics
     on = _fat_plain(SQUARE, **path).metrics
     # the slip, measured here as without_um; a stick-slip event, so bounded well below it, not to the count
     assert off["max_contour_error_m"] > 0.6 * without_um * UM
@@ -306,7 +314,7 @@ def test_without_y_mass_y_leads_past_the_square_corner(contours, project_fmus):
     short of 0.26 kg x a_ref of braking at the end of each y side, so it leads and stops 1.5 um past the
     3.0 s corner (within the PID's 2.0 um, not half of it); the circle stays at most half the PID's either way."""
     for path, key in ((SQUARE, "xy_square_5mm_5mms"), (CIRCLE, "xy_circle_1mm_0p5hz")):
-        scn = pztsim.load_scenario(path).with_overrides(**{"axes.y.controllers.fat": {"m": 0.1425, "Q11": 1.5e6}})
+        scn = pztsim.load_scenario(path).with_overrides(axes={"y": {"controllers": {"fat": {"m": 0.1425, "Q11": 1.5e6}}}})
         fat = pztsim.run(scn.only("fat"), fmu_dir=project_fmus).runs["fat"].metrics
         pid = contours[key]["pid-karnopp"].metrics
         if path == SQUARE:
