@@ -42,8 +42,9 @@ def table(results_dir: Path) -> str:
             continue
         if "runs" not in s:
             raise UserError(f"{path}: not a `pztsim run` summary (no key 'runs')")
-        for label, m in s["runs"].items():
-            if "max_contour_error_m" in m:
+        two_axes = len(s.get("axes", ())) > 1 or any("max_contour_error_m" in m for m in s["runs"].values())
+        for label, m in s["runs"].items():  # (summaries written before "axes" existed: by their keys)
+            if two_axes:
                 xy.append(f"| {s['scenario']} | {label} | {_um(m['max_contour_error_m'])} | "
                           f"{_um(m['rms_contour_error_m'], 2)} | {_um(m['quadrant_glitch_m'])} | "
                           f"{_um(m['corner_error_m'])} | {pair(m['max_axis_error_m'])} | "

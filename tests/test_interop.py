@@ -207,15 +207,10 @@ def test_fmu_variable_tables_doc_is_generated_from_the_fmus(project_fmus, tmp_pa
     assert main(["fmu-tables", str(project_fmus), "--out", str(out)]) == 0
     text = out.read_text()
     for name in FMUS:
-        assert f"### {name}.fmu" in text
+        assert f"\n## {name}.fmu\n" in text
     assert "| `x_true` | output | continuous | Real | m |" in text
     assert (ROOT / "docs" / "fmu_variables.md").read_text() == text, \
-        "docs/fmu_variables.md is stale: run pztsim fmu-tables --out docs/fmu_variables.md --update README.md"
-    from pztsim.report import marked_block
-    from pztsim.validate import TABLES_BEGIN, TABLES_END
-
-    assert marked_block(ROOT / "README.md", TABLES_BEGIN, TABLES_END) == text.strip("\n"), \
-        "README.md's variable tables are stale: run pztsim fmu-tables --out docs/fmu_variables.md --update README.md"
+        "docs/fmu_variables.md is stale: run pztsim fmu-tables --out docs/fmu_variables.md"
 
 
 # --- the SSP archive -------------------------------------------------------------------------------------
