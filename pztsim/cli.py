@@ -53,6 +53,8 @@ def _cmd_run(args) -> int:
     preps = prepare([Path(s) for s in args.scenario], Path(args.fmu_dir), log=lambda m: _err(f"pztsim: {m}"))
     writable_dir(Path(args.out), "--out")
     for prep in preps:
+        for line in prep.scn.warnings:
+            _err(f"pztsim run: warning: {line}")
         result = run_prepared(prep, progress=_progress_bar(not args.no_progress))
         folder = result.write(Path(args.out), plots=not args.no_plots)
         for label, r in result.runs.items():

@@ -5,6 +5,8 @@ Per axis, e = x_ref - x with x the encoder reading the controller sees (the pape
 max_abs_error_m       max |e| over the run
 rms_error_m           sqrt(mean(e^2)) over the run
 steady_state_error_m  max |e| over the final 0.25 s (every reference ends with >= 0.25 s at rest)
+steady_state_true_error_m  the same for the true position, x_ref - x_true (what the encoder's quantum and
+                      its noise hide)
 max_moving_error_m    max |e| while the reference moves (the paper's "middle lag")
 reversal_peak_m       max |e| within 50 ms of a velocity reversal of the reference (``reversal_times``);
                       None when the reference never reverses
@@ -12,6 +14,8 @@ control_tv_V_per_s    total variation of u per second, sum |u_k+1 - u_k| / durat
 moves                 per move (a cubic move, or a sine's stretch between two reversals), in order:
                       {"start_s", "end_s", "max_abs_error_m", "rms_error_m"} over [start, end): whether
                       the error falls from move to move shows whether an adaptive controller learns
+first_move_max_error_m   max |e| in move 1 (what the model gives; None without moves)
+later_moves_max_error_m  max |e| over moves 2, 3, ... (what learning gives; None with fewer than 2 moves)
 steps, wall_s         communication steps, seconds spent in the stepping loop
 
 Two axes (the X-Y table), with the contour error = the distance of the measured point (x, y) from the
@@ -64,19 +68,23 @@ def total_variation_rate(t, u) -> float:
     return float(np.abs(np.diff(np.asarray(u))).sum() / duration) if duration > 0 else 0.0
 
 
-def compute_metrics(t, x_ref, v_ref, x, u, moving, steps, wall_s) -> dict:
-    """The metrics of one axis (the module docstring), without ``moves``."""
+def compute_metrics(t, x_ref, v_ref, x, u, moving, steps, wall_s, x_true=None) -> dict:
+    """The metrics of one axis (the module docstring), without ``moves``; with ``x_true`` also the
+    steady-state error of the true position."""
     t = np.asarray(t)
     e = np.asarray(x_ref) - np.asarray(x)
     ae = np.abs(e)
     moving = np.asarray(moving, dtype=bool)
     final = t >= t[-1] - FINAL_REST_S - 1e-12
+    extra = {} if x_true is None else \
+        {"steady_state_true_error_m": float(np.abs(np.asarray(x_ref) - np.asarray(x_true))[final].max())}
     return {
         "max_abs_error_m": float(ae.max()),
         "rms_error_m": float(np.sqrt(np.mean(e * e))),
         "steady_state_error_m": float(ae[final].max()),
         "max_moving_error_m": float(ae[moving].max()) if moving.any() else 0.0,
         "reversal_peak_m": window_max(t, ae, reversal_times(t, v_ref), REVERSAL_WINDOW_S),
+        **extra,
         "control_tv_V_per_s": total_variation_rate(t, u),
         "steps": int(steps),
         "wall_s": float(wall_s),
@@ -95,6 +103,13 @@ def move_metrics(t, x_ref, x, moves) -> list:
         out.append({"start_s": float(start), "end_s": float(end), "max_abs_error_m": float(np.abs(e[sel]).max()),
                     "rms_error_m": float(np.sqrt(np.mean(e[sel] ** 2)))})
     return out
+
+
+def move_summary(moves: list) -> dict:
+    """Move 1 (what the model gives, before any lesson) apart from moves 2+ (what learning gives): the max
+    |e| of the first move, and over every later one (None without such moves)."""
+    return {"first_move_max_error_m": moves[0]["max_abs_error_m"] if moves else None,
+            "later_moves_max_error_m": max(m["max_abs_error_m"] for m in moves[1:]) if len(moves) > 1 else None}
 
 
 def contour_error(path, x, y) -> np.ndarray:

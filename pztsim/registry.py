@@ -83,3 +83,11 @@ def law_class(name: str):
     """The control law of the project controller ``name`` (None for FMUs that are not controllers)."""
     law = project_fmu(name).law
     return _load(law) if law else None
+
+
+def law_presets(name: str) -> dict:
+    """{preset name: parameters} of the project controller ``name``'s law (its module's PRESETS)."""
+    law = project_fmu(name).law
+    if not law:
+        return {}
+    return dict(getattr(importlib.import_module(law.partition(":")[0]), "PRESETS", {}))

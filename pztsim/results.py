@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_folder
-from .metrics import compute_metrics, contour_error, contour_metrics, move_metrics
+from .metrics import compute_metrics, contour_error, contour_metrics, move_metrics, move_summary
 from .units import UM
 
 
@@ -71,9 +71,10 @@ def evaluate(scenario, system, label: str, trace, stepped) -> RunData:
     axes, series = {}, {}
     for axis in system.axes:
         cols = system.axis_columns(axis)
-        x_ref, v_ref, x, u = (trace.column(cols[n]) for n in ("x_ref", "v_ref", "x", "u"))
-        m = compute_metrics(t, x_ref, v_ref, x, u, moving, stepped.steps, stepped.wall_s)
+        x_ref, v_ref, x, u, x_true = (trace.column(cols[n]) for n in ("x_ref", "v_ref", "x", "u", "x_true"))
+        m = compute_metrics(t, x_ref, v_ref, x, u, moving, stepped.steps, stepped.wall_s, x_true)
         m["moves"] = move_metrics(t, x_ref, x, moves)
+        m.update(move_summary(m["moves"]))
         axes[axis], series[axis] = m, (x_ref, v_ref, x, u)
     contour = None
     if scenario.two_axes:

@@ -42,9 +42,10 @@ from pztstage_model.presets import PARAMETERS as PLANT_PARAMETERS, PRESETS
 
 from .checks import Checker, is_number, load_toml
 from .errors import ScenarioError
+from . import plausibility
 from .models import FRICTION_PARAMETERS, default_model_file, load_model, resolve_model_file
 from .references import KINDS, extent, reference_table
-from .registry import CONTROLLERS, law_class
+from .registry import CONTROLLERS, law_class, law_presets
 
 COUPLINGS = ("feedthrough", "jacobi")
 AXES = ("x", "y")
@@ -52,7 +53,7 @@ RUN_KEYS = {"step", "stop", "coupling", "delay_steps"}
 ONE_AXIS_KEYS = {"name", "description", "model", "run", "plant", "trajectory", "controller", "identify"}
 TWO_AXIS_KEYS = {"name", "description", "run", "axes", "path", "controller"}
 AXIS_KEYS = {"plant", "controllers", "model"}
-CONTROLLER_KEYS = {"label", "fmu", "parameters"}
+CONTROLLER_KEYS = {"label", "fmu", "preset", "same_as", "parameters"}
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,7 @@ class Scenario:
     controllers: tuple
     identify: dict = field(default_factory=dict)
     raw: dict = field(default_factory=dict, repr=False)
+    warnings: tuple = ()  # plausibility warnings (pztsim/plausibility.py): "<file>: <key>: ..." lines
 
     @property
     def n_steps(self) -> int:
@@ -273,6 +275,16 @@ def _axis(doc, c: Checker, path: Path, name, plant_key: str, model_key: str, mod
     return AxisSpec(name, preset, plant, overrides, model, model_file if model else None)
 
 
+def _plant_findings(c: Checker, axes: dict, two_axes: bool) -> list:
+    """Plausibility of every axis's plant (errors raised, warnings returned)."""
+    warnings = []
+    for axis in axes.values():
+        where = f"[axes.{axis.name}.plant]" if two_axes else "[plant]"
+        warnings += plausibility.check_plant(c, where, axis.plant, PRESETS[axis.preset],
+                                             {k: u for k, (u, _) in PLANT_PARAMETERS.items()}, axis.preset)
+    return warnings
+
+
 def _axes(doc, c: Checker, path: Path, kind, table, ref) -> dict:
     if not KINDS[kind].two_axes:
         axis = _axis(doc, c, path, None, "plant", "model", doc.get("model"), 0, kind, table, ref)
@@ -317,11 +329,12 @@ def check_project_controller(scenario_path: Path, label: str, fmu_name: str, par
         raise ScenarioError(f"{scenario_path}: [[controller]] {label} parameters: {exc}") from None
 
 
-def _controllers(doc, c: Checker, axes: dict, two_axes: bool) -> tuple:
+def _controller_entries(doc, c: Checker) -> list:
+    """[(label, fmu, preset, same_as, parameters)] of the [[controller]] tables, each checked."""
     ctrls = doc.get("controller")
     if not isinstance(ctrls, list) or not ctrls or not all(isinstance(x, dict) for x in ctrls):
         c.fail("[[controller]]", "at least one [[controller]] table", ctrls)
-    specs, labels = [], []
+    entries, labels = [], []
     for i, ct in enumerate(ctrls):
         where = f"[[controller]] #{i + 1} "
         c.keys(ct, CONTROLLER_KEYS, where)
@@ -330,17 +343,39 @@ def _controllers(doc, c: Checker, axes: dict, two_axes: bool) -> tuple:
         if label in labels:
             c.fail(where + "label", "a label not used by another controller", label)
         labels.append(label)
+        same_as = ct.get("same_as")
+        if same_as is not None and (same_as not in labels[:-1]):
+            c.fail(f"[[controller]] {label} same_as", f"the label of a [[controller]] above this one ({labels[:-1]})",
+                   same_as)
         fmu = ct.get("fmu")
+        if fmu is None and same_as is not None:
+            fmu = next(e[1] for e in entries if e[0] == same_as)
         if not isinstance(fmu, str) or not fmu:
             c.fail(f"[[controller]] {label} fmu", f"a project FMU name ({', '.join(CONTROLLERS)}) or a path to an .fmu",
                    fmu)
+        if same_as is not None and fmu != next(e[1] for e in entries if e[0] == same_as):
+            c.fail(f"[[controller]] {label} fmu", f"the FMU of {same_as} (same_as) or no fmu key", fmu)
+        preset = ct.get("preset")
+        if preset is not None:
+            presets = law_presets(fmu) if fmu in CONTROLLERS else {}
+            if preset not in presets:
+                c.fail(f"[[controller]] {label} preset", f"a preset of {fmu} ({sorted(presets) or 'it has none'})",
+                       preset)
         params = ct.get("parameters", {})
         if not isinstance(params, dict):
             c.fail(f"[[controller]] {label} parameters", "a table of FMU parameter values", params)
         for k, v in params.items():
             if not (is_number(v) or isinstance(v, bool)):
                 c.fail(f"[[controller]] {label} parameters.{k}", "a finite number or a boolean", v)
-        specs.append((label, fmu, dict(params)))
+        entries.append((label, fmu, preset, same_as, dict(params)))
+    return entries
+
+
+def _controllers(doc, c: Checker, axes: dict, two_axes: bool) -> tuple:
+    """The controllers with each axis's parameters resolved: the identified model where the law uses it, the
+    controller it is the same as (``same_as``), its preset, its [controller.parameters], the axis's own."""
+    entries = _controller_entries(doc, c)
+    labels = [e[0] for e in entries]
     own = {}
     for axis in axes:
         tables = doc["axes"][axis].get("controllers", {}) if two_axes else {}
@@ -352,17 +387,36 @@ def _controllers(doc, c: Checker, axes: dict, two_axes: bool) -> tuple:
             if not isinstance(params, dict) or not all(is_number(v) or isinstance(v, bool) for v in params.values()):
                 c.fail(f"[axes.{axis}.controllers.{label}]", "a table of finite numbers", params)
         own[axis] = tables
-    out = []
-    for label, fmu, common in specs:
+    resolved: dict = {}  # label -> {axis: the parameters given (without the model)}
+    specs = []
+    for label, fmu, preset, same_as, params in entries:
+        resolved[label] = {}
+        for axis in axes:
+            base = dict(resolved[same_as][axis]) if same_as else {}
+            if preset is not None:
+                base.update(law_presets(fmu)[preset])
+            base.update(params)
+            base.update(own[axis].get(label, {}))
+            resolved[label][axis] = base
+        specs.append((label, fmu, resolved[label]))
+    out, warnings = [], []
+    for label, fmu, given_per_axis in specs:
         per_axis = {}
         for axis, spec in axes.items():
-            given = dict(common, **own[axis].get(label, {}))
+            given = dict(given_per_axis[axis])
             if fmu in CONTROLLERS:
                 given = {**{k: spec.model[k] for k in _model_keys(fmu, given) if k in spec.model}, **given}
                 check_project_controller(c.path, label, fmu, given)
+                law = law_class(fmu)
+                where = f"[axes.{axis}.controllers.{label}] " if two_axes and label in own[axis] else \
+                    f"[[controller]] {label} parameters."
+                warnings += plausibility.check_controller(
+                    c, where, {k: given[k] for k in given if k not in spec.model or given[k] != spec.model[k]},
+                    {n: p.default for n, p in law.PARAMS.items()}, {n: p.unit for n, p in law.PARAMS.items()},
+                    spec.plant, fmu)
             per_axis[axis] = given
         out.append(ControllerSpec(label, fmu, per_axis))
-    return tuple(out)
+    return tuple(out), warnings
 
 
 def scenario_from_document(doc: dict, path: Path) -> Scenario:
@@ -380,12 +434,17 @@ def scenario_from_document(doc: dict, path: Path) -> Scenario:
         c.fail("[axes]", "the tables [axes.x] and [axes.y] (a file with [path] has two axes)", doc.get("axes"))
     kind, table, ref = reference_table(c, doc, "path" if two_axes else "trajectory")
     axes = _axes(doc, c, path, kind, table, ref)
+    warnings = _plant_findings(c, axes, two_axes)
+    warnings += plausibility.check_reference(c, "path" if two_axes else "trajectory", kind, table, ref,
+                                             min(a.plant["v_max"] for a in axes.values()), step)
     stop = _run_stop(run, step, ref.duration, c)
-    controllers = _controllers(doc, c, axes, two_axes)
+    plausibility.check_run(c, step, stop)
+    controllers, ctrl_warnings = _controllers(doc, c, axes, two_axes)
     identify = c.table(doc, "identify") if not two_axes else {}
     return Scenario(path=path, name=name, description=description, step=step, stop=stop, coupling=coupling,
                     delay_steps=delay, axes=axes, reference_kind=kind, reference=table, controllers=controllers,
-                    identify=identify, raw=doc)
+                    identify=identify, raw=doc,
+                    warnings=tuple(f"{path}: {w}" for w in [*warnings, *ctrl_warnings]))
 
 
 def check_fmu_parameters(scenario: Scenario, label: str, fmu_model, parameters: dict):

@@ -45,7 +45,7 @@ def test_the_predictor_is_exact_for_a_frictionless_mass():
 
 def test_delay_compensation_is_a_checked_parameter(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text(X5.read_text().replace('label = "fat"\nfmu = "FATController"\n[controller.parameters]',
+    bad.write_text(X5.read_text().replace('label = "fat"\nfmu = "FATController"',
                                           'label = "fat"\nfmu = "FATController"\n[controller.parameters]\n'
                                           'delay_compensation = 2'))
     with pytest.raises(pztsim.ScenarioError, match=r"delay_compensation: expected 0 \(direct feedthrough\) or 1"):

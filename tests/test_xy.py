@@ -201,16 +201,18 @@ def test_bad_two_axis_files_name_file_and_key(tmp_path, edit, match):
 
 
 def test_per_axis_controller_parameters_override_the_common_ones(tmp_path):
+    """Each axis's own table over [controller.parameters], which goes over the axis's identified model."""
     text = CIRCLE.read_text().replace('[[controller]]\nlabel = "fat"\nfmu = "FATController"',
                                       '[[controller]]\nlabel = "fat"\nfmu = "FATController"\n[controller.parameters]\n'
                                       'Fc_pos = 0.5\nT_basis = 500.0')
+    text = text.replace("[axes.y.controllers.fat]\n", "[axes.y.controllers.fat]\nT_basis = 400.0\n")
     p = tmp_path / "c.toml"
     p.write_text(text)
     scn = pztsim.load_scenario(p)
-    fat = next(c for c in scn.controllers if c.label == "fat")
-    assert fat.parameters["x"]["T_basis"] == fat.parameters["y"]["T_basis"] == 500.0  # common to both axes
-    assert fat.parameters["x"]["Fc_pos"] != 0.5 and fat.parameters["y"]["Fc_pos"] != 0.5  # each axis's own wins
-    assert fat.parameters["y"]["Fc_pos"] > 2 * fat.parameters["x"]["Fc_pos"]  # y's friction is three times x's
+    fat = scn.controller("fat")
+    assert fat.parameters["x"]["T_basis"] == 500.0 and fat.parameters["y"]["T_basis"] == 400.0  # the axis's own wins
+    assert fat.parameters["x"]["Fc_pos"] == fat.parameters["y"]["Fc_pos"] == 0.5  # the file's value over the model
+    assert fat.parameters["y"]["Fc_neg"] > 2 * fat.parameters["x"]["Fc_neg"]  # each axis's model: y's is 2.5 x x's
     assert scn.axes["x"].plant["x0"] == pytest.approx(1e-3) and scn.axes["y"].plant["x0"] == 0.0  # the path's start
 
 
