@@ -98,6 +98,51 @@ def _cmd_identify(args) -> int:
     return 0
 
 
+def _assignments(items, what: str) -> dict:
+    """``--set LABEL.PARAM=VALUE`` style arguments: {LABEL: {PARAM: number}} (UserError naming a bad one)."""
+    out: dict = {}
+    for item in items or []:
+        key, eq, value = item.partition("=")
+        head, dot, param = key.rpartition(".")
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+        if not (eq and dot and head and param) or number is None:
+            raise UserError(f"{what} {item!r}: expected NAME.PARAMETER=NUMBER (e.g. {what} fat.Qf_inv=20)")
+        out.setdefault(head, {})[param] = int(number) if number.is_integer() and "." not in value and "e" not in \
+            value.lower() else number
+    return out
+
+
+def _cmd_score(args) -> int:
+    from .score import score
+
+    params = _assignments(args.set, "--set")
+    controllers = {}
+    for item in args.controller or []:
+        label, eq, path = item.partition("=")
+        if not (eq and label and path):
+            raise UserError(f"--controller {item!r}: expected LABEL=path/to/Your.fmu")
+        if not Path(path).is_file():
+            raise UserError(f"--controller {label}: no FMU at {path}")
+        controllers[label] = (Path(path), params.pop(label, {}))
+    if params:
+        raise UserError(f"--set {next(iter(params))}.*: expected the label of a --controller "
+                        f"({', '.join(controllers) or 'none given'})")
+    card = score(args.suite, controllers=controllers, fmu_dir=Path(args.fmu_dir), workers=args.workers,
+                 scheduler=args.scheduler, progress=_progress_bar(not args.no_progress), out=Path(args.out),
+                 plots=not args.no_plots)
+    print(card.table())
+    print(f"results: {card.folder}")
+    if args.update:
+        from .report import update_block
+
+        update_block(Path(args.update), card.markdown(), "<!-- score:begin -->", "<!-- score:end -->")
+        print(f"updated the scorecard in {args.update}")
+    return 0
+
+
 def _cmd_sweep(args) -> int:
     from .sweep import format_table, markdown_table, sweep
 
@@ -248,6 +293,26 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", action="store_true", help="print the percentile table as Markdown (README)")
     p.add_argument("--update", metavar="FILE", help="rewrite the block between <!-- sweep:begin --> and "
                                                     "<!-- sweep:end --> of FILE (the README) with the table")
+
+    from .score import DEFAULT_SUITE
+
+    p = _add(sub, "score", _cmd_score, "The scorecard: a suite of cases (the paper's runs, model mismatch, repeated "
+                                       "moves, sines, the X-Y contours) for every controller, move 1 apart from "
+                                       "moves 2+, with the honest comparisons and their targets.")
+    p.add_argument("suite", nargs="?", default=str(DEFAULT_SUITE), help="suite TOML file (default: "
+                                                                        "scenarios/suites/default.toml)")
+    p.add_argument("--controller", action="append", metavar="LABEL=FMU", help="score your own controller FMU too "
+                                                                              "(repeatable)")
+    p.add_argument("--set", action="append", metavar="LABEL.PARAM=VALUE", help="a parameter of a --controller")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N", help="run the cases on N local Dask "
+                                                                                      "workers")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port")
+    p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-plots", action="store_true", help="skip scorecard.png")
+    p.add_argument("--update", metavar="FILE", help="rewrite the block between <!-- score:begin --> and "
+                                                    "<!-- score:end --> of FILE (the README) with the scorecard")
 
     p = _add(sub, "identify", _cmd_identify, "Identify the LuGre friction (eq 5; Fs from the break-away creep) and "
                                               "the dead zone of the plant in SCENARIO's [plant] (Section III).")

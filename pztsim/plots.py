@@ -13,6 +13,19 @@ from matplotlib.figure import Figure
 from .units import MM, UM
 
 
+_COLORS = {"pid-karnopp": "C0", "pid-lugre": "C2", "pid-paper": "C9", "fat": "C3", "fat-frozen": "C1",
+           "fat-paper": "C4"}
+
+
+def controller_color(label: str) -> str:
+    """One colour per controller label, everywhere (a fixed one for the project's labels)."""
+    if label in _COLORS:
+        return _COLORS[label]
+    import zlib
+
+    return f"C{5 + zlib.crc32(label.encode()) % 3}"
+
+
 def plot_run(result, title: str, path: Path | None = None) -> Figure:
     """Reference and response, tracking error, control voltage, friction and its estimate."""
     t = result.column("time")

@@ -285,7 +285,7 @@ class Scorecard:
             (tmp / "scorecard.json").write_text(json.dumps(self.summary(), indent=2) + "\n")
             (tmp / "scorecard.md").write_text(self.markdown() + "\n")
             if plots:
-                from .plots import plot_scorecard
+                from .score_plots import plot_scorecard
 
                 plot_scorecard(self, tmp / "scorecard.png")
         self.folder = Path(out) / f"score_{self.suite.name}"

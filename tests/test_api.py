@@ -22,7 +22,7 @@ def test_run_returns_the_data_and_writes_nothing(project_fmus, tmp_path, monkeyp
     assert list(tmp_path.iterdir()) == []  # nothing written (no results/ folder either)
     assert capsys.readouterr() == ("", "")  # and nothing printed
     assert res.folder is None
-    assert set(res.runs) == {"pid-karnopp", "fat"}
+    assert set(res.runs) == {c.label for c in res.scenario.controllers} >= {"pid-karnopp", "fat", "fat-frozen"}
     fat = res.runs["fat"]
     assert fat.data.dtype.names[:4] == ("time", "x_ref", "v_ref", "a_ref")
     assert len(fat.data) == res.scenario.n_steps + 1
@@ -97,7 +97,8 @@ def test_a_result_writes_itself_and_only_when_asked(tmp_path, monkeypatch):
     """run() computes; ScenarioResult.write(out) writes out/<name>/ (the CSV of every run, summary.json): the
     CSV holds exactly the samples of .data, summary.json exactly .summary()."""
     monkeypatch.chdir(tmp_path)
-    res = pztsim.run(pztsim.load_scenario(X5).with_overrides(run={"stop": 0.5}), backend="plain")
+    res = pztsim.run(pztsim.load_scenario(X5).only("fat", "pid-karnopp").with_overrides(run={"stop": 0.5}),
+                     backend="plain")
     assert list(tmp_path.iterdir()) == []
     folder = res.write(tmp_path / "out", plots=False)
     assert folder == res.folder == tmp_path / "out" / "x_cubic_5mms"

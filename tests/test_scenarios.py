@@ -14,12 +14,14 @@ from pztsim.cli import main
 
 pytestmark = [pytest.mark.fmu, pytest.mark.scenario]
 UM = 1e-6
+# every paper run compares the fair PID, the FAT and its ablation, and keeps the paper's published laws
+_ROWS = {"pid-karnopp", "fat", "fat-frozen", "pid-paper", "fat-paper"}
 PAPER_RUNS = {
-    "x_cubic_2mms": {"pid-karnopp", "fat"},
-    "x_cubic_5mms": {"pid-karnopp", "fat"},
-    "y_cubic_5mms": {"pid-karnopp", "fat"},
-    "x_sine_1mm_0p5hz": {"pid-lugre", "pid-karnopp", "fat"},
-    "y_sine_1mm_0p5hz": {"pid-lugre", "pid-karnopp", "fat"},
+    "x_cubic_2mms": _ROWS,
+    "x_cubic_5mms": _ROWS,
+    "y_cubic_5mms": _ROWS,
+    "x_sine_1mm_0p5hz": _ROWS | {"pid-lugre"},
+    "y_sine_1mm_0p5hz": _ROWS | {"pid-lugre"},
 }
 
 
