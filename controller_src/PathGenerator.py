@@ -1,4 +1,4 @@
-"""PathGenerator: FMI 2.0 co-simulation facade over pztctl.component.PathComponent (the X-Y table's paths).
+"""PathGenerator: FMI 2.0 co-simulation facade over pztctl.reference_component.PathComponent (the X-Y table's paths).
 
 Outputs x_ref, vx_ref, ax_ref, y_ref, vy_ref, ay_ref at the communication point t: the reference of both
 axes at t - t_start, for a circle (kind = 0) or a polyline of cubic segments (kind = 1), pztctl/path.py.
@@ -6,7 +6,7 @@ No inputs.  The FMI layer is fmu_common/facade.py.
 """
 
 from fmu_common.facade import Facade, keep_namespace
-from pztctl.component import PathComponent
+from pztctl.reference_component import PathComponent
 
 keep_namespace(globals())
 

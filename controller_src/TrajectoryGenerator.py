@@ -1,4 +1,4 @@
-"""TrajectoryGenerator: FMI 2.0 co-simulation facade over pztctl.component.TrajectoryComponent.
+"""TrajectoryGenerator: FMI 2.0 co-simulation facade over pztctl.reference_component.TrajectoryComponent.
 
 Outputs x_ref, v_ref, a_ref at the communication point t are the reference at t - t_start, where
 t_start is the experiment's start time.  No inputs.  Parameters select the cubic moves of eqs (16)-(19)
@@ -7,7 +7,7 @@ cycles, offset, dwell).  The FMI layer is fmu_common/facade.py; the trajectories
 """
 
 from fmu_common.facade import Facade, keep_namespace
-from pztctl.component import TrajectoryComponent
+from pztctl.reference_component import TrajectoryComponent
 
 keep_namespace(globals())
 

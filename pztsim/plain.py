@@ -29,11 +29,11 @@ def component_class(fmu_name: str):
 
         return PIDComponent
     if fmu_name == "TrajectoryGenerator":
-        from pztctl.component import TrajectoryComponent
+        from pztctl.reference_component import TrajectoryComponent
 
         return TrajectoryComponent
     if fmu_name == "PathGenerator":
-        from pztctl.component import PathComponent
+        from pztctl.reference_component import PathComponent
 
         return PathComponent
     raise UserError(f"no plain back end for {fmu_name!r}: expected a project FMU (PZTStage, FATController, "
