@@ -324,8 +324,11 @@ def check_fmu_parameters(scenario: Scenario, label: str, fmu_model, parameters: 
 
 
 def check_project_controller(scenario: Scenario, label: str, fmu_name: str, parameters: dict):
-    """For the project's own controllers, the plain law validates the values before any FMU is started
-    (an FMU refusing its parameters can only report fmi2Fatal, after which pythonfmu is fragile)."""
+    """For the project's own controllers, the plain law validates every parameter exactly as the FMU's
+    exitInitializationMode does (rules, magnitude limits, delay_compensation and m_delay, parameters with no
+    effect), before any FMU is started (an FMU refusing its parameters can only report fmi2Fatal, after
+    which pythonfmu is fragile); the parameters are those the instance gets (``runner.controller_parameters``:
+    with ``coupling = "jacobi"`` the delay compensation switched on unless the scenario sets it)."""
     if fmu_name == "FATController":
         from pztctl.fat import FATLaw as Law
     elif fmu_name == "PIDController":
@@ -333,16 +336,10 @@ def check_project_controller(scenario: Scenario, label: str, fmu_name: str, para
     else:
         return
     from pztctl.base import ControllerParameterError
-    from pztctl.component import COMPONENT_PARAMS
 
-    dc = parameters.get("delay_compensation", 0)
-    if isinstance(dc, bool) or dc not in (0, 1):
-        raise ScenarioError(f"{scenario.path}: [[controller]] {label} parameters.delay_compensation: expected 0 "
-                            f"(direct feedthrough) or 1 (one step of input delay compensated), got {dc!r}")
-    md = parameters.get("m_delay", 1.0)
-    if not md > 0.0:
-        raise ScenarioError(f"{scenario.path}: [[controller]] {label} parameters.m_delay: expected > 0 kg, got {md!r}")
+    from .runner import controller_parameters  # (runner imports this module)
+
     try:
-        Law(**{k: v for k, v in parameters.items() if k not in COMPONENT_PARAMS}).reset(0.0)
+        Law(**controller_parameters(scenario, fmu_name, parameters)).reset(0.0)
     except ControllerParameterError as exc:
         raise ScenarioError(f"{scenario.path}: [[controller]] {label} parameters: {exc}") from None

@@ -12,8 +12,8 @@ from scipy.signal import cont2discrete
 
 from fmu_common import paper
 from pztctl.base import ControllerParameterError
-from pztctl.fat import (N_BASIS, PAPER_PRESET, FATLaw, direction, directional_basis, fourier_basis, lyapunov_P,
-                        velocity_terms)
+from pztctl.fat import (N_BASIS, PAPER_PRESET, FATFeedback, FATLaw, direction, directional_basis, fourier_basis,
+                        lyapunov_P, velocity_terms)
 from pztctl.observer import LUGRE, SATURATED, STICK, LuGreObserver, karnopp
 from pztctl.pid import PIDLaw
 from pztctl.trajectory import CubicTrajectory
@@ -264,18 +264,17 @@ def test_paper_preset_is_todays_law(monkeypatch):
     scn = pztsim.load_scenario(ROOT / "scenarios" / "x_cubic_5mms.toml").only("fat").with_overrides(
         controllers={"fat": PAPER_PRESET})
     closed = pztsim.run(scn, backend="plain").runs["fat"].metrics
-    original = FATLaw._bind
+    original = FATFeedback.__init__
 
-    def scipy_bind(self):
+    def scipy_bind(self, p, t0):
         from scipy.linalg import solve_continuous_lyapunov
 
-        original(self)
-        p = self.p
+        original(self, p, t0)
         A = np.array([[0.0, 1.0], [-p["k0"] / p["m"], -p["k1"] / p["m"]]])
         P = solve_continuous_lyapunov(A.T, -np.array([[p["Q11"], p["Q12"]], [p["Q12"], p["Q22"]]]))
-        self._bP = [p["Kc"] / p["m"] * float(P[1, 0]), p["Kc"] / p["m"] * float(P[1, 1])]
+        self.bP = [p["Kc"] / p["m"] * float(P[1, 0]), p["Kc"] / p["m"] * float(P[1, 1])]
 
-    monkeypatch.setattr(FATLaw, "_bind", scipy_bind)
+    monkeypatch.setattr(FATFeedback, "__init__", scipy_bind)
     todays = pztsim.run(scn, backend="plain").runs["fat"].metrics
     for key in ("max_moving_error_m", "steady_state_error_m", "max_abs_error_m"):
         assert closed[key] == pytest.approx(todays[key], abs=1e-7), key  # one encoder count
@@ -368,25 +367,20 @@ def _stuck_pid(**params):
 def test_stuck_step_goes_part_of_the_way_to_the_presliding_force(e):
     """In eq (8)'s stuck branch the command is C + step: stick_gain = 0 gives eq (8) as published (step = the
     law's feedback Kp e); stick_gain = lam > 0 the larger of that and lam (F_pre - C), F_pre the observer's
-    presliding force for the displacement e less one encoder count (2 phi); a delayed command (delay_steps =
-    1) halves the step."""
+    presliding force for the displacement e less one encoder count (2 phi); a delayed command (delay_compensation
+    = 1) halves the step."""
     C = 0.6
     paper_law = _stuck_pid(stick_gain=0.0)
     u0 = paper_law.compute(0.0025, 0.0, e, 0.0, 0.0)
     assert paper_law.branch == STICK and u0 == pytest.approx(C + 1e4 * e, rel=1e-12)
     law = _stuck_pid(stick_gain=0.25)
     u = law.compute(0.0025, 0.0, e, 0.0, 0.0)
-    pre = 0.25 * (law.observer.presliding_force(C, e - math.copysign(1e-7, e)) - C)
+    pre = 0.25 * (law.friction.observer.presliding_force(C, e - math.copysign(1e-7, e)) - C)
     assert law.branch == STICK
     assert u == pytest.approx(C + (pre if abs(pre) > abs(1e4 * e) else 1e4 * e), rel=1e-12)
     if e < 0:  # unloading a slide that holds +0.6 N: the presliding step is far the larger
         assert abs(pre) > 5 * abs(1e4 * e)
-    late = _stuck_pid(stick_gain=0.25)
-    late.delay_steps = 1
-    late.reset(0.0)
-    late.compute(0.0, 0.0, 0.0, 0.0, 0.0)
-    late.advance(0.0025)
-    late.u_prev = C
+    late = _stuck_pid(stick_gain=0.25, delay_compensation=1)  # at rest holding C, as above
     assert late.compute(0.0025, 0.0, e, 0.0, 0.0) - C == pytest.approx(0.5 * (u - C), rel=1e-12)
 
 
@@ -483,7 +477,7 @@ def test_breakaway_release_state_survives_a_json_round_trip():
     assert law.branch == STICK
     law.advance(h)
     saved = json.loads(json.dumps(law.get_state()))
-    assert saved["stuck_at_rest"] is True
+    assert saved["friction"]["stuck_at_rest"] is True
     replay = FATLaw(breakaway_release=1)
     replay.set_state(saved)
     released = False
@@ -698,7 +692,7 @@ def test_the_update_laws_velocity_error_can_see_the_reference_through_the_same_f
         for law in (raw, filt):
             law.advance(h)
     assert raw.de == pytest.approx(0.0148 * a, rel=0.01)  # the filter's lag, read as a velocity error
-    assert filt.s == pytest.approx(filt._bP[0] * filt.e, abs=1e-15)  # s sees the position error only
+    assert filt.s == pytest.approx(filt.feedback.bP[0] * filt.e, abs=1e-15)  # s sees the position error only
 
 
 def test_de_filtered_is_a_switch():
@@ -718,7 +712,7 @@ def test_velocity_terms_are_bounded_one_per_direction_and_off_by_default():
         law = FATLaw(**params)
         law.reset(0.0)
         law.compute(0.0, 0.0, 0.0, 4e-3, 0.0)
-        assert len(law.W) == len(law._Z) == n
+        assert len(law.W) == len(law.feedback.Z) == n
     assert law.f_hat == 0.0
 
 
@@ -732,7 +726,7 @@ def test_the_normalized_gradient_bounds_the_gain_along_the_basis():
         law = FATLaw(**params)
         law.reset(0.0)
         law.compute(0.0, 0.0, e, v, 0.0)
-        Z = list(law._Z)
+        Z = list(law.feedback.Z)
         law.advance(h)
         zz = sum(z * z for z in Z)
         df = sum(w * z for w, z in zip(law.W, Z))  # f_hat at the same Z after the step

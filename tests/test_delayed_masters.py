@@ -38,7 +38,7 @@ def test_the_predictor_is_exact_for_a_frictionless_mass():
         a = Kc * u / M
         x, v = x + h * v + 0.5 * h * h * a, v + h * a  # the plant over [t_k, t_k+1] with u
         if k >= 2:  # predicted in the step at t_k from x_k, x_k-1 and the commands: x_k+1
-            errors.append(abs(c.x_predicted - x))
+            errors.append(abs(c.law.predictor.x_predicted - x))
     assert abs(x) > 1e-4  # it moved
     assert max(errors) <= 1e-15  # round-off of positions of 1e-3 m (a femtometre; the encoder reads 1e-7)
 

@@ -1,18 +1,38 @@
-"""What the two control laws share: parameter tables, validation, the parameter error, saturation.
+"""What the two control laws share: parameter tables, validation, the parameter error, the choice of parts.
 
 A parameter table maps each FMU parameter name to ``Param(default, unit, description, rule)``; the
 slaves (FATController.py, PIDController.py) register exactly these, and the plain laws take them as
 keyword arguments.  Every value is SI.  ``rule`` says what ``reset()`` accepts:
 
     "finite"    any finite number          "positive"  > 0          "nonneg"  >= 0
-    "model"     Integer 0, 1 or 2 (friction_model)        "velocity"  Integer 0 or 1 (friction_velocity)
-    "basis"     Integer 0 or 1 (the FAT's basis)         "flag"      Integer 0 or 1 (a switch)
+    an Integer choice of ``CHOICES``: "model" (friction_model), "velocity" (friction_velocity), "basis" (the
+    FAT's basis), "flag" (a switch), "delay" (delay_compensation)
+
+A Real parameter is also refused beyond a magnitude (issue 12: Qf_inv = 1e300 gave garbage with fmi2OK):
+|value| <= 1e6 for the adaptation gain Qf_inv (default 10: beyond, the weights' update overflows within a
+few steps), <= 1e12 for everything else (six orders above the largest default, Q11 = 2e6).
+
+A law is a composition of parts (common.py), each chosen once by one parameter through a ``Choice``
+(scipy's ``METHODS = {'RK45': RK45}``): the loop that runs them never asks which part it has.  A choice
+also says which parameters only some of its parts read.
 """
 
 import math
 from collections import namedtuple
 
 Param = namedtuple("Param", "default unit description rule")
+
+# the Integer rules: value -> what it means (the error names every choice)
+CHOICES = {
+    "model": {0: "none", 1: "LuGre", 2: "Karnopp-modified LuGre"},
+    "velocity": {0: "velocity estimate", 1: "reference-led"},
+    "basis": {0: "paper", 1: "directional"},
+    "flag": {0: None, 1: None},
+    "delay": {0: "direct feedthrough", 1: "one step of input delay compensated"},
+}
+INTEGER_RULES = tuple(CHOICES)
+PARAMETER_LIMITS = {"Qf_inv": 1e6}
+MAGNITUDE_LIMIT = 1e12
 
 
 class ControllerParameterError(ValueError):
@@ -30,29 +50,19 @@ def merge_params(table, given, owner):
     return p
 
 
+def _choices(rule):
+    named = [f"{k} ({v})" if v else f"{k}" for k, v in CHOICES[rule].items()]
+    return named[0] if len(named) == 1 else ", ".join(named[:-1]) + " or " + named[-1]
+
+
 def validate(table, p, owner):
-    """Raise ControllerParameterError naming the first parameter of ``p`` that breaks its rule."""
+    """Raise ControllerParameterError naming the first parameter of ``p`` that breaks its rule or its limit."""
     for name, spec in table.items():
         value = p[name]
-        if spec.rule == "model":
-            if value not in (0, 1, 2) or isinstance(value, bool):
+        if spec.rule in CHOICES:
+            if value not in tuple(CHOICES[spec.rule]) or isinstance(value, bool):
                 raise ControllerParameterError(
-                    f"{owner}: parameter {name}: expected 0 (none), 1 (LuGre) or 2 (Karnopp-modified LuGre), "
-                    f"got {value!r}")
-            continue
-        if spec.rule == "basis":
-            if value not in (0, 1) or isinstance(value, bool):
-                raise ControllerParameterError(
-                    f"{owner}: parameter {name}: expected 0 (paper) or 1 (directional), got {value!r}")
-            continue
-        if spec.rule == "flag":
-            if value not in (0, 1) or isinstance(value, bool):
-                raise ControllerParameterError(f"{owner}: parameter {name}: expected 0 or 1, got {value!r}")
-            continue
-        if spec.rule == "velocity":
-            if value not in (0, 1) or isinstance(value, bool):
-                raise ControllerParameterError(
-                    f"{owner}: parameter {name}: expected 0 (velocity estimate) or 1 (reference-led), got {value!r}")
+                    f"{owner}: parameter {name}: expected {_choices(spec.rule)}, got {value!r}")
             continue
         try:
             ok = math.isfinite(value)
@@ -64,12 +74,35 @@ def validate(table, p, owner):
             raise ControllerParameterError(f"{owner}: parameter {name}: expected > 0, got {value!r}")
         if spec.rule == "nonneg" and not value >= 0.0:
             raise ControllerParameterError(f"{owner}: parameter {name}: expected >= 0, got {value!r}")
+        limit = PARAMETER_LIMITS.get(name, MAGNITUDE_LIMIT)
+        if abs(value) > limit:
+            raise ControllerParameterError(f"{owner}: parameter {name}: expected |value| <= {limit:g}, got {value!r}")
 
 
 def require(condition, name, expected, value, owner):
     """A cross-parameter rule: raise naming ``name`` unless ``condition``."""
     if not condition:
         raise ControllerParameterError(f"{owner}: parameter {name}: expected {expected}, got {value!r}")
+
+
+def positive(value):
+    """The key of a choice made by a Real: whether it is > 0 (0 = that option off)."""
+    return value > 0.0
+
+
+class Choice:
+    """One part of a composition, chosen by the value of one parameter.
+
+    ``parts`` maps ``key(value)`` (the Integer itself, or ``positive``: whether a Real is > 0) to the part;
+    ``owns`` lists the parameters that only some of these parts read: each part class names those it reads
+    in ``USES`` and its meaning in ``NAME``, and with any other part they have no effect.
+    Adding a part is one entry in ``parts`` (and its USES)."""
+
+    def __init__(self, param, parts, owns=(), key=int):
+        self.param, self.parts, self.owns, self.key = param, parts, tuple(owns), key
+
+    def part(self, p):
+        return self.parts[self.key(p[self.param])]
 
 
 def clip(value, limit):

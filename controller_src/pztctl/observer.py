@@ -28,7 +28,7 @@ the integral action that takes the slide the last micrometres.  The paper's thir
 While a stuck branch is active the observer's bristles are set to carry F_hat (``hold``), so the
 return to the LuGre branch is bumpless.
 
-The stuck step (``stick_gain``, common.py).  Eq (8) adds the law's feedback to C every sample (k0 e for
+The stuck step (``stick_gain``, friction.py).  Eq (8) adds the law's feedback to C every sample (k0 e for
 the FAT): against a slide in presliding, whose stiffness runs from about sigma0 (unloading) to nearly
 zero (close to break-away), that is far too slow one way and enough the other.  The observer's own
 model says which force holds the slide at the reference: the presliding force after the displacement

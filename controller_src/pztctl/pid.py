@@ -3,14 +3,18 @@
     u = clip( Kp e + KD de + KI integral(e)  +  F_hat / Kc ,  u_max ),   e = x_ref - x_meas, de = v_ref - v_hat
 
 F_hat by ``friction_model``: 0 none, 1 the LuGre observer, 2 the Karnopp-modified LuGre of eq (8)
-(observer.py); v_hat from the velocity filter (velocity.py).  The integral is a plain rectangle rule
-over each step, frozen while the command is saturated in the direction of e (anti-windup).
-Gains default to the paper's (paper.PID_GAINS: 1e4 V/m, 7 V s/m, 0.2 V/(m s)).
+(observer.py, friction.py); v_hat from the velocity filter (velocity.py).  The integral is a plain rectangle
+rule over each step, frozen while the command is saturated in the direction of e (anti-windup): the part
+``PIDFeedback``.  Gains default to the paper's (paper.PID_GAINS: 1e4 V/m, 7 V s/m, 0.2 V/(m s)).
+
+The law as a composition (common.py): ``PIDFeedback`` over the shared parts.
 """
 
 from fmu_common import paper
 from .base import Param
-from .common import COMMON_PARAMS, KARNOPP_MODEL, V_ESTIMATE, SampledLaw
+from .common import COMMON_PARAMS, SampledLaw
+from .delay import DELAY_PARAMS
+from .friction import KARNOPP_MODEL, V_ESTIMATE
 
 PID_PARAMS = {
     "Kp": Param(paper.PID_GAINS["Kp"], "V/m", "Proportional gain", "nonneg"),
@@ -25,30 +29,47 @@ PID_PARAMS = {
     # plants whose static friction is below the model's (docs/controllers.md, "The stuck step")
     "stick_gain": Param(0.0, "1", "Stuck branch of eq (8): fraction of the way to the observer's presliding force "
                         "for the error e taken per sample (0 = eq (8) as published)", "nonneg"),
+    **DELAY_PARAMS,
 }
+
+class PIDFeedback:
+    """Eq (7): u_fb = Kc (Kp e + KD de + KI integral(e)), the integral with anti-windup."""
+
+    CHOICES = ()
+
+    @staticmethod
+    def check(p, require):
+        pass
+
+    def __init__(self, p, t0):
+        self.Kc = float(p["Kc"])
+        self.umax = float(p["u_max"])
+        self.gains = (float(p["Kp"]), float(p["KD"]), float(p["KI"]))
+        self.integral = 0.0  # integral of e  [m s]
+
+    def velocity_error(self, read, x_ref, v_hat, de):
+        return de
+
+    def force(self, t, e, de_d, v_ref, a_ref):
+        Kp, KD, KI = self.gains
+        return self.Kc * (Kp * e + KD * de_d + KI * self.integral), 0.0
+
+    def commit(self, h, s):
+        # anti-windup: no integration while the command is pinned at the limit in the direction of e
+        if abs(s.u) >= self.umax and s.u * s.e > 0.0:
+            return
+        self.integral += s.e * h
+
+    def get_state(self):
+        return {"law": {"integral": self.integral}}
+
+    def set_state(self, state):
+        self.integral = state["law"]["integral"]
 
 
 class PIDLaw(SampledLaw):
+    """The model-based PID: ``PIDFeedback`` over the shared parts (common.py)."""
+
     PARAMS = PID_PARAMS
     NAME = "PIDController"
-
-    def _bind(self):
-        p = self.p
-        self._gains = (float(p["Kp"]), float(p["KD"]), float(p["KI"]))
-        self.integral = 0.0  # integral of e  [m s]
-
-    def _feedback(self, t, e, de, a_ref):
-        Kp, KD, KI = self._gains
-        return self._Kc * (Kp * e + KD * self.de_d + KI * self.integral), 0.0
-
-    def _commit(self, h, t, e, de, u):
-        # anti-windup: no integration while the command is pinned at the limit in the direction of e
-        if abs(u) >= self._umax and u * e > 0.0:
-            return
-        self.integral += e * h
-
-    def _state(self):
-        return {"integral": self.integral}
-
-    def _load(self, s):
-        self.integral = s["integral"]
+    FEEDBACK = PIDFeedback

@@ -17,9 +17,17 @@ follow the actual step h, so a master that changes the communication step still 
 bandwidth f_v.  ``estimate(y)`` gives the corrected (x, v) at the sample without committing it;
 ``advance(h)`` commits the last sample and predicts to t_k + h.  See docs/controllers.md for the choice
 of f_v (quantization noise against lag).
+
+The velocity estimates of a law (common.py) are parts: the shared estimate v_hat (bandwidth f_v), always;
+the damping term's (k1 de, KD de) own estimate of bandwidth f_vd (``OwnDamping``, f_vd > 0) or the shared one
+(``SharedDamping``, f_vd = 0: docs/controllers.md says what a faster one does to both laws).  Every part
+reads its filter through ``read``: ``VelocityFilter.estimate`` for a sample, ``VelocityFilter.estimate_held``
+for the one-step predictor's sample at a predicted position (delay.py).
 """
 
 import math
+
+from .base import Choice, positive
 
 TWO_PI = 2.0 * math.pi
 
@@ -59,6 +67,18 @@ class VelocityFilter:
         self.x_corr, self.v_corr, self.pending = x, v, True
         return x, v
 
+    def estimate_held(self, y):
+        """estimate() at a predicted position y with no innovation (the one-step predictor, delay.py): read as if
+        the filter had predicted y itself with its velocity held, so v is the last estimate's velocity (a
+        predicted velocity through the LuGre observer's bristle damping would feed the force error back with a
+        gain above one); the filter's own prediction is left as it was."""
+        saved = self.x_pred, self.v_pred
+        self.x_pred, self.v_pred = y, self.v_corr
+        try:
+            return self.estimate(y)
+        finally:
+            self.x_pred, self.v_pred = saved
+
     def advance(self, h):
         """Commit the last estimate() and predict over a step h."""
         if not self.pending:
@@ -75,3 +95,44 @@ class VelocityFilter:
     def set_state(self, s):
         for k in self.STATE:
             setattr(self, k, s[k])
+
+
+class SharedDamping:
+    """f_vd = 0: the damping term's velocity error is the shared one, de = v_ref - v_hat."""
+
+    def __init__(self, p):
+        pass
+
+    def error(self, read, x_meas, v_ref, de):
+        return de
+
+    def advance(self, h):
+        pass
+
+    def get_state(self):
+        return None
+
+    def set_state(self, s):
+        pass
+
+
+class OwnDamping(SharedDamping):
+    """f_vd > 0: the damping term reads its own estimate of bandwidth f_vd, de_d = v_ref - v_hat(f_vd)."""
+
+    def __init__(self, p):
+        self.filter = VelocityFilter(p["f_vd"])
+
+    def error(self, read, x_meas, v_ref, de):
+        return v_ref - read(self.filter, x_meas)[1]
+
+    def advance(self, h):
+        self.filter.advance(h)
+
+    def get_state(self):
+        return self.filter.get_state()
+
+    def set_state(self, s):
+        self.filter.set_state(s)
+
+
+DAMPING = Choice("f_vd", {False: SharedDamping, True: OwnDamping}, key=positive)
