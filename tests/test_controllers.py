@@ -177,7 +177,8 @@ def test_directional_basis_learns_a_force_that_flips_with_the_direction():
     0.75 s): its error does not fall, and the sign it learned in one move is wrong in the next."""
     F0, k0 = 0.05, 8e3
     new, law = _direction_run(FATLaw(friction_model=0, sigma_f=0.001))
-    old, _ = _direction_run(FATLaw(friction_model=0, **PAPER_PRESET))
+    # the paper's law without friction compensation: its eq (8) stuck step (stick_gain) has nothing to act on
+    old, _ = _direction_run(FATLaw(friction_model=0, **{k: v for k, v in PAPER_PRESET.items() if k != "stick_gain"}))
     still, _ = _direction_run(FATLaw(friction_model=0, Qf_inv=0.0))
     assert old[0] == pytest.approx(new[0], rel=0.05)  # move 1: nothing learned yet
     assert still[-1] == pytest.approx(still[1], rel=1e-3)  # without adaptation every reversal costs the same
@@ -708,7 +709,7 @@ def test_velocity_terms_are_bounded_one_per_direction_and_off_by_default():
     assert velocity_terms(-2.5e-3, 5e-3, 6.0) == [0.0, -3.0]
     assert velocity_terms(8e-3, 5e-3, 6.0) == [6.0, 0.0] and velocity_terms(-1.0, 5e-3, 6.0) == [0.0, -6.0]
     assert velocity_terms(0.0, 5e-3, 6.0) == [0.0, 0.0]
-    for params, n in [({}, 18), ({"c_v": 6.0}, 20), ({"c_v": 6.0, "basis": 0}, 17)]:
+    for params, n in [({}, 18), ({"c_v": 6.0}, 20), ({"basis": 0}, 17)]:  # (c_v with basis = 0 is refused)
         law = FATLaw(**params)
         law.reset(0.0)
         law.compute(0.0, 0.0, 0.0, 4e-3, 0.0)

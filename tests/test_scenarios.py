@@ -127,7 +127,10 @@ def test_plant_truth_differs_from_the_controllers_model_like_the_rig():
 def test_controllers_use_the_identified_model_of_their_axis(path):
     """Every project controller of every scenario file (those added later too) gets its friction model from
     `pztsim identify data/identify/<preset>_axis.toml` (the committed data/identified/<preset>_axis.json),
-    explicitly, so that no scenario hands a controller the plant's truth or an FMU default."""
+    explicitly, so that no scenario hands a controller the plant's truth or an FMU default: every one of them that
+    the controller's composition uses (the others are refused: f_max, eq (8)'s, with friction_model = 1)."""
+    from pztctl.fat import FATLaw
+    from pztctl.pid import PIDLaw
     from pztsim.identification import FRICTION_PARAMETERS, controller_model
 
     import pztsim
@@ -147,7 +150,11 @@ def test_controllers_use_the_identified_model_of_their_axis(path):
         for label, params in by_label.items():
             if fmus[label] not in ("PIDController", "FATController"):
                 continue
+            unused = {"PIDController": PIDLaw, "FATController": FATLaw}[fmus[label]].unused_parameters(params)
             for name in FRICTION_PARAMETERS:
+                if name in unused:
+                    assert name not in params, (path.stem, label, name)
+                    continue
                 assert name in params, (path.stem, label, name)
                 assert params[name] == pytest.approx(expected[name], rel=1e-5), (path.stem, label, name)
                 checked += 1

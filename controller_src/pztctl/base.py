@@ -14,7 +14,8 @@ few steps), <= 1e12 for everything else (six orders above the largest default, Q
 
 A law is a composition of parts (common.py), each chosen once by one parameter through a ``Choice``
 (scipy's ``METHODS = {'RK45': RK45}``): the loop that runs them never asks which part it has.  A choice
-also says which parameters only some of its parts read.
+also says which parameters only some of its parts read, so a parameter that has no effect in the chosen
+composition can be refused by name (``refuse_unused``) instead of being ignored.
 """
 
 import math
@@ -85,6 +86,11 @@ def require(condition, name, expected, value, owner):
         raise ControllerParameterError(f"{owner}: parameter {name}: expected {expected}, got {value!r}")
 
 
+def number(value):
+    """A parameter value as the messages write it: 0, 1, 0.5, 2.5e-05."""
+    return f"{value:.12g}"
+
+
 def positive(value):
     """The key of a choice made by a Real: whether it is > 0 (0 = that option off)."""
     return value > 0.0
@@ -95,7 +101,7 @@ class Choice:
 
     ``parts`` maps ``key(value)`` (the Integer itself, or ``positive``: whether a Real is > 0) to the part;
     ``owns`` lists the parameters that only some of these parts read: each part class names those it reads
-    in ``USES`` and its meaning in ``NAME``, and with any other part they have no effect.
+    in ``USES`` and its meaning in ``NAME``, and with any other part they have no effect (``unused``).
     Adding a part is one entry in ``parts`` (and its USES)."""
 
     def __init__(self, param, parts, owns=(), key=int):
@@ -103,6 +109,34 @@ class Choice:
 
     def part(self, p):
         return self.parts[self.key(p[self.param])]
+
+    def unused(self, p):
+        """{name: why} for the parameters of ``owns`` that the chosen part does not read."""
+        if not self.owns:
+            return {}
+        part = self.part(p)
+        why = f"has no effect with {self.param} = {number(p[self.param])} ({part.NAME})"
+        return {name: why for name in self.owns if name not in part.USES}
+
+
+def unused_parameters(choices, p):
+    """{name: why} over ``choices`` in order (an outer choice's reason first: v_nom with basis = 0 is the
+    basis's, not c_v's)."""
+    out = {}
+    for choice in choices:
+        for name, why in choice.unused(p).items():
+            out.setdefault(name, why)
+    return out
+
+
+def refuse_unused(unused, table, p, owner):
+    """Raise naming the first parameter of ``unused`` whose value is not its default (a default is harmless:
+    every FMU parameter always has a value)."""
+    for name, why in unused.items():
+        default = table[name].default
+        if p[name] != default:
+            raise ControllerParameterError(f"{owner}: parameter {name}: {why}; expected {number(default)} "
+                                           f"(its default), got {p[name]!r}")
 
 
 def clip(value, limit):

@@ -21,12 +21,14 @@ The parts, each chosen by a ``base.Choice`` of one parameter (a law adds its own
     FEEDBACK             (the law's)          PID eq (7) / FAT (10) + (14): basis, gradient rule, ...
     friction.FRICTION    friction_model       none / LuGre / Karnopp (its stuck step and release inside)
     delay.PREDICTOR      delay_compensation   direct feedthrough / the one-step predictor (m_delay)
+A parameter that has no effect in the chosen composition is refused by ``reset()`` unless it has its
+default (``unused_parameters``).
 """
 
 from typing import NamedTuple
 
 from fmu_common import paper
-from .base import Param, clip, merge_params, require, validate
+from .base import Param, clip, merge_params, refuse_unused, require, unused_parameters, validate
 from .delay import PREDICTOR
 from .friction import FRICTION
 from .observer import KARNOPP_PARAMS, LUGRE, OBSERVER_PARAMS, check_observer
@@ -92,6 +94,19 @@ class SampledLaw:
         self.e = self.de = self.v_hat = self.F_hat = self.f_hat = self.u = self.de_d = 0.0
         self.branch = LUGRE
 
+    @classmethod
+    def choices(cls):
+        return (*cls.FEEDBACK.CHOICES, DAMPING, FRICTION, PREDICTOR)
+
+    @classmethod
+    def unused_parameters(cls, params):
+        """{name: why} for every parameter that has no effect in the composition ``params`` chooses (params:
+        the full parameter dict; missing names take their defaults).  reset() refuses these unless at their
+        default; a scenario loader can apply a model to the other parameters only."""
+        p = merge_params(cls.PARAMS, params, cls.NAME)
+        validate(cls.PARAMS, p, cls.NAME)
+        return unused_parameters(cls.choices(), p)
+
     # -- set-up -----------------------------------------------------------------------------------------
     def reset(self, t0=0.0):
         """Validate the parameters; choose the parts; zero every state; the first sample is expected at t0."""
@@ -99,6 +114,7 @@ class SampledLaw:
         validate(self.PARAMS, p, self.NAME)
         check_observer(p, self._require)
         self.FEEDBACK.check(p, self._require)
+        refuse_unused(self.unused_parameters(p), self.PARAMS, p, self.NAME)
         self.t0 = float(t0)
         self._Kc = float(p["Kc"])
         self._umax = float(p["u_max"])
