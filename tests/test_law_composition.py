@@ -1,6 +1,6 @@
 """The control laws as compositions of parts (pztctl/common.py): parameters that have no effect in the chosen
-composition are refused by name, every FMU parameter is validated by the law, the one-step predictor as the law's
-part, and the pending sample as a named record."""
+composition are refused by name, every FMU parameter is validated by the law, the named presets, the one-step
+predictor as the law's part, and the pending sample as a named record."""
 
 import json
 import math
@@ -10,9 +10,11 @@ from pathlib import Path
 import pytest
 
 from pztctl.base import ControllerParameterError
-from pztctl.fat import FAT_PARAMS, FATLaw
+from pztctl.fat import FAT_PARAMS, PAPER_PRESET, FATLaw
+from pztctl.fat import PRESETS as FAT_PRESETS
 from pztctl.observer import KARNOPP_PARAMS, OBSERVER_PARAMS
 from pztctl.pid import PID_PARAMS, PIDLaw
+from pztctl.pid import PRESETS as PID_PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 H = 0.0025
@@ -156,6 +158,45 @@ def test_the_scenario_check_is_the_laws(tmp_path):
     check_project_controller(jacobi, "fat", "FATController", {"m_delay": 0.2})
     with pytest.raises(pztsim.ScenarioError, match=r"parameter m_delay: has no effect with delay_compensation = 0"):
         check_project_controller(jacobi, "fat", "FATController", {"m_delay": 0.2, "delay_compensation": 0})
+
+
+# --- presets ----------------------------------------------------------------------------------------------------
+def _run(law, n=300):
+    law.reset(0.0)
+    out = []
+    for k in range(n):
+        t = k * H
+        xr, vr = 1e-3 * math.sin(2 * math.pi * t), 2e-3 * math.pi * math.cos(2 * math.pi * t)
+        out.append(law.compute(t, 1e-7 * round(0.97 * xr / 1e-7), xr, vr, 0.0))
+        law.advance(H)
+    return out
+
+
+@pytest.mark.parametrize("Law, presets", [(FATLaw, FAT_PRESETS), (PIDLaw, PID_PRESETS)])
+def test_every_preset_is_a_valid_composition(Law, presets):
+    assert Law.PRESETS is presets and "paper" in presets
+    for name, params in presets.items():
+        law = Law.preset(name)
+        law.reset(0.0)
+        assert law.p == Law(**params).p
+    with pytest.raises(ControllerParameterError, match=rf"{Law.NAME}: preset 'nope': expected one of \['paper'"):
+        Law.preset("nope")
+
+
+def test_the_fat_paper_preset_is_table_1():
+    assert FAT_PRESETS["paper"] is PAPER_PRESET
+    law = FATLaw.preset("paper")
+    law.reset(0.0)
+    assert len(law.W) == 17 and law.p["sigma_f"] == 0.1 and law.p["Q11"] == 2e6 and law.p["stick_gain"] == 0.0
+    assert _run(FATLaw.preset("paper")) == _run(FATLaw(**PAPER_PRESET))
+    assert _run(FATLaw.preset("paper", Qf_inv=0.0)) != _run(FATLaw.preset("paper"))  # overrides on top
+
+
+def test_the_pid_paper_preset_is_eqs_7_8_as_published_and_todays_default():
+    p = PIDLaw.preset("paper").p
+    assert (p["friction_model"], p["friction_velocity"], p["stick_gain"], p["breakaway_release"]) == (2, 0, 0.0, 0)
+    assert p == PIDLaw().p
+    assert _run(PIDLaw.preset("paper")) == _run(PIDLaw())
 
 
 # --- the predictor and the pending sample -----------------------------------------------------------------------

@@ -22,13 +22,14 @@ The parts, each chosen by a ``base.Choice`` of one parameter (a law adds its own
     friction.FRICTION    friction_model       none / LuGre / Karnopp (its stuck step and release inside)
     delay.PREDICTOR      delay_compensation   direct feedthrough / the one-step predictor (m_delay)
 A parameter that has no effect in the chosen composition is refused by ``reset()`` unless it has its
-default (``unused_parameters``).
+default (``unused_parameters``); a law module's ``PRESETS`` are named compositions (``Law.preset``).
 """
 
 from typing import NamedTuple
 
 from fmu_common import paper
-from .base import Param, clip, merge_params, refuse_unused, require, unused_parameters, validate
+from .base import (ControllerParameterError, Param, clip, merge_params, refuse_unused, require, unused_parameters,
+                   validate)
 from .delay import PREDICTOR
 from .friction import FRICTION
 from .observer import KARNOPP_PARAMS, LUGRE, OBSERVER_PARAMS, check_observer
@@ -72,7 +73,7 @@ class Sample(NamedTuple):
 class SampledLaw:
     """Base class: the composition, parameter handling, the sample loop, state save/restore.
 
-    A law sets PARAMS (name -> Param), NAME and FEEDBACK, its own part:
+    A law sets PARAMS (name -> Param), NAME, PRESETS ({name: parameters}) and FEEDBACK, its own part:
       ``CHOICES``                                  the Choices it adds to the composition
       ``check(p, require)``                        its cross-parameter rules
       ``FEEDBACK(p, t0)``                          precompute from p; zero the part's states
@@ -85,6 +86,7 @@ class SampledLaw:
 
     PARAMS = {}
     NAME = "SampledLaw"
+    PRESETS = {}
     FEEDBACK = None
 
     def __init__(self, **params):
@@ -93,6 +95,13 @@ class SampledLaw:
         self.pending = None
         self.e = self.de = self.v_hat = self.F_hat = self.f_hat = self.u = self.de_d = 0.0
         self.branch = LUGRE
+
+    @classmethod
+    def preset(cls, name, **params):
+        """The law of the named composition ``PRESETS[name]``, with ``params`` on top."""
+        if name not in cls.PRESETS:
+            raise ControllerParameterError(f"{cls.NAME}: preset {name!r}: expected one of {list(cls.PRESETS)}")
+        return cls(**{**cls.PRESETS[name], **params})
 
     @classmethod
     def choices(cls):

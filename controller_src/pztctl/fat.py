@@ -25,7 +25,7 @@ and d_k-1 (so f_hat depends directly on the input v_ref); ``advance(h)`` integra
 (the sigma-decay exactly, the driving term by the rectangle rule), and commits d_k.
 
 The law as a composition (common.py): ``FATFeedback`` (10) + (14) over adaptation.py's BASIS,
-VELOCITY_TERMS, GRADIENT and UPDATE_ERROR; FATLaw(**PAPER_PRESET) is Table 1's law.
+VELOCITY_TERMS, GRADIENT and UPDATE_ERROR; ``PRESETS["paper"]`` (= PAPER_PRESET) is Table 1's law.
 """
 
 import math
@@ -38,13 +38,15 @@ from .common import COMMON_PARAMS, SampledLaw
 from .delay import DELAY_PARAMS
 from .friction import KARNOPP_MODEL, V_REFERENCE
 
-__all__ = ["FATLaw", "FATFeedback", "FAT_PARAMS", "N_BASIS", "PAPER_PRESET", "direction",
+__all__ = ["FATLaw", "FATFeedback", "FAT_PARAMS", "N_BASIS", "PAPER_PRESET", "PRESETS", "direction",
            "directional_basis", "fourier_basis", "lyapunov_P", "velocity_terms"]
 
 _T1 = paper.FAT_TABLE1
 
 # The paper's law exactly as Table 1, eq (8) as published and the old defaults had it: FATLaw(**PAPER_PRESET)
 PAPER_PRESET = {"basis": PAPER_BASIS, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": _T1["sigma_f"], "stick_gain": 0.0}
+# named compositions (FATLaw.preset(name, **more)); a new one is one entry here
+PRESETS = {"paper": PAPER_PRESET}
 
 FAT_PARAMS = {
     "m": Param(_T1["m"], "kg", "Moving mass assumed by the controller", "positive"),
@@ -152,10 +154,11 @@ class FATFeedback:
 
 
 class FATLaw(SampledLaw):
-    """The adaptive FAT: ``FATFeedback`` over the shared parts (common.py)."""
+    """The adaptive FAT: ``FATFeedback`` over the shared parts (common.py); FATLaw.preset("paper") is Table 1's."""
 
     PARAMS = FAT_PARAMS
     NAME = "FATController"
+    PRESETS = PRESETS
     FEEDBACK = FATFeedback
 
     # the adaptation's states, read (and set, by tests) as the law's own

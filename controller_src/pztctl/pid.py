@@ -7,7 +7,9 @@ F_hat by ``friction_model``: 0 none, 1 the LuGre observer, 2 the Karnopp-modifie
 rule over each step, frozen while the command is saturated in the direction of e (anti-windup): the part
 ``PIDFeedback``.  Gains default to the paper's (paper.PID_GAINS: 1e4 V/m, 7 V s/m, 0.2 V/(m s)).
 
-The law as a composition (common.py): ``PIDFeedback`` over the shared parts.
+The law as a composition (common.py): ``PIDFeedback`` over the shared parts.  ``PRESETS["paper"]`` is
+eqs (7)-(8) as published: eq (8) over the observer driven by v_hat, its stuck step the law's feedback, no
+release (today's defaults, written out so that it stays the paper's when a default changes).
 """
 
 from fmu_common import paper
@@ -31,6 +33,13 @@ PID_PARAMS = {
                         "for the error e taken per sample (0 = eq (8) as published)", "nonneg"),
     **DELAY_PARAMS,
 }
+
+# named compositions (PIDLaw.preset(name, **more)); a new one is one entry here
+PRESETS = {
+    "paper": {"friction_model": KARNOPP_MODEL, "friction_velocity": V_ESTIMATE, "stick_gain": 0.0,
+              "breakaway_release": 0, "f_vd": 0.0},
+}
+
 
 class PIDFeedback:
     """Eq (7): u_fb = Kc (Kp e + KD de + KI integral(e)), the integral with anti-windup."""
@@ -72,4 +81,5 @@ class PIDLaw(SampledLaw):
 
     PARAMS = PID_PARAMS
     NAME = "PIDController"
+    PRESETS = PRESETS
     FEEDBACK = PIDFeedback
