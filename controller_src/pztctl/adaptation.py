@@ -13,7 +13,7 @@ the time and of the reference:
                            (20 terms), r = v_ref / v_nom clipped to [-1, 1], r+ = max(r, 0), r- = min(r, 0): one
                            term per direction, so a speed-dependent model error (the y driver's droop) is learned
                            as such and its share of f_hat vanishes when the reference stops
-Update law (14):  W' = -Qf_inv Z b'P E - sigma_f W,    A'P + PA = -Q  (closed form, ``lyapunov_P``);
+Update law (14):  W' = -Qf_inv Z b'P E - sigma_f W,    A'P + PA = -Q  (closed form: fat.lyapunov_P);
     gradient rule (``GRADIENT``, by n_norm): ``PlainGradient`` (n_norm = 0), or ``NormalizedGradient``,
                   W' = -Qf_inv Z b'P E / max(1, |Z|^2 / n_norm) - sigma_f W, so the adaptation's gain along Z,
                   Qf_inv |Z|^2, never exceeds Qf_inv n_norm (the velocity terms add up to c_v^2 to |Z|^2;
@@ -39,23 +39,6 @@ from .velocity import VelocityFilter
 N_BASIS = paper.FAT_TABLE1["n_basis"]  # 17 = 1 + 2 * 8: the time basis F(t)
 N_HARMONICS = (N_BASIS - 1) // 2
 PAPER_BASIS, DIRECTIONAL_BASIS = 0, 1
-
-
-def lyapunov_P(m, k0, k1, Q11, Q12, Q22):
-    """P solving A'P + PA = -Q for A = [[0, 1], [-k0/m, -k1/m]], in closed form; ((P11, P12), (P12, P22)).
-
-    With a0 = k0/m, a1 = k1/m the three distinct entries of A'P + PA + Q = 0 read
-        (1,1): -2 a0 P12 + Q11 = 0              ->  P12 = Q11 / (2 a0)
-        (2,2): 2 P12 - 2 a1 P22 + Q22 = 0       ->  P22 = (2 P12 + Q22) / (2 a1)
-        (1,2): P11 - a1 P12 - a0 P22 + Q12 = 0  ->  P11 = a1 P12 + a0 P22 - Q12
-    (no scipy: it is not bundled into the FMUs).  P > 0 whenever Q >= 0, Q11 > 0 and k0, k1, m > 0.
-    """
-    a0 = k0 / m
-    a1 = k1 / m
-    P12 = Q11 / (2.0 * a0)
-    P22 = (2.0 * P12 + Q22) / (2.0 * a1)
-    P11 = a1 * P12 + a0 * P22 - Q12
-    return ((P11, P12), (P12, P22))
 
 
 def fourier_basis(t, w):

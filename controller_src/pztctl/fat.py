@@ -32,7 +32,7 @@ import math
 
 from fmu_common import paper
 from .adaptation import (BASIS, DIRECTIONAL_BASIS, GRADIENT, N_BASIS, PAPER_BASIS, UPDATE_ERROR, VELOCITY_TERMS,
-                         direction, directional_basis, fourier_basis, lyapunov_P, velocity_terms)
+                         direction, directional_basis, fourier_basis, velocity_terms)
 from .base import Param
 from .common import COMMON_PARAMS, SampledLaw
 from .delay import DELAY_PARAMS
@@ -84,6 +84,23 @@ FAT_PARAMS = {
     **COMMON_PARAMS,
     **DELAY_PARAMS,
 }
+
+
+def lyapunov_P(m, k0, k1, Q11, Q12, Q22):
+    """P solving A'P + PA = -Q for A = [[0, 1], [-k0/m, -k1/m]], in closed form; ((P11, P12), (P12, P22)).
+
+    With a0 = k0/m, a1 = k1/m the three distinct entries of A'P + PA + Q = 0 read
+        (1,1): -2 a0 P12 + Q11 = 0              ->  P12 = Q11 / (2 a0)
+        (2,2): 2 P12 - 2 a1 P22 + Q22 = 0       ->  P22 = (2 P12 + Q22) / (2 a1)
+        (1,2): P11 - a1 P12 - a0 P22 + Q12 = 0  ->  P11 = a1 P12 + a0 P22 - Q12
+    (no scipy: it is not bundled into the FMUs).  P > 0 whenever Q >= 0, Q11 > 0 and k0, k1, m > 0.
+    """
+    a0 = k0 / m
+    a1 = k1 / m
+    P12 = Q11 / (2.0 * a0)
+    P22 = (2.0 * P12 + Q22) / (2.0 * a1)
+    P11 = a1 * P12 + a0 * P22 - Q12
+    return ((P11, P12), (P12, P22))
 
 
 class FATFeedback:
