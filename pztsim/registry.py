@@ -44,9 +44,9 @@ FMUS = {f.name: f for f in (
     ProjectFmu("PIDController", "controller", "controller_src/PIDController.py", _CONTROLLER_PACKAGES,
                "pztctl.pid_component:PIDComponent", law="pztctl.pid:PIDLaw"),
     ProjectFmu("TrajectoryGenerator", "reference", "controller_src/TrajectoryGenerator.py", _CONTROLLER_PACKAGES,
-               "pztctl.component:TrajectoryComponent", references=("cubic", "sine")),
+               "pztctl.reference_component:TrajectoryComponent", references=("cubic", "sine")),
     ProjectFmu("PathGenerator", "reference", "controller_src/PathGenerator.py", _CONTROLLER_PACKAGES,
-               "pztctl.component:PathComponent", references=("circle", "polyline")),
+               "pztctl.reference_component:PathComponent", references=("circle", "polyline")),
 )}
 
 PLANT = next(n for n, f in FMUS.items() if f.role == "plant")

@@ -305,26 +305,34 @@ def _model_keys(fmu: str, given: dict) -> list:
     """The friction-model parameters that the law of the project controller ``fmu`` uses with the
     parameters ``given`` (its composition decides: none without a friction estimate, f_max only for eq (8))."""
     law = law_class(fmu)
+    from pztctl.base import ControllerParameterError
+
     merged = {name: spec.default for name, spec in law.PARAMS.items()}
     merged.update(given)
-    unused = law.unused_parameters(merged) if hasattr(law, "unused_parameters") else \
-        ({*FRICTION_PARAMETERS} if merged.get("friction_model") == 0 else
-         ({"f_max"} if merged.get("friction_model") != 2 else set()))
+    try:
+        unused = law.unused_parameters(merged)
+    except ControllerParameterError:
+        return []  # check_project_controller reports it, naming the file and the controller
     return [k for k in FRICTION_PARAMETERS if k not in unused and k not in given]
 
 
+def instance_parameters(coupling: str, fmu: str, parameters: dict) -> dict:
+    """The parameters a controller instance gets: the scenario's, and under a Jacobi coupling (a master that
+    delays every connection by one step) the project controllers' one-step delay compensation unless the
+    scenario sets it (docs/controllers.md, "Delayed masters")."""
+    if coupling == "jacobi" and fmu in CONTROLLERS and "delay_compensation" not in parameters:
+        return dict(parameters, delay_compensation=1)
+    return dict(parameters)
+
+
 def check_project_controller(scenario_path: Path, label: str, fmu_name: str, parameters: dict):
-    """The project's controllers: their law validates every value when the file is loaded (ScenarioError)."""
+    """The project's controllers: their law validates every parameter the instance gets, exactly as the FMU's
+    exitInitializationMode does (rules, magnitude limits, delay compensation, parameters with no effect),
+    when the file is loaded, before any FMU starts (ScenarioError)."""
     from pztctl.base import ControllerParameterError
 
-    from pztctl.component import COMPONENT_PARAMS  # transitional: until the law validates these too
-
-    dc = parameters.get("delay_compensation", 0)
-    if isinstance(dc, bool) or dc not in (0, 1):
-        raise ScenarioError(f"{scenario_path}: [[controller]] {label} parameters.delay_compensation: expected 0 "
-                            f"(direct feedthrough) or 1 (one step of input delay compensated), got {dc!r}")
     try:
-        law_class(fmu_name)(**{k: v for k, v in parameters.items() if k not in COMPONENT_PARAMS}).reset(0.0)
+        law_class(fmu_name)(**parameters).reset(0.0)
     except ControllerParameterError as exc:
         raise ScenarioError(f"{scenario_path}: [[controller]] {label} parameters: {exc}") from None
 
@@ -371,7 +379,7 @@ def _controller_entries(doc, c: Checker) -> list:
     return entries
 
 
-def _controllers(doc, c: Checker, axes: dict, two_axes: bool) -> tuple:
+def _controllers(doc, c: Checker, axes: dict, two_axes: bool, coupling: str) -> tuple:
     """The controllers with each axis's parameters resolved: the identified model where the law uses it, the
     controller it is the same as (``same_as``), its preset, its [controller.parameters], the axis's own."""
     entries = _controller_entries(doc, c)
@@ -406,7 +414,7 @@ def _controllers(doc, c: Checker, axes: dict, two_axes: bool) -> tuple:
             given = dict(given_per_axis[axis])
             if fmu in CONTROLLERS:
                 given = {**{k: spec.model[k] for k in _model_keys(fmu, given) if k in spec.model}, **given}
-                check_project_controller(c.path, label, fmu, given)
+                check_project_controller(c.path, label, fmu, instance_parameters(coupling, fmu, given))
                 law = law_class(fmu)
                 where = f"[axes.{axis}.controllers.{label}] " if two_axes and label in own[axis] else \
                     f"[[controller]] {label} parameters."
@@ -439,7 +447,7 @@ def scenario_from_document(doc: dict, path: Path) -> Scenario:
                                              min(a.plant["v_max"] for a in axes.values()), step)
     stop = _run_stop(run, step, ref.duration, c)
     plausibility.check_run(c, step, stop)
-    controllers, ctrl_warnings = _controllers(doc, c, axes, two_axes)
+    controllers, ctrl_warnings = _controllers(doc, c, axes, two_axes, coupling)
     identify = c.table(doc, "identify") if not two_axes else {}
     return Scenario(path=path, name=name, description=description, step=step, stop=stop, coupling=coupling,
                     delay_steps=delay, axes=axes, reference_kind=kind, reference=table, controllers=controllers,

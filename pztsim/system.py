@@ -29,7 +29,8 @@ from dataclasses import dataclass
 
 from .errors import UserError
 from .references import KINDS
-from .registry import CONTROLLERS, PLANT
+from .registry import PLANT
+from .scenario import instance_parameters
 
 CONTROLLER_INPUTS = ("x_meas", "x_ref", "v_ref", "a_ref")
 CONTROLLER_DIAGNOSTICS = ("F_hat", "f_hat", "e")
@@ -115,15 +116,6 @@ def controller_diagnostics(outputs, where, inputs) -> list:
     return [n for n in CONTROLLER_DIAGNOSTICS if n in outputs]
 
 
-def controller_parameters(scenario, fmu: str, parameters: dict, coupling: str | None = None) -> dict:
-    """The parameters a controller instance gets: the scenario's, and under a Jacobi coupling the project
-    controllers' one-step delay compensation unless the scenario sets it."""
-    coupling = coupling or scenario.coupling
-    if coupling == "jacobi" and fmu in CONTROLLERS and "delay_compensation" not in parameters:
-        return dict(parameters, delay_compensation=1)
-    return dict(parameters)
-
-
 def compile_system(scenario, label: str, diagnostics=CONTROLLER_DIAGNOSTICS, *, coupling: str | None = None,
                    fmu: str | None = None) -> System:
     """The closed loop of ``scenario`` with its controller ``label``.
@@ -141,8 +133,7 @@ def compile_system(scenario, label: str, diagnostics=CONTROLLER_DIAGNOSTICS, *, 
     diag = [d for d in CONTROLLER_DIAGNOSTICS if d in diagnostics]
     for axis, a in scenario.axes.items():
         ctrl, plant = (f"{label}_{axis}", f"plant_{axis}") if two else (label, "plant")
-        components += [Component(ctrl, fmu or spec.fmu, controller_parameters(scenario, spec.fmu, spec.parameters[axis],
-                                                                             coupling),
+        components += [Component(ctrl, fmu or spec.fmu, instance_parameters(coupling, spec.fmu, spec.parameters[axis]),
                                  "controller", axis, feedthrough=True),
                        Component(plant, PLANT, dict(a.plant), "plant", axis)]
         pos, vel, acc = kind.signals(axis)

@@ -131,8 +131,11 @@ def test_plant_truth_differs_from_the_controllers_model_like_the_rig():
 def test_controllers_use_the_identified_model_of_their_axis(path):
     """Every project controller of every scenario file (those added later too) gets its friction model from
     `pztsim identify data/identify/<preset>_axis.toml` (the committed data/identified/<preset>_axis.json)
-    for every friction parameter its law uses: no scenario hands a controller the plant's truth or an FMU
-    default, and a y axis gets the y model without a line in the file."""
+    for every friction parameter its law's composition uses (the others are refused: f_max, eq (8)'s, with
+    friction_model = 1): no scenario hands a controller the plant's truth or an FMU default, and a y axis
+    gets the y model without a line in the file."""
+    from pztctl.fat import FATLaw
+    from pztctl.pid import PIDLaw
     from pztsim.identification import FRICTION_PARAMETERS
 
     import pztsim
@@ -152,10 +155,11 @@ def test_controllers_use_the_identified_model_of_their_axis(path):
             if c.fmu not in ("PIDController", "FATController"):
                 continue
             params = c.parameters[axis.name]
-            karnopp = params.get("friction_model", 2) == 2
+            law = {"PIDController": PIDLaw, "FATController": FATLaw}[c.fmu]
+            unused = law.unused_parameters({**{n: p.default for n, p in law.PARAMS.items()}, **params})
             for name in FRICTION_PARAMETERS:
-                if name == "f_max" and not karnopp:
-                    assert name not in params, (path.stem, c.label, name)  # eq (8)'s bound: no effect there
+                if name in unused:
+                    assert name not in params, (path.stem, c.label, name)
                     continue
                 assert params[name] == pytest.approx(expected[name], rel=1e-5), (path.stem, c.label, name)
                 checked += 1
