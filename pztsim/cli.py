@@ -41,16 +41,67 @@ def _cmd_build(args) -> int:
     names = args.fmu or list(FMUS)
     unknown = [n for n in names if n not in FMUS]
     if unknown:
-        raise UserError(f"pztsim build: unknown FMU {unknown}; expected some of {list(FMUS)}")
+        raise UserError(f"--fmu {unknown[0]}: expected one of the project's FMUs {list(FMUS)}")
     for path in build_all(Path(args.out), names):
         print(f"built {path}")
     return 0
 
 
+def _value(text: str):
+    """A --set value as TOML reads it (a number, a list, true/false, a quoted string); else the text."""
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def scenario_overrides(scn, items) -> dict:
+    """``Scenario.with_overrides`` arguments from ``--set`` items: plant.M=0.2, trajectory.speed=0.004,
+    path.radius=0.002, run.stop=2, LABEL.PARAM=VALUE (a controller), axes.y.plant.M=0.5 and
+    axes.y.LABEL.PARAM=VALUE (two axes).  UserError naming a bad item."""
+    over: dict = {}
+    labels = [c.label for c in scn.controllers]
+    for item in items or []:
+        key, eq, text = item.partition("=")
+        parts = key.split(".")
+        if not eq or len(parts) < 2 or not all(parts):
+            raise UserError(f"--set {item!r}: expected KEY=VALUE with KEY plant.<param>, trajectory.<key>, path.<key>, "
+                            f"run.<key>, <label>.<param> (labels: {', '.join(labels)}) or axes.<axis>.plant|<label>.<param>")
+        value = _value(text)
+        if parts[0] == "axes" and len(parts) == 4:
+            _, axis, what, param = parts
+            table = {"plant": {param: value}} if what == "plant" else {"controllers": {what: {param: value}}}
+            entry = over.setdefault("axes", {}).setdefault(axis, {})
+            for k, v in table.items():
+                if k == "controllers":
+                    entry.setdefault(k, {}).setdefault(what, {}).update(v[what])
+                else:
+                    entry.setdefault(k, {}).update(v)
+        elif len(parts) == 2 and parts[0] in ("plant", "trajectory", "path", "run"):
+            over.setdefault(parts[0], {})[parts[1]] = value
+        elif len(parts) == 2 and parts[0] in labels:
+            over.setdefault("controllers", {}).setdefault(parts[0], {})[parts[1]] = value
+        else:
+            raise UserError(f"--set {item!r}: {parts[0]!r} is not plant, trajectory, path, run, axes or a controller "
+                            f"label of {scn.name} ({', '.join(labels)})")
+    return over
+
+
 def _cmd_run(args) -> int:
     from .runner import prepare, run_prepared, writable_dir
+    from .scenario import load_scenario
 
-    preps = prepare([Path(s) for s in args.scenario], Path(args.fmu_dir), log=lambda m: _err(f"pztsim: {m}"))
+    scenarios = []
+    for path in args.scenario:
+        scn = load_scenario(Path(path))
+        if args.only:
+            scn = scn.only(*args.only)
+        if args.set:
+            scn = scn.with_overrides(**scenario_overrides(scn, args.set))
+        scenarios.append(scn)
+    preps = prepare(scenarios, Path(args.fmu_dir), log=lambda m: _err(f"pztsim: {m}"))
     writable_dir(Path(args.out), "--out")
     for prep in preps:
         for line in prep.scn.warnings:
@@ -62,6 +113,11 @@ def _cmd_run(args) -> int:
                 _err(f"pztsim: {prep.scn.name}/{label}: {line}")
         print(result.table())
         print(f"results: {folder}\n")
+        if args.show and not args.no_plots:
+            import webbrowser
+
+            for png in sorted(folder.glob("*.png")):
+                webbrowser.open(png.resolve().as_uri())
     return 0
 
 
@@ -259,6 +315,9 @@ def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pztsim", description="FMI 2.0 co-simulation of a piezoelectric friction-drive stage: build the FMUs, "
         "run scenario files, identify friction, validate and export the FMUs.")
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"pztsim {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = _add(sub, "build", _cmd_build, "Build every FMU of the project (fresh) into DIR.")
@@ -271,6 +330,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--only", action="append", metavar="LABEL", help="run only this controller (repeatable)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override one value of the scenario: plant.M=0.2, trajectory.speed=0.004, run.stop=2, "
+                        "LABEL.PARAM=VALUE, axes.y.plant.M=0.5 (repeatable; SI units)")
+    p.add_argument("--show", action="store_true", help="open the figures when they are written")
 
     p = _add(sub, "bench", _cmd_bench, "Print cost figures of the plant and of the closed loop.")
     p.add_argument("--steps", type=_positive_int, default=4000, help="communication steps per measurement")

@@ -150,35 +150,45 @@ class ScenarioResult:
             plot_learning(moves, f"{scn.name}: error per move", folder / "learning.png")
 
 
-def _um(v, width, digits=2):
-    return f"{v / UM:{width}.{digits}f}" if v is not None else f"{'-':>{width}}"
+def _um(v, digits=2):
+    return f"{v / UM:.{digits}f}" if v is not None else "-"
+
+
+def aligned(head: list, rows: list) -> str:
+    """A terminal table: the first two columns (names) left-aligned, the numbers right-aligned, each column as
+    wide as its widest cell."""
+    widths = [max(len(str(r[i])) for r in [head, *rows]) for i in range(len(head))]
+
+    def line(r):
+        return "  ".join(str(v).ljust(w) if i < 2 else str(v).rjust(w) for i, (v, w) in enumerate(zip(r, widths)))
+
+    return "\n".join([line(head), "-" * len(line(head)), *map(line, rows)])
 
 
 def format_table(name: str, runs: dict) -> str:
-    """The terminal table of one scenario's runs ({label: RunData}; um, V/s, s)."""
+    """The terminal table of one scenario's runs ({label: RunData}; µm, V/s, s)."""
     if any(r.contour is not None for r in runs.values()):
         return _format_xy_table(name, runs)
-    head = (f"{'scenario':<18} {'controller':<14} {'max|e| um':>10} {'rms um':>8} {'steady um':>10} "
-            f"{'moving um':>10} {'reversal um':>12} {'TV(u) V/s':>10} {'wall s':>7}")
-    lines = [head, "-" * len(head)]
+    head = ["scenario", "controller", "max|e| µm", "move 1 µm", "moves 2+ µm", "rms µm", "steady µm", "moving µm",
+            "reversal µm", "TV(u) V/s", "wall s"]
+    rows = []
     for label, r in runs.items():
         m = r.metrics
-        lines.append(f"{name:<18} {label:<14} {_um(m['max_abs_error_m'], 10)} {_um(m['rms_error_m'], 8)} "
-                     f"{_um(m['steady_state_error_m'], 10, 3)} {_um(m['max_moving_error_m'], 10)} "
-                     f"{_um(m['reversal_peak_m'], 12)} {m['control_tv_V_per_s']:10.2f} {m['wall_s']:7.2f}")
-    return "\n".join(lines)
+        rows.append([name, label, _um(m["max_abs_error_m"]), _um(m.get("first_move_max_error_m")),
+                     _um(m.get("later_moves_max_error_m")), _um(m["rms_error_m"]), _um(m["steady_state_error_m"], 3),
+                     _um(m["max_moving_error_m"]), _um(m["reversal_peak_m"]), f"{m['control_tv_V_per_s']:.2f}",
+                     f"{m['wall_s']:.2f}"])
+    return aligned(head, rows)
 
 
 def _format_xy_table(name: str, runs: dict) -> str:
-    um = lambda v: f"{v / UM:.2f}" if v is not None else "-"  # noqa: E731
-    head = (f"{'scenario':<20} {'controller':<14} {'contour max um':>14} {'rms um':>7} {'glitch um':>9} "
-            f"{'corner um':>9} {'x max um':>9} {'y max um':>9} {'steady x/y um':>14} {'wall s':>7}")
-    lines = [head, "-" * len(head)]
+    head = ["scenario", "controller", "contour max µm", "rms µm", "glitch µm", "corner µm", "x max µm", "y max µm",
+            "steady x/y µm", "wall s"]
+    rows = []
     for label, r in runs.items():
         m = r.contour
-        steady = f"{um(m['steady_state_error_m']['x'])}/{um(m['steady_state_error_m']['y'])}"
-        lines.append(f"{name:<20} {label:<14} {um(m['max_contour_error_m']):>14} {um(m['rms_contour_error_m']):>7} "
-                     f"{um(m['quadrant_glitch_m']):>9} {um(m['corner_error_m']):>9} "
-                     f"{um(m['max_axis_error_m']['x']):>9} {um(m['max_axis_error_m']['y']):>9} {steady:>14} "
-                     f"{m['wall_s']:7.2f}")
-    return "\n".join(lines)
+        steady = f"{_um(m['steady_state_error_m']['x'])}/{_um(m['steady_state_error_m']['y'])}"
+        rows.append([name, label, _um(m["max_contour_error_m"]), _um(m["rms_contour_error_m"]),
+                     _um(m["quadrant_glitch_m"]), _um(m["corner_error_m"]), _um(m["max_axis_error_m"]["x"]),
+                     _um(m["max_axis_error_m"]["y"]), steady, f"{m['wall_s']:.2f}"])
+    return aligned(head, rows)

@@ -98,6 +98,7 @@ class Scenario:
     identify: dict = field(default_factory=dict)
     raw: dict = field(default_factory=dict, repr=False)
     warnings: tuple = ()  # plausibility warnings (pztsim/plausibility.py): "<file>: <key>: ..." lines
+    selected: tuple = ()  # .only(...)'s labels: the file's other controllers stay in ``raw`` (same_as may name them)
 
     @property
     def n_steps(self) -> int:
@@ -174,14 +175,14 @@ class Scenario:
             self.controller(label)
             entry = next(c for c in doc["controller"] if c.get("label") == label)
             entry.setdefault("parameters", {}).update(params)
-        return scenario_from_document(doc, self.path)
+        new = scenario_from_document(doc, self.path)
+        return new.only(*self.selected) if self.selected else new
 
     def only(self, *labels) -> "Scenario":
         """The same scenario with only the named controllers (ScenarioError for an unknown label)."""
         for lb in labels:
             self.controller(lb)
-        doc = dict(self.raw, controller=[c for c in self.raw["controller"] if c.get("label") in labels])
-        return replace(self, controllers=tuple(c for c in self.controllers if c.label in labels), raw=doc)
+        return replace(self, controllers=tuple(c for c in self.controllers if c.label in labels), selected=tuple(labels))
 
 
 # --- reading the file ------------------------------------------------------------------------------------

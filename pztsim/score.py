@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .checks import Checker, is_number, load_toml
+from .checks import Checker, load_toml
 from .errors import ScenarioError
 from .units import UM
 
@@ -148,11 +148,10 @@ def case_scenarios(suite: Suite, extra: dict | None = None) -> list:
         scn = case.scenario
         have = [lb for lb in suite.controllers if lb in {ct.label for ct in scn.controllers}]
         if extra:
-            doc = dict(scn.raw, controller=[ct for ct in scn.raw["controller"] if ct.get("label") in have])
-            for label, (fmu, params) in extra.items():
-                doc["controller"] = [*doc["controller"], {"label": label, "fmu": str(Path(fmu).resolve()),
-                                                          "parameters": dict(params)}]
-            scn = scenario_from_document(doc, scn.path)
+            doc = dict(scn.raw, controller=[*scn.raw["controller"], *({"label": label, "fmu": str(Path(fmu).resolve()),
+                                                                       "parameters": dict(params)}
+                                                                      for label, (fmu, params) in extra.items())])
+            scn = scenario_from_document(doc, scn.path).only(*have, *extra)
         elif have:
             scn = scn.only(*have)
         out.append((case, scn))
@@ -387,7 +386,9 @@ def markdown_table(card: Scorecard) -> str:
 
 
 def format_table(card: Scorecard) -> str:
-    """The scorecard for a terminal: aligned columns (µm, V/s)."""
+    """The scorecard for a terminal: aligned columns (µm, V/s), then the targets."""
+    from .results import aligned
+
     head = ["case", "controller", "max|e| µm", "move 1 µm", "moves 2+ µm", "rest µm", "TV(u) V/s"]
     body = []
     for case in card.suite.cases:
@@ -395,9 +396,7 @@ def format_table(card: Scorecard) -> str:
             cells = _cells(card, case, label)
             if cells is not None:
                 body.append([case.name, label, *cells])
-    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
-    fmt = lambda r: "  ".join(v.ljust(w) if i < 2 else v.rjust(w) for i, (v, w) in enumerate(zip(r, widths)))  # noqa: E731
-    lines = [fmt(head), "-" * len(fmt(head)), *map(fmt, body), ""]
+    lines = [aligned(head, body), ""]
     for t in card.targets:
         lines.append(f"{'met   ' if t.met else 'MISSED'} {t.count:>9}  {t.name} ({t.goal})")
         lines += [f"         {m}" for m in t.misses]
