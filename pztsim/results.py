@@ -55,11 +55,14 @@ class RunData:
         return self.trace.structured()
 
     def plot(self, title=None, path=None):
-        """The run's figure (position, error, command, friction); saved to ``path`` when given.
-        (Two-axis runs: ``ScenarioResult.plot``.)"""
+        """The run's figure (error, reference, command, friction; moves from the metrics); saved to ``path``
+        when given.  (Two-axis runs: ``ScenarioResult.plot``, which has the path.)"""
         from .plots import plot_run
 
-        return plot_run(self.trace, title or self.label, path)
+        if self.contour is not None:
+            raise ValueError(f"run {self.label!r} is a two-axis run: its figure needs the path; expected "
+                             "ScenarioResult.plot(), got RunData.plot()")
+        return plot_run(self, title or self.label, path)
 
 
 def evaluate(scenario, system, label: str, trace, stepped) -> RunData:
@@ -108,13 +111,14 @@ class ScenarioResult:
                 "runs": {label: r.metrics for label, r in self.runs.items()}}
 
     def plot(self, path=None):
-        """All controllers compared (errors and commands, or the contours); saved to ``path`` when given."""
+        """All controllers compared (errors, reference and commands, or the contours); saved to ``path`` when
+        given."""
         from .plots import plot_comparison, plot_xy
 
-        traces = {k: r.trace for k, r in self.runs.items()}
-        if self.scenario.two_axes:
-            return plot_xy(traces, self.scenario.make_reference(), f"{self.scenario.name}: contours", path)
-        return plot_comparison(traces, f"{self.scenario.name}: controllers compared", path)
+        scn = self.scenario
+        if scn.two_axes:
+            return plot_xy(self.runs, scn.make_reference(), f"{scn.name}: contours compared", path)
+        return plot_comparison(self.runs, f"{scn.name}: controllers compared", path, reference=scn.make_reference())
 
     def table(self) -> str:
         """The terminal table of the runs (um, V/s, s)."""
@@ -135,18 +139,18 @@ class ScenarioResult:
         from .plots import plot_learning, plot_run, plot_xy
 
         scn = self.scenario
-        if scn.two_axes:
-            path = scn.make_reference()
-            for label, r in self.runs.items():
-                plot_xy({label: r.trace}, path, f"{scn.name}: {label}", folder / f"{label}.png")
-            self.plot(folder / "comparison.png")
-            return
+        ref = scn.make_reference()
         for label, r in self.runs.items():
-            plot_run(r.trace, f"{scn.name}: {label}", folder / f"{label}.png")
+            if scn.two_axes:
+                plot_xy({label: r}, ref, f"{scn.name}: {label}", folder / f"{label}.png")
+            else:
+                plot_run(r, f"{scn.name}: {label}", folder / f"{label}.png", reference=ref)
         self.plot(folder / "comparison.png")
+        if scn.two_axes:
+            return
         moves = {k: r.metrics.get("moves", []) for k, r in self.runs.items()}
         if max(len(m) for m in moves.values()) > 2:
-            plot_learning(moves, f"{scn.name}: error per move", folder / "learning.png")
+            plot_learning(moves, f"{scn.name}: error per move", folder / "learning.png", kind=scn.reference_kind)
 
 
 def _um(v, width, digits=2):

@@ -2,51 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-METRIC = "max_abs_error_m"
-
 
 def plot_sweep(result, path=None):
-    spec = result.spec
-    labels = sorted({r["label"] for r in result.rows})
-    ok = [r for r in result.rows if r["status"] == "ok" and r.get(METRIC) is not None]
-    keys = spec.keys
-    n = 1 + len(keys)
-    cols = min(3, n)
-    nrows = math.ceil(n / cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(4.6 * cols, 3.4 * nrows), squeeze=False)
-    flat = axes.ravel()
-    ax = flat[0]
-    allv = np.array([r[METRIC] for r in ok]) * 1e6
-    bins = np.linspace(allv.min(), allv.max(), 31) if allv.size and allv.max() > allv.min() else 30
-    for label in labels:
-        v = np.array([r[METRIC] for r in ok if r["label"] == label]) * 1e6
-        if v.size:
-            ax.hist(v, bins=bins, alpha=0.55, label=f"{label} (p95 {np.percentile(v, 95):.1f} um)")
-    ax.set_xlabel("max |e| [um]")
-    ax.set_ylabel("samples")
-    ax.set_title(f"{spec.name}: {spec.samples} samples")
-    ax.legend(fontsize=8)
-    for ax, key in zip(flat[1:], keys):
-        for label in labels:
-            pts = [(r[key], r[METRIC] * 1e6) for r in ok if r["label"] == label]
-            if pts:
-                x, y = zip(*pts)
-                ax.scatter(x, y, s=8, alpha=0.6, label=label)
-        ax.set_xlabel(key + (" (SI)"))
-        ax.set_ylabel("max |e| [um]")
-        ax.grid(alpha=0.3)
-    for ax in flat[n:]:
-        ax.axis("off")
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-    return fig
+    """The sweep's figure (a SweepResult): each controller's max |e| (max contour error on two axes) as a
+    histogram and against each varied key on the key's unit (pztsim/plots/sweep.py); saved to ``path``
+    when given.  A plain matplotlib Figure."""
+    from pztsim.plots.sweep import sweep_figure
+
+    return sweep_figure(result, path)

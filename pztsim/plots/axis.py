@@ -1,0 +1,163 @@
+"""One-axis figures: a controller's run (<label>.png), the controllers compared (comparison.png) and the
+error per move (learning.png).
+
+A run is anything with ``.trace`` (pztsim/trace.py) and ``.metrics`` (pztsim/metrics.py keys with "moves"),
+i.e. a ``RunData``.  The tracking error e = x_ref - x (x the encoder) comes first, in µm; the position
+panel shows the reference in mm (the measured x differs from it by e: at mm scale the two lines would
+cover each other); the moves, the rests, the reversal windows and the final rest are marked
+(style.Schedule), move 1 apart from the moves 2+; each run's headline metrics are written in its legend.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+from matplotlib.ticker import FixedLocator
+
+from ..units import MM, UM
+from . import style
+from .style import controller_color, grid, legend_right
+
+
+def _schedule(trace, reference, metrics):
+    return style.schedule(trace.column("time"), {None: trace.column("v_ref")}, style.moves_of(reference, metrics))
+
+
+def _time_panels(ax, sched, *, windows_on=0):
+    for i, a in enumerate(ax):
+        style.shade_moves(a, sched)
+        if i == windows_on:
+            style.mark_windows(a, sched)
+        grid(a)
+    style.number_moves(ax[0], sched)
+    ax[-1].set_xlabel("time [s]")
+
+
+def _reference_panel(a, t, x_ref, sched):
+    a.plot(t, x_ref / MM, color=style.REFERENCE_COLOR, lw=1.0, label="reference x_ref")
+    a.set_ylabel("reference\nposition [mm]")
+    legend_right(a, [a.get_lines()[0], *style.move_handles(sched)])
+
+
+def _error_label(label, m):
+    return "\n".join([label, *style.axis_metric_lines(m)])
+
+
+def plot_run(run, title: str, path=None, *, reference=None):
+    """One controller's run: tracking error [µm], reference position [mm], command [V], friction [N]."""
+    tr, m = run.trace, run.metrics
+    t = tr.column("time")
+    label = run.label
+    c = controller_color(label)
+    sched = _schedule(tr, reference, m)
+    fig = Figure(figsize=(11, 10), layout="constrained")
+    ax = fig.subplots(4, 1, sharex=True, gridspec_kw={"height_ratios": (2.4, 1.0, 1.3, 1.3)})
+    e = tr.column("x_ref") - tr.column("x")
+    ax[0].plot(t, e / UM, color=c, lw=0.7, gid=label, label=_error_label(label, m))
+    ax[0].axhline(0.0, color="k", lw=0.5)
+    ax[0].set_ylabel("tracking error e = x_ref - x [µm]")
+    legend_right(ax[0], [ax[0].get_lines()[0], *style.window_handles(sched)], labelspacing=0.9)
+    _reference_panel(ax[1], t, tr.column("x_ref"), sched)
+    u, u_plant = tr.column("u"), tr.column("u_plant")
+    ax[2].plot(t, u, color=c, lw=0.8, gid=label, label="controller command u")
+    if np.any(u_plant != u):
+        ax[2].plot(t, u_plant, color="0.35", lw=0.8, ls="--", label="plant input (delayed)")
+    ax[2].set_ylabel("command [V]")
+    legend_right(ax[2])
+    ax[3].plot(t, tr.column("F_friction"), color="k", lw=0.9, label="plant friction F (truth)")
+    names = {"F_hat": ("friction estimate F_hat", "-"), "f_hat": ("learned term f_hat", ":")}
+    for name, (text, ls) in names.items():
+        if name in tr.columns:
+            ax[3].plot(t, tr.column(name), color=c, lw=0.9, ls=ls, gid=label, label=f"controller {text}")
+    ax[3].set_ylabel("force [N]")
+    legend_right(ax[3])
+    _time_panels(ax, sched)
+    fig.suptitle(title)
+    style.save(fig, path)
+    return fig
+
+
+ZOOM_RATIO = 3.0  # the comparison gets a zoomed error panel when one controller's max |e| is this many times another's
+
+
+def plot_comparison(runs: dict, title: str, path=None, *, reference=None):
+    """Every controller of a one-axis scenario ({label: run}) overlaid: error [µm] (the largest drawn first,
+    so that the smaller ones stay visible), zoomed to the best controller's range when the others' errors
+    are ZOOM_RATIO times larger, the reference [mm], the commands [V]."""
+    first = next(iter(runs.values()))
+    t = first.trace.column("time")
+    sched = _schedule(first.trace, reference, first.metrics)
+    peaks = {k: r.metrics["max_abs_error_m"] for k, r in runs.items()}
+    zoom = min(peaks.values()) if max(peaks.values()) > ZOOM_RATIO * min(peaks.values()) > 0.0 else None
+    ratios = (2.4, 1.5, 0.9, 1.3) if zoom else (2.6, 1.0, 1.5)
+    fig = Figure(figsize=(11, 10.5 if zoom else 9), layout="constrained")
+    ax = fig.subplots(len(ratios), 1, sharex=True, gridspec_kw={"height_ratios": ratios})
+    errors = list(ax[:2]) if zoom else [ax[0]]
+    ax_ref, ax_u = ax[-2], ax[-1]
+    lines = {}
+    for z, label in enumerate(sorted(runs, key=lambda k: -peaks[k])):
+        r = runs[label]
+        c = controller_color(label)
+        e = (r.trace.column("x_ref") - r.trace.column("x")) / UM
+        for a in errors:
+            lines[label], = a.plot(t, e, color=c, lw=0.7, zorder=2 + z, gid=label,
+                                   label=_error_label(label, r.metrics))
+        ax_u.plot(t, r.trace.column("u"), color=c, lw=0.8, zorder=2 + z, gid=label, label=label)
+    for a in errors:
+        a.axhline(0.0, color="k", lw=0.5)
+    ax[0].set_ylabel("tracking error e = x_ref - x [µm]")
+    legend_right(ax[0], [*(lines[k] for k in runs), *style.window_handles(sched)], labelspacing=0.9)
+    if zoom:
+        best = min(peaks, key=peaks.get)
+        ax[1].set_ylim(-1.15 * zoom / UM, 1.15 * zoom / UM)
+        ax[1].set_ylabel("e, zoomed [µm]")
+        legend_right(ax[1], [lines[best]], labels=[f"zoomed to ±1.15 x max |e|\nof {best}"], handlelength=0,
+                     handletextpad=0)
+        style.mark_windows(ax[1], sched)
+    _reference_panel(ax_ref, t, first.trace.column("x_ref"), sched)
+    ax_u.set_ylabel("command u [V]")
+    legend_right(ax_u, [h for k in runs for h in ax_u.get_lines() if h.get_label() == k])
+    _time_panels(ax, sched)
+    fig.suptitle(title)
+    style.save(fig, path)
+    return fig
+
+
+def plot_learning(moves: dict, title: str, path=None, *, kind: str = "cubic"):
+    """Each controller's max |e| and rms e per move ({label: metrics "moves"}) as grouped bars against the
+    move number: move 1 (what the model gives) hatched on its own tint, the moves 2+ (what learning gives)
+    solid; integer ticks."""
+    n = max(len(ms) for ms in moves.values())
+    fig = Figure(figsize=(11, 6.5), layout="constrained")
+    ax = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (1.6, 1.0)})
+    width = 0.8 / max(1, len(moves))
+    summary = []
+    for j, (label, ms) in enumerate(moves.items()):
+        c = controller_color(label)
+        k = np.arange(1, len(ms) + 1) + (j - 0.5 * (len(moves) - 1)) * width
+        for a, key in zip(ax, ("max_abs_error_m", "rms_error_m")):
+            v = np.array([mm[key] for mm in ms]) / UM
+            a.bar(k[1:], v[1:], width, color=c, edgecolor=c, lw=0.5, zorder=3, gid=label)
+            a.bar(k[:1], v[:1], width, color="white", edgecolor=c, hatch="////", lw=1.0, zorder=3, gid=label)
+        first, rest = style.split_moves(ms)
+        last = ms[-1]["max_abs_error_m"] if len(ms) > 1 else None
+        summary.append(Patch(facecolor=c, edgecolor=c, label=f"{label}\n  move 1 {style.um(first)} µm · moves 2+ max "
+                             f"{style.um(rest)} µm\n  last move {style.um(last)} µm"))
+    for a in ax:
+        a.axvspan(0.5, 1.5, color=style.MOVE1_COLOR, lw=0, zorder=0)
+        a.set_ylim(bottom=0.0)
+        a.set_xlim(0.5, n + 0.5)
+        grid(a)
+        a.grid(False, axis="x")
+    ax[1].xaxis.set_major_locator(FixedLocator(np.arange(1, n + 1)))
+    ax[0].set_ylabel("max |e| in the move [µm]")
+    ax[1].set_ylabel("rms e in the move [µm]")
+    what = "a stretch of the sine between two reversals" if kind == "sine" else "a point-to-point move"
+    ax[1].set_xlabel(f"move number ({what})")
+    key = [Patch(facecolor="white", edgecolor="0.3", hatch="////", label="move 1 (hatched): the model alone"),
+           Patch(facecolor="0.4", edgecolor="0.4", label="moves 2+ (solid): the model and what was learned")]
+    legend_right(ax[0], summary + key, labelspacing=0.9)
+    fig.suptitle(title)
+    style.save(fig, path)
+    return fig
