@@ -250,7 +250,9 @@ def plot_xy(runs: dict, path, title: str, file=None):
     ax_xy.set_xlabel("x [mm]")
     ax_xy.set_ylabel("y [mm]")
     grid(ax_xy)
-    count = f": 1 encoder count draws {q * scale / MM:.2g} mm" if q else ""
+    drawn = q * scale if q else 0.0
+    count = "" if not q else (f": 1 encoder count draws {drawn / MM:.2g} mm" if drawn >= 10 * UM
+                              else f": 1 encoder count draws {drawn / UM:.2g} µm")
     ax_xy.set_title(f"measured path: its deviation from the path (mean over {WINDOW_S * 1e3:.0f} ms)\n"
                     f"magnified ×{scale:g}{count}", fontsize="medium")
     legend_below(ax_xy, ncol=2, bbox_to_anchor=(0.5, -0.13))
