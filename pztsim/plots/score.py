@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .units import UM
+from ..units import UM
 
 
 def plot_scorecard(card, path: Path | None = None) -> Figure:
-    from .plots import controller_color
+    from .style import controller_color
 
     cases = card.suite.cases
     labels = card.labels
