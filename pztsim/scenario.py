@@ -407,9 +407,9 @@ def _controllers(doc, c: Checker, axes: dict, two_axes: bool, coupling: str) -> 
             base.update(params)
             base.update(own[axis].get(label, {}))
             resolved[label][axis] = base
-        specs.append((label, fmu, resolved[label]))
+        specs.append((label, fmu, resolved[label], {axis: {**params, **own[axis].get(label, {})} for axis in axes}))
     out, warnings = [], []
-    for label, fmu, given_per_axis in specs:
+    for label, fmu, given_per_axis, written in specs:
         per_axis = {}
         for axis, spec in axes.items():
             given = dict(given_per_axis[axis])
@@ -419,8 +419,9 @@ def _controllers(doc, c: Checker, axes: dict, two_axes: bool, coupling: str) -> 
                 law = law_class(fmu)
                 where = f"[axes.{axis}.controllers.{label}] " if two_axes and label in own[axis] else \
                     f"[[controller]] {label} parameters."
+                # the values this table writes itself (a preset's and the model's are the law's and the identification's)
                 warnings += plausibility.check_controller(
-                    c, where, {k: given[k] for k in given if k not in spec.model or given[k] != spec.model[k]},
+                    c, where, {k: given[k] for k in written[axis]},
                     {n: p.default for n, p in law.PARAMS.items()}, {n: p.unit for n, p in law.PARAMS.items()},
                     spec.plant, fmu)
             per_axis[axis] = given

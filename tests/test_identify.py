@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -440,3 +441,46 @@ def test_only_plant_table_gives_the_default_plan(tmp_path):
     assert job.plan.Kp == pytest.approx(40.0 * 0.40 / 0.1425)  # gains scale with the moving mass
     assert job.plan.dead_zone_criterion == pytest.approx(10e-6)
     assert math.isclose(job.plant["M"], 0.40)
+
+
+@pytest.mark.fmu
+def test_a_drifting_plant_is_not_identified(tmp_path, fmu_dir, capsys):
+    """The committed x plan on a plant whose friction level drifts by 0.2 %/s over the 350 s of runs: the points
+    do not lie on one eq (5) curve (the fit left 81 mN rms against the data's own 50 mN noise, alpha0 at 0 and
+    infinite intervals on v < 0 at the first look), so identify refuses it in one line, exit 2, writes nothing."""
+    from pztsim.cli import main
+
+    path = tmp_path / "drifting.toml"
+    path.write_text((ROOT / "data" / "identify" / "x_axis.toml").read_text()
+                    .replace('preset = "x"', 'preset = "x"\noffset_drift_rate = 0.002', 1))
+    out = tmp_path / "out"
+    assert main(["identify", str(path), "--out", str(out), "--fmu-dir", str(fmu_dir), "--no-progress",
+                 "--no-plots"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0], err
+    assert re.search(r"the fit of (pos|neg) .*(residual of .* mN rms, above the data's own noise|no finite 95 % "
+                     r"interval|sits at the bound)", err[0]), err
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_the_fit_check_refuses_what_is_not_an_identification():
+    """check_fit on constructed summaries: infinite intervals, a parameter at its bound, a residual above the
+    points' own noise; an ordinary fit passes."""
+    good = {"ci95": {d: {"alpha0": 0.001} for d in ("pos", "neg")}, "fit": {d: {"at_bound": []} for d in ("pos", "neg")},
+            "residual_rms_N": {"pos": 0.001, "neg": 0.001}, "pos": {"alpha0": 0.6}, "neg": {"alpha0": 0.6}}
+    pts = [ident.Point(d, v, v, 0.6 + 0.01 * (k % 2), 0.0, 0.0, True, 0.0, 0.0, 0.0, 0.0)
+           for d in ("pos", "neg") for v in (1e-4, 2e-4, 4e-4) for k in range(4)]
+    ident.check_fit(good, pts, "f.toml")  # noise: std(0.60, 0.61, 0.60, 0.61) / sqrt(4) = 2.89 mN > 1 mN
+    inf = json.loads(json.dumps(good))
+    inf["ci95"]["neg"]["alpha0"] = math.inf
+    with pytest.raises(ident.IdentificationError, match=r"^f\.toml: the fit of neg alpha0 has no finite 95 % interval"):
+        ident.check_fit(inf, pts, "f.toml")
+    bound = json.loads(json.dumps(good))
+    bound["fit"]["pos"]["at_bound"] = ["alpha0"]
+    with pytest.raises(ident.IdentificationError, match=r"the fit of pos alpha0 = 0\.6 sits at the bound"):
+        ident.check_fit(bound, pts, "f.toml")
+    loud = json.loads(json.dumps(good))
+    loud["residual_rms_N"]["pos"] = 0.02
+    with pytest.raises(ident.IdentificationError, match=r"the fit of pos leaves a residual of 20 mN rms, above the "
+                                                         r"data's own noise 5\.77 mN"):
+        ident.check_fit(loud, pts, "f.toml")

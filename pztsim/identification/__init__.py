@@ -21,12 +21,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .experiment import BreakAway, IdentificationError, Point, run_experiment
-from .fit import Creep, fit_constrained, fit_creep, fit_direction, static_friction, stribeck_curve
+from .fit import Creep, check_fit, fit_constrained, fit_creep, fit_direction, static_friction, stribeck_curve
 from .plan import DEFAULT_SPEEDS, DIRECTIONS, Job, Plan, load_job, make_plan
 from .report import (DEAD_ZONE_COLUMNS, FRICTION_PARAMETERS, POINT_COLUMNS, controller_model, format_summary, summarize,
                      write_results)
 
-__all__ = ["identify", "format_summary", "IdentificationResult", "IdentificationError", "load_job", "make_plan",
+__all__ = ["identify", "check_fit", "format_summary", "IdentificationResult", "IdentificationError", "load_job", "make_plan",
            "Plan", "Job", "Point", "BreakAway", "Creep", "fit_creep", "static_friction", "fit_constrained", "fit_direction", "stribeck_curve", "DEFAULT_SPEEDS", "DIRECTIONS",
            "POINT_COLUMNS", "DEAD_ZONE_COLUMNS", "controller_model", "FRICTION_PARAMETERS"]
 
@@ -69,6 +69,7 @@ def identify(scenario_or_path, *, fmu_dir=None, out=None, plots=False, progress=
     exp = run_experiment(job, fmu, progress=tick)
     creeps = [fit_creep(job.plant["Kf"] * b.u, b.x, job.plan.creep_range) for b in exp.break_aways]
     summary = summarize(job, exp, creeps, _time.perf_counter() - t0)
+    check_fit(summary, exp.points, str(job.path))
     result = IdentificationResult(job, summary, exp.points, exp.break_aways, creeps)
     if out is not None:
         result.folder = write_results(result, Path(out), plots=plots)

@@ -113,6 +113,44 @@ def speed_means(points, direction: str):
             np.array([np.mean([p.force for p in by_speed[k]]) for k in keys]))
 
 
+def mean_force_noise(points, direction: str) -> float:
+    """The data's own noise at the fitted points: the median over the fitted speeds of the standard error of
+    the mean force across the sweep positions (s / sqrt(n)).  A fit whose residual exceeds it does not
+    describe the data (a plant whose friction drifts during the runs, say)."""
+    by_speed = {}
+    for p in points:
+        if p.direction == direction:
+            by_speed.setdefault(p.speed_ref, []).append(p.force)
+    sems = [float(np.std(by_speed[k], ddof=1) / math.sqrt(len(by_speed[k])))
+            for k in steady_speeds(points, direction) if len(by_speed[k]) > 1]
+    return float(np.median(sems)) if sems else math.inf
+
+
+def check_fit(summary: dict, points, where: str) -> None:
+    """Refuse an identification that is not one (IdentificationError, one line naming the direction and the
+    parameter): a 95 % interval that is not finite, a parameter at the bound of its range (alpha0 = 0: no
+    Coulomb friction at all), or a residual above the data's own noise (``mean_force_noise``)."""
+    from .plan import DIRECTIONS
+
+    for d in DIRECTIONS:
+        for k, half in summary["ci95"][d].items():
+            if not math.isfinite(half):
+                raise IdentificationError(f"{where}: the fit of {d} {k} has no finite 95 % interval ({summary[d][k]:.4g} "
+                                          "+- inf): the data do not determine it; a plant whose friction drifts during "
+                                          "the runs (offset_drift_rate) cannot be identified")
+        bound = summary["fit"][d].get("at_bound") or []
+        if bound:
+            raise IdentificationError(f"{where}: the fit of {d} {bound[0]} = {summary[d][bound[0]]:.4g} sits at the bound "
+                                      "of its range: the data do not fit eq (5) (a plant whose friction drifts during "
+                                      "the runs, or too few speeds)")
+        noise = mean_force_noise(points, d)
+        rms = summary["residual_rms_N"][d]
+        if rms > noise:
+            raise IdentificationError(f"{where}: the fit of {d} leaves a residual of {rms * 1e3:.3g} mN rms, above the "
+                                      f"data's own noise {noise * 1e3:.3g} mN (the spread of the mean force across the "
+                                      "positions): eq (5) does not describe these data (a drifting plant?)")
+
+
 # --- 1. the creep before break-away ------------------------------------------------------------------------------
 @dataclass
 class Creep:
