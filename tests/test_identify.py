@@ -482,5 +482,5 @@ def test_the_fit_check_refuses_what_is_not_an_identification():
     loud = json.loads(json.dumps(good))
     loud["residual_rms_N"]["pos"] = 0.02
     with pytest.raises(ident.IdentificationError, match=r"the fit of pos leaves a residual of 20 mN rms, above the "
-                                                         r"data's own noise 5\.77 mN"):
+                                                         r"data's own noise 2\.89 mN"):
         ident.check_fit(loud, pts, "f.toml")
