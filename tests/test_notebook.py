@@ -1,0 +1,36 @@
+"""examples/quickstart.ipynb runs as written: its code cells, in order, in a fresh Python process (what a
+notebook kernel does with them), from a folder of its own."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import clean_env
+
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOK = ROOT / "examples" / "quickstart.ipynb"
+
+
+def test_the_notebook_is_a_notebook():
+    nb = json.loads(NOTEBOOK.read_text())
+    assert nb["nbformat"] == 4
+    code = [c for c in nb["cells"] if c["cell_type"] == "code"]
+    assert len(code) >= 5 and all(c["outputs"] == [] for c in code)  # committed without outputs
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_the_quickstart_notebook_runs(tmp_path):
+    nb = json.loads(NOTEBOOK.read_text())
+    source = "\n\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code")
+    # a notebook displays the value of a cell's last expression; a script just evaluates it
+    script = tmp_path / "quickstart.py"
+    script.write_text(source)
+    env = dict(clean_env(), MPLBACKEND="Agg", XDG_CACHE_HOME=str(tmp_path / "cache"))
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, env=env,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "pid-karnopp" in proc.stdout and "fat" in proc.stdout and "sweep quickstart_sweep" in proc.stdout
