@@ -15,8 +15,9 @@ implements four methods:
 What the base class does for every FMU:
   - parameters and inputs are stored in ``self.params`` / ``self.inputs`` by the tables, with the
     table's type (float or int);
-  - the input latch: a non-finite input is recorded by its setter, and the next ``step`` logs an error
-    naming the input and returns False (fmi2Discard) without touching the states;
+  - non-finite inputs: every ``step`` while an input is not finite logs an error naming it and returns
+    False (fmi2Discard) without touching the states; a non-finite value set and then overwritten before
+    the step (the latch, recorded by the setter) refuses that one step too;
   - ``log(message, level)`` with level "ok", "info", "warning", "error": the facade maps it onto the
     FMU's logger; the plain back end keeps the lines.
 Units: every Real carries one; the facade writes it into the description as "[unit]", which
@@ -125,8 +126,9 @@ class Component:
 
     def step(self, t, h):
         """Advance over [t, t + h]; False (after logging the reason) refuses the step."""
-        if self.bad_input is not None:
-            name, value = self.bad_input
+        bad = next(((n, v) for n, v in self.inputs.items() if not math.isfinite(v)), self.bad_input)
+        if bad is not None:
+            name, value = bad
             self.bad_input = None
             self.log(f"input {name} is not finite ({value!r}) at t = {t!r} s; step refused", "error")
             return False
