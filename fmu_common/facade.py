@@ -26,7 +26,9 @@ Checked here:
 
 pythonfmu 0.7 workarounds kept here (docs/other_tools.md):
   - pythonfmu inserts the FMU's resources/ folder at sys.path[0] on every fmi2Instantiate and never
-    removes it: the extra copies are removed here;
+    removes it: the extra copies are removed here, and the last one when the folder's last instance is
+    freed (a host that unpacks the FMU afresh for every run, as fmpy.simulate_fmu does, would otherwise
+    add one entry per run);
   - pythonfmu re-executes the slave script on every fmi2Instantiate and releases one reference to its
     namespace too many: ``keep_namespace`` keeps one extra reference per execution;
   - a slave class that defines no function of its own crashes (segfault in fmi2Instantiate) the second
@@ -38,6 +40,7 @@ Variables are registered from the component's VARIABLES table: Reals end their d
 
 import math
 import sys
+import weakref
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -48,6 +51,40 @@ _VARIABILITY = {"continuous": Fmi2Variability.continuous, "discrete": Fmi2Variab
                 "fixed": Fmi2Variability.fixed}
 INSTANTIATED, INITIALIZATION, STEP, FAILED, TERMINATED = ("instantiated", "initialization mode", "step mode",
                                                            "failed", "terminated")
+
+
+_ON_PATH = {}  # resources folder -> the live instances of this FMU that use it
+
+
+def _hold_path(folder):
+    """Exactly one sys.path entry for ``folder`` while an instance of it lives."""
+    while sys.path.count(folder) > 1:
+        sys.path.remove(folder)
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    _ON_PATH[folder] = _ON_PATH.get(folder, 0) + 1
+
+
+def _release_path(folder):
+    """An instance of ``folder`` was freed: its sys.path entry goes with the last one."""
+    left = _ON_PATH.get(folder, 0) - 1
+    if left > 0:
+        _ON_PATH[folder] = left
+        return
+    _ON_PATH.pop(folder, None)
+    while folder in sys.path:
+        sys.path.remove(folder)
+
+
+def _weak_log(slave):
+    """``slave._log`` without a reference to the slave (so that freeing the instance frees it at once)."""
+    ref = weakref.ref(slave)
+
+    def log(message, level="info"):
+        s = ref()
+        if s is not None:
+            s._log(message, level)
+    return log
 
 
 def keep_namespace(namespace):
@@ -87,9 +124,10 @@ class Facade(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        while self.resources and sys.path.count(self.resources) > 1:
-            sys.path.remove(self.resources)
-        self.component = self.COMPONENT(log=self._log)
+        if self.resources:
+            _hold_path(self.resources)
+            weakref.finalize(self, _release_path, self.resources).atexit = False
+        self.component = self.COMPONENT(log=_weak_log(self))
         self._table = []  # value reference -> Var (pythonfmu numbers variables in registration order)
         for var in self.COMPONENT.VARIABLES:
             self._register(var)
