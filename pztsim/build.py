@@ -184,13 +184,17 @@ ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold: no b
 BUNDLED = ("fmu_common", "pztctl", "pztstage_model")  # the project's packages, renamed per FMU (see below)
 SHIM_SOURCE = COMMON / "native" / "fmi2_status_shim.c"
 _GUID_RE = re.compile(rb'guid="[^"]*"')
+# the GUID again, for the status shim's check of fmi2Instantiate's fmuGUID: hosts need not unpack
+# modelDescription.xml (fmpy.simulate_fmu unpacks resources/ and the platform's binaries only)
+GUID_RESOURCE = "resources/fmu_guid.txt"
 _IMPORT_RE = re.compile(r"(?m)^(\s*)(from|import)(\s+)(" + "|".join(BUNDLED) + r")(?=[\s.])")
 
 
 def content_guid(entries: dict) -> str:
     """The GUID of an FMU: a hash of every entry of the archive, with modelDescription.xml's own guid blanked.
 
-    Two builds of the same sources give the same GUID; any change of a file gives another one."""
+    Two builds of the same sources give the same GUID; any change of a file gives another one.  The copy of
+    the GUID in GUID_RESOURCE is hashed as empty."""
     import hashlib
     import uuid
 
@@ -199,6 +203,8 @@ def content_guid(entries: dict) -> str:
         data = entries[name]
         if name == "modelDescription.xml":
             data = _GUID_RE.sub(b'guid=""', data, count=1)
+        elif name == GUID_RESOURCE:
+            data = b""
         h.update(name.encode() + b"\0" + len(data).to_bytes(8, "little") + data)
     return "{" + str(uuid.UUID(bytes=h.digest()[:16])) + "}"
 
@@ -232,44 +238,61 @@ def isolate_packages(entries: dict, name: str) -> dict:
     return out
 
 
-def compile_shim(tmp: Path):
-    """binaries/linux64 shim (fmu_common/native/fmi2_status_shim.c) compiled here, or None without a C
-    compiler (the FMU then has pythonfmu's binary only, and reports errors as fmi2OK plus a log line)."""
-    cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
-    if cc is None or not SHIM_SOURCE.is_file():
-        return None
-    work = Path(tmp) / "shim"
-    work.mkdir(exist_ok=True)
-    shutil.copyfile(SHIM_SOURCE, work / "shim.c")
-    proc = subprocess.run([cc, "-O2", "-std=gnu99", "-shared", "-fPIC", "-fvisibility=hidden", "-s", "-o",
-                           "shim.so", "shim.c", "-ldl"], cwd=work, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise BuildError(f"compiling {SHIM_SOURCE} failed:\n{proc.stderr}")
-    return (work / "shim.so").read_bytes()
-
-
 def _keep(name: str) -> bool:
     """Only what an FMU needs: no byte code caches, not the shim's C source (fmu_common/native/)."""
     parts = name.split("/")
     return not ("__pycache__" in parts or name.endswith(".pyc") or name.startswith("resources/fmu_common/native/"))
 
 
-def finish_archive(built: Path, md: bytes, name: str, shim) -> dict:
+def finish_archive(built: Path, md: bytes, name: str, allow_missing_shim: bool = False) -> dict:
     """The entries of the final FMU: pythonfmu's archive with our modelDescription.xml, isolated packages,
-    the shim in front of pythonfmu's linux64 binary, and a content GUID."""
+    the status shim in front of pythonfmu's binary of every platform (pztsim/native.py), and a content GUID.
+
+    A platform whose shim cannot be compiled fails the build (native.ShimError); with ``allow_missing_shim``
+    it keeps pythonfmu's binary alone and the FMU is marked (a MissingShim vendor annotation) so that
+    ``pztsim validate`` refuses it."""
+    from . import native
+
     with zipfile.ZipFile(built) as z:
         entries = {i.filename: z.read(i.filename) for i in z.infolist() if not i.is_dir() and _keep(i.filename)}
     entries["modelDescription.xml"] = md
     entries = isolate_packages(entries, name)
-    so = f"binaries/linux64/{name}.so"
-    if shim is not None and so in entries:
-        entries[f"binaries/linux64/{name}.pythonfmu.so"] = entries[so]
+    missing = []
+    for platform, shim in native.shims_for(native.platforms_of(entries, name), allow_missing_shim).items():
+        suffix = native.TARGETS[platform].suffix
+        so = f"binaries/{platform}/{name}{suffix}"
+        if shim is None:
+            missing.append(platform)
+            continue
+        entries[f"binaries/{platform}/{name}{native.PYTHONFMU_INFIX}{suffix}"] = entries[so]
         entries[so] = shim
     md = _GUID_RE.sub(b'guid=""', entries["modelDescription.xml"], count=1)
+    if missing:
+        md = mark_missing_shim(md, missing)
     entries["modelDescription.xml"] = md
+    entries[GUID_RESOURCE] = b""
     guid = content_guid(entries)
     entries["modelDescription.xml"] = md.replace(b'guid=""', f'guid="{guid}"'.encode(), 1)
+    entries[GUID_RESOURCE] = guid.encode()
     return entries
+
+
+MISSING_SHIM_TOOL = "pztsim"
+
+
+def mark_missing_shim(md: bytes, platforms) -> bytes:
+    """modelDescription.xml with ``VendorAnnotations/Tool[@name="pztsim"]/MissingShim platforms="..."``."""
+    root = ET.fromstring(md)
+    va = root.find("VendorAnnotations")
+    if va is None:
+        va = ET.Element("VendorAnnotations")
+        # schema order: ... DefaultExperiment, VendorAnnotations, ModelVariables
+        root.insert(list(root).index(root.find("ModelVariables")), va)
+    tool = ET.SubElement(va, "Tool", name=MISSING_SHIM_TOOL)
+    ET.SubElement(tool, "MissingShim", platforms=" ".join(platforms),
+                  reason="built with --allow-missing-shim: pythonfmu's binary alone, without the status shim")
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
 def write_archive(path: Path, entries: dict) -> None:
@@ -283,8 +306,10 @@ def write_archive(path: Path, entries: dict) -> None:
             z.writestr(info, entries[n], compress_type=zipfile.ZIP_DEFLATED, compresslevel=9)
 
 
-def build_one(spec: FmuSpec, out_dir: Path) -> Path:
-    """Build spec into out_dir/<name>.fmu (atomically: a failed build leaves the old file alone)."""
+def build_one(spec: FmuSpec, out_dir: Path, allow_missing_shim: bool = False) -> Path:
+    """Build spec into out_dir/<name>.fmu (atomically: a failed build leaves the old file alone).
+
+    ``allow_missing_shim``: see finish_archive."""
     for src in [spec.script, *spec.packages]:
         if not src.exists():
             raise BuildError(f"{spec.name}: source {src} is missing (is pztsim installed from a source checkout?)")
@@ -299,7 +324,7 @@ def build_one(spec: FmuSpec, out_dir: Path) -> Path:
         with zipfile.ZipFile(built) as z:
             md = z.read("modelDescription.xml")
         md = complete_model_description(md, output_dependencies(spec.script), spec.name)
-        entries = finish_archive(built, md, spec.name, compile_shim(Path(tmp)))
+        entries = finish_archive(built, md, spec.name, allow_missing_shim)
         built = Path(tmp) / "final" / f"{spec.name}.fmu"
         built.parent.mkdir()
         write_archive(built, entries)
@@ -314,11 +339,11 @@ def build_one(spec: FmuSpec, out_dir: Path) -> Path:
     return target
 
 
-def build_all(out_dir: Path = DEFAULT_OUT, names=None, progress=None) -> list[Path]:
+def build_all(out_dir: Path = DEFAULT_OUT, names=None, progress=None, allow_missing_shim: bool = False) -> list[Path]:
     specs = [FMUS[n] for n in (names or FMUS)]
     built = []
     for spec in specs:
-        built.append(build_one(spec, Path(out_dir)))
+        built.append(build_one(spec, Path(out_dir), allow_missing_shim))
         if progress:
             progress(spec.name)
     return built
@@ -326,11 +351,12 @@ def build_all(out_dir: Path = DEFAULT_OUT, names=None, progress=None) -> list[Pa
 
 def is_stale(spec: FmuSpec, fmu: Path) -> bool:
     """Missing, or older than its sources, the status shim's C source, or this builder (which writes its
-    modelDescription)."""
+    modelDescription) and its native part (which compiles the shim)."""
     if not fmu.exists():
         return True
     t = fmu.stat().st_mtime
-    return any(src.stat().st_mtime > t for src in [*spec.sources, Path(__file__), SHIM_SOURCE] if src.exists())
+    builders = [Path(__file__), Path(__file__).with_name("native.py"), SHIM_SOURCE]
+    return any(src.stat().st_mtime > t for src in [*spec.sources, *builders] if src.exists())
 
 
 def ensure_built(names, out_dir: Path = DEFAULT_OUT, log=None) -> dict[str, Path]:

@@ -42,7 +42,7 @@ def _cmd_build(args) -> int:
     unknown = [n for n in names if n not in FMUS]
     if unknown:
         raise UserError(f"pztsim build: unknown FMU {unknown}; expected some of {list(FMUS)}")
-    for path in build_all(Path(args.out), names):
+    for path in build_all(Path(args.out), names, allow_missing_shim=args.allow_missing_shim):
         print(f"built {path}")
     return 0
 
@@ -218,6 +218,9 @@ def make_parser() -> argparse.ArgumentParser:
     p = _add(sub, "build", _cmd_build, "Build every FMU of the project (fresh) into DIR.")
     p.add_argument("--out", default=fmus, metavar="DIR", help="output folder (default: fmus/)")
     p.add_argument("--fmu", action="append", help="build only this FMU (repeatable)")
+    p.add_argument("--allow-missing-shim", action="store_true",
+                   help="build even where the status shim cannot be compiled (no compiler for linux64 or win64): "
+                        "such FMUs are marked, and pztsim validate refuses them")
 
     p = _add(sub, "run", _cmd_run, "Run scenario files through the fmpy master; write results, metrics, plots.")
     p.add_argument("scenario", nargs="+", help="scenario TOML file(s)")

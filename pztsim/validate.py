@@ -10,7 +10,10 @@ folders or files (default ``fmus/``), then this project's own checks, which an i
 - ModelStructure: ``Outputs`` lists every output, ``InitialUnknowns`` lists exactly the outputs whose
   initial is approx/calculated plus the calculated parameters (FMI 2.0 section 2.2.8), and the
   dependencies of outputs name inputs only;
-- a binary for this platform is in the archive;
+- a binary for this platform is in the archive, and every platform's binary is the status shim built for
+  that platform (pztsim/native.py) with pythonfmu's binary next to it; an FMU built with
+  ``--allow-missing-shim`` (marked ``VendorAnnotations/Tool[@name="pztsim"]/MissingShim``) fails;
+- resources/fmu_guid.txt holds the GUID (the shim checks fmi2Instantiate's fmuGUID against it);
 - a reproducible archive: the GUID is a hash of the contents, every zip entry has the fixed date
   1980-01-01 00:00 and mode 0644, no byte-code caches (two builds of the same sources: identical bytes);
 - a DefaultExperiment with startTime, stopTime, tolerance and stepSize; the unit m with display units mm
@@ -123,6 +126,28 @@ def own_checks(fmu: Path) -> list[str]:
     wanted = f"binaries/{plat}/{cs.modelIdentifier}{lib.get(plat, '')}"
     if wanted not in names:
         problems.append(f"no binary for this platform ({wanted})")
+    problems += shim_checks(fmu, root, cs.modelIdentifier)
+    return problems
+
+
+def shim_checks(fmu: Path, root, identifier: str) -> list[str]:
+    """The status shim in front of pythonfmu's binary on every platform, and the GUID it checks."""
+    from .build import GUID_RESOURCE, MISSING_SHIM_TOOL
+    from .native import shim_problems
+
+    problems = []
+    for tool in root.findall("VendorAnnotations/Tool"):
+        mark = tool.find("MissingShim")
+        if tool.get("name") == MISSING_SHIM_TOOL and mark is not None:
+            problems.append(f"built without the status shim for {mark.get('platforms')} (pztsim build "
+                            "--allow-missing-shim): it would return OK for misuse and crash on a freed state")
+    with zipfile.ZipFile(fmu) as z:
+        names = z.namelist()
+        problems += shim_problems(names, z.read, identifier)
+        if GUID_RESOURCE not in names:
+            problems.append(f"no {GUID_RESOURCE}: the status shim cannot check fmi2Instantiate's GUID")
+        elif z.read(GUID_RESOURCE).decode("utf-8", "replace").strip() != root.get("guid"):
+            problems.append(f"{GUID_RESOURCE} holds {z.read(GUID_RESOURCE)[:60]!r}, not the GUID {root.get('guid')}")
     return problems
 
 
