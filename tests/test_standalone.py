@@ -1,6 +1,7 @@
 """Every FMU runs without pztsim: through plain fmpy (its CLI and ``fmpy.simulate_fmu`` with an input signal)
 in a fresh virtual environment that has only fmpy, pythonfmu, numpy and scipy (and their own
-dependencies), and the plant runs in a C host that is not Python at all.
+dependencies), and the plant runs in a C host that is not Python at all (tests/test_native.py has more
+of those).
 
 The fresh environment is created once per test session (``python -m venv`` + pip, the same versions as
 this environment's).  Its interpreter is run from a temporary folder with PYTHONPATH removed, and the
@@ -206,24 +207,17 @@ def _plant_binary(project_fmus, tmp_path):
     return so, uri, md.guid, vr
 
 
-def test_c_host_needs_libpython_in_the_process(c_host, project_fmus, tmp_path):
-    """pythonfmu's binary does not link libpython: its Python C-API symbols must already be in the process.
-    The FMU's binary (the status shim) loads; fmi2Instantiate returns NULL and logs why."""
+@pytest.mark.parametrize("python", ["its-own", "preloaded"])
+def test_c_host_runs_the_plant_like_its_plain_model(c_host, project_fmus, tmp_path, python):
+    """A host that is not Python: the FMU brings up a Python of its own (pythonfmu's binary links none), or
+    uses the libpython a host put into the process (LD_PRELOAD, not started: the FMU sets its home and
+    starts it); the result equals the plain model class stepped directly."""
+    env = {"PATH": "/usr/bin:/bin"}
+    if python == "preloaded":
+        if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+            pytest.skip("this Python has no shared libpython")
+        env["LD_PRELOAD"] = os.path.join(sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME"))
     so, uri, guid, vr = _plant_binary(project_fmus, tmp_path)
-    proc = subprocess.run([str(c_host), str(so), uri, guid, str(vr["u"]), str(vr["x_true"]), "10"],
-                          capture_output=True, text=True, env=_clean_env(), timeout=60)
-    assert proc.returncode == 4, proc.stderr
-    assert re.search(r"cannot load pythonfmu's binary: .*undefined symbol: _?Py", proc.stderr), proc.stderr
-
-
-def test_c_host_runs_the_plant_with_libpython_preloaded(c_host, project_fmus, tmp_path):
-    """The recipe of docs/other_tools.md for a non-Python host: LD_PRELOAD the shared libpython and point
-    PYTHONHOME at its installation; the result equals the plain model class stepped directly."""
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
-        pytest.skip("this Python has no shared libpython")
-    libpython = os.path.join(sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME"))
-    so, uri, guid, vr = _plant_binary(project_fmus, tmp_path)
-    env = dict(_clean_env(), LD_PRELOAD=libpython, PYTHONHOME=sys.base_prefix)
     n = 200
     proc = subprocess.run([str(c_host), str(so), uri, guid, str(vr["u"]), str(vr["x_true"]), str(n)],
                           capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
