@@ -18,8 +18,8 @@
      GUID other than the FMU's own (resources/fmu_guid.txt), and no usable Python.
    - Live instances only.  A handle is an opaque number, not a pointer, and every call looks it up among
      this binary's live instances: NULL, a freed handle (fmi2FreeInstance twice included), another
-     binary's or a made-up handle is fmi2Error (or ignored by fmi2FreeInstance) with one line on stderr;
-     no handle is ever reused.
+     binary's or a made-up handle is fmi2Error (fmi2FreeInstance: ignored) with one line on stderr (none
+     for fmi2FreeInstance(NULL)); no handle is ever reused.
    - fmi2Error.  pythonfmu maps every Python exception to fmi2Fatal (and then over-releases the slave), and
      a Python return value to fmi2OK (or fmi2Discard from do_step returning False).  The slave
      (fmu_common/facade.py) never raises for a recoverable problem: it logs the reason with status error
@@ -1058,6 +1058,8 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
 
 EXPORT void fmi2FreeInstance(fmi2Component c)
 {
+    if (!c)
+        return; /* like free(NULL): a host may free what fmi2Instantiate refused */
     Inst *in = find_live(c);
     if (!in || !remove_live(in)) {
         not_live("fmi2FreeInstance", c);
