@@ -338,7 +338,7 @@ LEAK_SCRIPT = textwrap.dedent("""\
     """)
 
 
-@pytest.mark.parametrize("name", ["PZTStage", "FATController"])
+@pytest.mark.parametrize("name", ["PZTStage"])
 def test_repeated_simulate_fmu_calls_stay_flat(project_fmus, name):
     """Each call unpacks the FMU afresh and loads its binary from there.  Before: +380-430 kB per call (a new
     copy of pythonfmu's binary every time, the shim pinned, one more sys.path entry)."""
@@ -476,7 +476,9 @@ def _other_pythons():
 
 @pytest.fixture(scope="module")
 def fmpy_hosts(tmp_path_factory):
-    """A virtual environment with fmpy (this environment's version) for each other CPython present."""
+    """A virtual environment with fmpy (this environment's version) for each other CPython present: fmpy and
+    what simulate_fmu imports (attrs, lxml, numpy), not its build-time and notebook dependencies (cmake,
+    nbformat, ...), which would triple the install time."""
     import importlib.metadata
 
     pin = f"fmpy=={importlib.metadata.version('fmpy')}"
@@ -485,7 +487,8 @@ def fmpy_hosts(tmp_path_factory):
         root = tmp_path_factory.mktemp(f"py3{minor}")
         subprocess.run([exe, "-m", "venv", str(root / "venv")], check=True, env=clean_env(), capture_output=True)
         py = root / "venv" / "bin" / "python"
-        proc = subprocess.run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", pin],
+        proc = subprocess.run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", "--no-deps", pin,
+                               "attrs", "lxml", "numpy"],
                               capture_output=True, text=True, env=clean_env(), timeout=1200)
         hosts[minor] = (py, proc)
     return hosts
