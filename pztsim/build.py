@@ -16,7 +16,6 @@ instance in the same process run that imported source instead of the packaged co
 from __future__ import annotations
 
 import ast
-import os
 import re
 import shutil
 import subprocess
