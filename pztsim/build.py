@@ -239,15 +239,20 @@ def finish_archive(built: Path, md: bytes, name: str, allow_missing_shim: bool =
     """The entries of the final FMU: pythonfmu's archive with our modelDescription.xml, isolated packages,
     the status shim in front of pythonfmu's binary of every platform (pztsim/native.py), and a content GUID.
 
-    A platform whose shim cannot be compiled fails the build (native.ShimError); with ``allow_missing_shim``
-    it keeps pythonfmu's binary alone and the FMU is marked (a MissingShim vendor annotation) so that
-    ``pztsim validate`` refuses it."""
+    The host's platform (linux64) must have its shim: without a compiler the build fails (native.ShimError);
+    with ``allow_missing_shim`` it keeps pythonfmu's binary alone and the FMU is marked (a MissingShim vendor
+    annotation) so that ``pztsim validate`` refuses it.  A cross-compiled platform (win64) without its
+    compiler is left out of the FMU (native.OPTIONAL_PLATFORMS): an FMU never carries pythonfmu's binary
+    without the shim in front of it, and a host of that platform finds no binary, a clear refusal."""
     from . import native
 
     with zipfile.ZipFile(built) as z:
         entries = {i.filename: z.read(i.filename) for i in z.infolist() if not i.is_dir() and _keep(i.filename)}
     entries["modelDescription.xml"] = md
     entries = isolate_packages(entries, name)
+    for platform in native.platforms_without_compiler(native.platforms_of(entries, name)):
+        if platform in native.OPTIONAL_PLATFORMS:
+            entries = {n: d for n, d in entries.items() if not n.startswith(f"binaries/{platform}/")}
     missing = []
     for platform, shim in native.shims_for(native.platforms_of(entries, name), allow_missing_shim).items():
         suffix = native.TARGETS[platform].suffix

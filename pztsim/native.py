@@ -4,12 +4,13 @@ whose pythonfmu binary an FMU carries.
 pythonfmu 0.7 puts its generic binary under ``binaries/linux64/<id>.so`` and ``binaries/win64/<id>.dll``.
 ``pztsim build`` renames each to ``<id>.pythonfmu.so|.dll`` and puts the shim compiled for that platform
 in its place (docs/other_tools.md says what the shim does).  The shim is not optional: every platform
-the FMU has a binary for needs a compiler that targets it, and its output is checked (an x86-64 ELF
-shared object for linux64, an x86-64 PE DLL for win64, exporting the FMI functions) so that a compiler
-for another platform cannot put its binary in the wrong folder.  Without one the build fails
-(``ShimError``), unless the caller allows it explicitly: then that platform keeps pythonfmu's binary
-alone and the FMU is marked (``VendorAnnotations/Tool[@name="pztsim"]/MissingShim``), which
-``pztsim validate`` refuses.
+the FMU carries a binary for has the shim, compiled by a compiler that targets it, and its output is
+checked (an x86-64 ELF shared object for linux64, an x86-64 PE DLL for win64, exporting the FMI functions)
+so that a compiler for another platform cannot put its binary in the wrong folder.  Without a linux64
+compiler the build fails (``ShimError``), unless the caller allows it explicitly: then linux64 keeps
+pythonfmu's binary alone and the FMU is marked (``VendorAnnotations/Tool[@name="pztsim"]/MissingShim``),
+which ``pztsim validate`` refuses.  Without the win64 cross compiler the FMU has no win64 binary at all
+(``OPTIONAL_PLATFORMS``; Windows hosts then find none and say so) rather than pythonfmu's without the shim.
 
 Compilers, first that exists wins: linux64 ``$CC``, ``cc``, ``gcc``, ``x86_64-linux-gnu-gcc``; win64
 ``$PZTSIM_CC_WIN64``, ``x86_64-w64-mingw32-gcc`` (Debian: ``apt-get install mingw-w64``).
@@ -155,6 +156,15 @@ def compile_shim(platform: str) -> bytes:
 
 def _c_string(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+# cross-compiled platforms: an FMU built where their compiler is missing leaves them out (pztsim/build.py)
+OPTIONAL_PLATFORMS = ("win64",)
+
+
+def platforms_without_compiler(platforms) -> list[str]:
+    """The platforms among ``platforms`` for which no compiler is found here."""
+    return [p for p in platforms if p in TARGETS and not _compiler_candidates(TARGETS[p])]
 
 
 def shims_for(platforms, allow_missing: bool = False) -> dict[str, bytes | None]:

@@ -371,9 +371,34 @@ def test_a_build_without_a_compiler_fails_or_is_marked_and_refused(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "pztsim.cli", "validate", str(tmp_path / "marked")],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1, proc.stdout
-    assert re.search(r"FAIL .*TrajectoryGenerator\.fmu: .*built without the status shim for linux64 win64 "
+    assert re.search(r"FAIL .*TrajectoryGenerator\.fmu: .*built without the status shim for linux64 "
                      r"\(pztsim build --allow-missing-shim\)", proc.stdout), proc.stdout
     assert proc.stdout.strip().splitlines()[-1] == "0 of 1 FMUs pass"
+    with zipfile.ZipFile(tmp_path / "marked" / "TrajectoryGenerator.fmu") as z:
+        assert not [n for n in z.namelist() if n.startswith("binaries/win64/")]  # never pythonfmu's alone
+
+
+def test_without_the_win64_cross_compiler_the_fmu_has_no_win64_binary(tmp_path):
+    """gcc but no MinGW-w64: the FMU carries linux64 only (with its shim), never pythonfmu's win64 binary
+    without the shim; it validates."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "cc").symlink_to(cc)
+    for tool in ("as", "ld"):  # what gcc runs after its own compiler
+        if shutil.which(tool):
+            (bin_dir / tool).symlink_to(shutil.which(tool))
+    env = {k: v for k, v in clean_env().items() if k not in ("CC", "PZTSIM_CC_WIN64")}
+    env["PATH"] = str(bin_dir)  # cc and nothing else: no x86_64-w64-mingw32-gcc
+    proc = _build(tmp_path / "out", env=env)
+    assert proc.returncode == 0, proc.stderr
+    with zipfile.ZipFile(tmp_path / "out" / "TrajectoryGenerator.fmu") as z:
+        names = set(z.namelist())
+        assert "binaries/linux64/TrajectoryGenerator.so" in names
+        assert not [n for n in names if n.startswith("binaries/win64/")]
+        assert native.shim_problems(names, z.read, "TrajectoryGenerator") == []
 
 
 def test_a_compiler_for_another_platform_is_not_used_for_linux64(tmp_path, monkeypatch):
@@ -410,10 +435,11 @@ def test_every_platform_of_the_project_fmus_has_the_shim(project_fmus):
     for name in FMUS:
         with zipfile.ZipFile(project_fmus / f"{name}.fmu") as z:
             names = set(z.namelist())
-            assert {f"binaries/linux64/{name}.so", f"binaries/linux64/{name}.pythonfmu.so",
-                    f"binaries/win64/{name}.dll", f"binaries/win64/{name}.pythonfmu.dll"} <= names
+            assert {f"binaries/linux64/{name}.so", f"binaries/linux64/{name}.pythonfmu.so"} <= names
             assert native.shim_problems(names, z.read, name) == []
-            assert native.check_binary("win64", z.read(f"binaries/win64/{name}.dll")) is None
+            if shutil.which("x86_64-w64-mingw32-gcc"):  # the cross compiler here: win64 has its shim too
+                assert {f"binaries/win64/{name}.dll", f"binaries/win64/{name}.pythonfmu.dll"} <= names
+                assert native.check_binary("win64", z.read(f"binaries/win64/{name}.dll")) is None
 
 
 # --- win64 under wine -------------------------------------------------------------------------------------------
