@@ -30,11 +30,11 @@ from .validate import validate
 
 
 def build(out=None, names=None):
-    """Build the project's FMUs (all, or those named) into ``out`` (default: the project's fmus/); returns
-    their paths.  Raises BuildError when pythonfmu fails or an FMU does not validate."""
-    from .build import DEFAULT_OUT, build_all
+    """Build the project's FMUs (all, or those named) into ``out`` (default: the per-user cache folder of the
+    current sources, pztsim/sources.py); returns their paths.  Raises BuildError when pythonfmu fails or an FMU does not validate."""
+    from .build import build_all
 
-    return build_all(out if out is not None else DEFAULT_OUT, names)
+    return build_all(out, names)
 
 
 def identify(scenario, **kwargs):

@@ -28,10 +28,16 @@ from pathlib import Path
 
 from .atomic import atomic_file
 from .errors import BuildError
+from . import sources
 from .registry import FMUS as REGISTRY
 
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_OUT = ROOT / "fmus"
+ROOT = sources.CHECKOUT  # the source checkout (where benchmarks/ and experiments/ are)
+
+
+def __getattr__(name):
+    if name == "DEFAULT_OUT":  # computed when asked: the per-user cache folder of the current sources
+        return sources.default_fmu_dir()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -39,18 +45,12 @@ class FmuSpec:
     name: str  # = the slave class name = the model identifier
     script: Path  # the slave facade
     packages: tuple[Path, ...]  # helper packages bundled as project files
-
-    @property
-    def sources(self) -> list[Path]:
-        files = [self.script]
-        for pkg in self.packages:
-            files += [f for f in pkg.rglob("*.py")]
-        return files
+    digest: str = ""  # of its sources and the builder (sources.fmu_digest); recorded in the FMU
 
 
-COMMON = ROOT / "fmu_common"  # bundled into every FMU: paper constants, LuGre, the FMI layer
-# every project FMU's build, from the one registry (pztsim/registry.py)
-FMUS = {name: FmuSpec(name, ROOT / f.script, tuple(ROOT / p for p in f.packages)) for name, f in REGISTRY.items()}
+# every project FMU's build, from the one registry (pztsim/registry.py), its files where they are installed
+FMUS = {name: FmuSpec(name, sources.project_file(f.script), tuple(sources.project_file(p) for p in f.packages),
+                      sources.fmu_digest(f.script, f.packages)) for name, f in REGISTRY.items()}
 
 # --- units ----------------------------------------------------------------------------------------------
 _BASE = ("kg", "m", "s", "A")
@@ -173,7 +173,6 @@ def complete_model_description(xml_bytes: bytes, deps: dict[str, list[str]], sou
 # --- the archive: isolated packages, the status shim, reproducible bytes -----------------------------------
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold: no build time in the archive
 BUNDLED = ("fmu_common", "pztctl", "pztstage_model")  # the project's packages, renamed per FMU (see below)
-SHIM_SOURCE = COMMON / "native" / "fmi2_status_shim.c"
 _GUID_RE = re.compile(rb'guid="[^"]*"')
 # the GUID again, for the status shim's check of fmi2Instantiate's fmuGUID: hosts need not unpack
 # modelDescription.xml (fmpy.simulate_fmu unpacks resources/ and the platform's binaries only)
@@ -207,7 +206,11 @@ def isolate_packages(entries: dict, name: str) -> dict:
     Python modules are shared by everything in one process: with the plain names, the first FMU loaded
     serves its ``pztctl`` to every later one, and when its unpacked folder is deleted (fmpy.simulate_fmu
     does) a later FMU's import of a module it has not loaded yet fails.  With names of their own the
-    FMUs are independent of each other and of the project's packages in the importing process."""
+    FMUs are independent of each other and of the project's packages in the importing process.
+
+    The slave script's own module gets such a name too (``resources/<module>.py`` and slavemodule.txt): two
+    builds of one FMU name from different sources (your controller before and after an edit, loaded in one
+    notebook) never run each other's code."""
     import hashlib
 
     h = hashlib.sha256(name.encode())
@@ -216,11 +219,16 @@ def isolate_packages(entries: dict, name: str) -> dict:
             h.update(n.encode() + b"\0" + entries[n])
     tag = f"{name}_{h.hexdigest()[:10]}"
     rename = {pkg: f"{pkg}_{tag}" for pkg in BUNDLED}
+    module = entries.get("resources/slavemodule.txt", b"").decode("utf-8").strip()
     out = {}
     for n, data in entries.items():
         parts = n.split("/")
         if len(parts) > 2 and parts[0] == "resources" and parts[1] in rename:
             parts[1] = rename[parts[1]]
+        if module and n == f"resources/{module}.py":
+            parts[1] = f"{tag}.py"
+        if module and n == "resources/slavemodule.txt":
+            data = tag.encode("utf-8")
         if n.endswith(".py") and parts[0] == "resources" and (len(parts) == 2 or parts[1] != "pythonfmu"):
             text = data.decode("utf-8")
             text = _IMPORT_RE.sub(lambda m: f"{m.group(1)}{m.group(2)}{m.group(3)}{rename[m.group(4)]}", text)
@@ -276,19 +284,26 @@ def finish_archive(built: Path, md: bytes, name: str, allow_missing_shim: bool =
 MISSING_SHIM_TOOL = "pztsim"
 
 
-def mark_missing_shim(md: bytes, platforms) -> bytes:
-    """modelDescription.xml with ``VendorAnnotations/Tool[@name="pztsim"]/MissingShim platforms="..."``."""
+def annotate(md: bytes, element: str, **attrs) -> bytes:
+    """modelDescription.xml with ``VendorAnnotations/Tool[@name="pztsim"]/<element attrs...>`` added."""
     root = ET.fromstring(md)
     va = root.find("VendorAnnotations")
     if va is None:
         va = ET.Element("VendorAnnotations")
         # schema order: ... DefaultExperiment, VendorAnnotations, ModelVariables
         root.insert(list(root).index(root.find("ModelVariables")), va)
-    tool = ET.SubElement(va, "Tool", name=MISSING_SHIM_TOOL)
-    ET.SubElement(tool, "MissingShim", platforms=" ".join(platforms),
-                  reason="built with --allow-missing-shim: pythonfmu's binary alone, without the status shim")
+    tool = va.find(f"Tool[@name='{MISSING_SHIM_TOOL}']")
+    if tool is None:
+        tool = ET.SubElement(va, "Tool", name=MISSING_SHIM_TOOL)
+    ET.SubElement(tool, element, attrs)
     ET.indent(root)
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def mark_missing_shim(md: bytes, platforms) -> bytes:
+    """modelDescription.xml with ``VendorAnnotations/Tool[@name="pztsim"]/MissingShim platforms="..."``."""
+    return annotate(md, "MissingShim", platforms=" ".join(platforms),
+                    reason="built with --allow-missing-shim: pythonfmu's binary alone, without the status shim")
 
 
 def write_archive(path: Path, entries: dict) -> None:
@@ -308,7 +323,7 @@ def build_one(spec: FmuSpec, out_dir: Path, allow_missing_shim: bool = False) ->
     ``allow_missing_shim``: see finish_archive."""
     for src in [spec.script, *spec.packages]:
         if not src.exists():
-            raise BuildError(f"{spec.name}: source {src} is missing (is pztsim installed from a source checkout?)")
+            raise BuildError(f"{spec.name}: source {src} is missing (an incomplete installation of pztsim)")
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"pztsim_build_{spec.name}_") as tmp:
         cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(spec.script), "-d", tmp,
@@ -320,6 +335,8 @@ def build_one(spec: FmuSpec, out_dir: Path, allow_missing_shim: bool = False) ->
         with zipfile.ZipFile(built) as z:
             md = z.read("modelDescription.xml")
         md = complete_model_description(md, output_dependencies(spec.script), spec.name)
+        if spec.digest:
+            md = annotate(md, "Build", sources=spec.digest)
         entries = finish_archive(built, md, spec.name, allow_missing_shim)
         built = Path(tmp) / "final" / f"{spec.name}.fmu"
         built.parent.mkdir()
@@ -335,7 +352,8 @@ def build_one(spec: FmuSpec, out_dir: Path, allow_missing_shim: bool = False) ->
     return target
 
 
-def build_all(out_dir: Path = DEFAULT_OUT, names=None, progress=None, allow_missing_shim: bool = False) -> list[Path]:
+def build_all(out_dir: Path | None = None, names=None, progress=None, allow_missing_shim: bool = False) -> list[Path]:
+    out_dir = Path(out_dir) if out_dir is not None else sources.default_fmu_dir()
     specs = [FMUS[n] for n in (names or FMUS)]
     built = []
     for spec in specs:
@@ -345,25 +363,44 @@ def build_all(out_dir: Path = DEFAULT_OUT, names=None, progress=None, allow_miss
     return built
 
 
+def built_from(fmu: Path) -> str | None:
+    """The source digest an FMU records (``VendorAnnotations/Tool[@name="pztsim"]/Build sources``), or None."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            root = ET.fromstring(z.read("modelDescription.xml"))
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return None
+    build = root.find(f"VendorAnnotations/Tool[@name='{MISSING_SHIM_TOOL}']/Build")
+    return build.get("sources") if build is not None else None
+
+
 def is_stale(spec: FmuSpec, fmu: Path) -> bool:
-    """Missing, or older than its sources, the status shim's C source, or this builder (which writes its
-    modelDescription) and its native part (which compiles the shim)."""
-    if not fmu.exists():
-        return True
-    t = fmu.stat().st_mtime
-    builders = [Path(__file__), Path(__file__).with_name("native.py"), SHIM_SOURCE]
-    return any(src.stat().st_mtime > t for src in [*spec.sources, *builders] if src.exists())
+    """Missing, or built from other sources (or by another builder, Python or pythonfmu) than these: the
+    digest it records is not ``spec.digest``.  The file's age does not matter: a prebuilt FMU of the same
+    sources is current wherever it lies."""
+    return not fmu.exists() or built_from(fmu) != spec.digest
 
 
-def ensure_built(names, out_dir: Path = DEFAULT_OUT, log=None) -> dict[str, Path]:
-    """Build the named project FMUs that are missing or older than their sources; return their paths."""
+def ensure_built(names, out_dir: Path | None = None, log=None) -> dict[str, Path]:
+    """Build the named project FMUs that are missing or not built from the current sources into ``out_dir``
+    (default: the per-user cache, sources.default_fmu_dir); return their paths."""
+    out_dir = Path(out_dir) if out_dir is not None else sources.default_fmu_dir()
     paths = {}
     for name in names:
         spec = FMUS[name]
         fmu = Path(out_dir) / f"{name}.fmu"
         if is_stale(spec, fmu):
             if log:
-                log(f"building {name}.fmu ({'missing' if not fmu.exists() else 'older than its sources'})")
+                log(f"building {name}.fmu into {out_dir} ({'missing' if not fmu.exists() else 'built from other sources'})")
             build_one(spec, Path(out_dir))
         paths[name] = fmu
     return paths
+
+
+def build_script(script, out_dir) -> Path:
+    """Build a user's own pythonfmu slave script (no project packages) into ``out_dir/<class>.fmu`` with this
+    project's build (units from the descriptions, OUTPUT_DEPENDENCIES, the status shim, a content GUID)."""
+    script = Path(script).resolve()
+    if script.suffix != ".py" or not script.is_file():
+        raise BuildError(f"{script}: expected a pythonfmu slave script (a .py file)")
+    return build_one(FmuSpec(script.stem, script, ()), Path(out_dir))

@@ -36,14 +36,34 @@ def _progress_bar(enabled: bool):
 
 # --- the subcommands ---------------------------------------------------------------------------------------
 def _cmd_build(args) -> int:
-    from .build import FMUS, build_all
+    from .build import FMUS, build_all, build_script
 
+    if args.scripts:  # a user's own slave scripts
+        if args.fmu:
+            raise UserError("--fmu: names project FMUs; give either SCRIPT.py files or --fmu, not both")
+        for script in args.scripts:
+            if not Path(script).is_file():
+                raise UserError(f"{script}: no such slave script")
+            print(f"built {build_script(Path(script), Path(args.out))}")
+        return 0
     names = args.fmu or list(FMUS)
     unknown = [n for n in names if n not in FMUS]
     if unknown:
         raise UserError(f"--fmu {unknown[0]}: expected one of the project's FMUs {list(FMUS)}")
     for path in build_all(Path(args.out), names, allow_missing_shim=args.allow_missing_shim):
         print(f"built {path}")
+    return 0
+
+
+def _cmd_new_controller(args) -> int:
+    from .newcontroller import new_controller
+
+    paths = new_controller(args.name, Path(args.out))
+    print(f"wrote {paths['script']} (edit the law in command() and do_step())")
+    print(f"wrote {paths['scenario']}")
+    print(f"built {paths['fmu']}")
+    print(f"run it: pztsim run {paths['scenario']}")
+    print(f"after an edit: pztsim build {paths['script']} --out {paths['script'].parent}")
     return 0
 
 
@@ -320,12 +340,22 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"pztsim {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = _add(sub, "build", _cmd_build, "Build every FMU of the project (fresh) into DIR.")
-    p.add_argument("--out", default=fmus, metavar="DIR", help="output folder (default: fmus/)")
+    p = _add(sub, "build", _cmd_build, "Build every FMU of the project (fresh) into DIR, or your own slave "
+                                       "scripts.")
+    p.add_argument("scripts", nargs="*", metavar="SCRIPT.py", help="your own pythonfmu slave scripts to build "
+                                                                    "(default: the project's FMUs)")
+    p.add_argument("--out", default="fmus", metavar="DIR", help="output folder, relative to the working folder "
+                   "(default: fmus/ there)")
     p.add_argument("--fmu", action="append", help="build only this FMU (repeatable)")
     p.add_argument("--allow-missing-shim", action="store_true",
                    help="build even where the status shim cannot be compiled (no compiler for linux64 or win64): "
                         "such FMUs are marked, and pztsim validate refuses them")
+
+    p = _add(sub, "new-controller", _cmd_new_controller, "Write your own controller: a pythonfmu script with the "
+                                                          "interface, a scenario that runs it, and its FMU "
+                                                          "(docs/your_controller.md).")
+    p.add_argument("name", metavar="NAME", help="the controller's class name (the FMU's name), e.g. MyController")
+    p.add_argument("--out", default=".", metavar="DIR", help="where NAME/ is written (default: the working folder)")
 
     p = _add(sub, "run", _cmd_run, "Run scenario files through the fmpy master; write results, metrics, plots.")
     p.add_argument("scenario", nargs="+", help="scenario TOML file(s)")

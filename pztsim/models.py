@@ -19,11 +19,12 @@ import math
 from pathlib import Path
 
 from .errors import ScenarioError
+from .sources import project_file
 
 DIRECTIONS = ("pos", "neg")
 FRICTION_PARAMETERS = ("Fc_pos", "Fs_pos", "vs_pos", "sigma2_pos", "Fc_neg", "Fs_neg", "vs_neg", "sigma2_neg", "f_max")
-DATA_ROOT = Path(__file__).resolve().parents[1]  # the folder holding data/identified/ (the source checkout)
-IDENTIFIED = DATA_ROOT / "data" / "identified"
+DATA_ROOT = project_file("data").parent  # the folder holding data/identified/ (the checkout, or the package's files)
+IDENTIFIED = project_file("data/identified")
 
 
 def _digits(value: float) -> float:

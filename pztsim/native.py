@@ -33,8 +33,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import BuildError
+from .sources import project_file
 
-SHIM_SOURCE = Path(__file__).resolve().parents[1] / "fmu_common" / "native" / "fmi2_status_shim.c"
+SHIM_SOURCE = project_file("fmu_common/native/fmi2_status_shim.c")
 SHIM_MARK = b"fmi2_status_shim"  # a string every shim binary holds (its log messages name it)
 PYTHONFMU_INFIX = ".pythonfmu"  # pythonfmu's binary, renamed: binaries/<platform>/<id>.pythonfmu.<ext>
 FMI_EXPORTS = ("fmi2Instantiate", "fmi2FreeInstance", "fmi2DoStep", "fmi2GetReal", "fmi2SetReal",

@@ -42,9 +42,10 @@ import numpy as np
 
 from .checks import Checker, load_toml
 from .errors import ScenarioError
+from .sources import project_file
 from .units import UM
 
-SUITES = Path(__file__).resolve().parents[1] / "scenarios" / "suites"
+SUITES = project_file("scenarios/suites")
 DEFAULT_SUITE = SUITES / "default.toml"
 TOP_KEYS = {"name", "description", "controllers", "adaptive", "ablation", "baseline", "case"}
 CASE_KEYS = {"name", "scenario", "kind", "friction", "goal", "plant", "trajectory", "path", "run", "description"}

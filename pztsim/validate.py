@@ -1,7 +1,10 @@
 """`pztsim validate [PATH...]` and `pztsim fmu-tables`: the FMUs as other FMI tools see them.
 
 ``validate`` runs fmpy's validation (schema and model-description rules) on every FMU in the given
-folders or files (default ``fmus/``), then this project's own checks, which an importing tool relies on:
+folders or files (default: the FMU cache, pztsim/sources.py) and the FMI rules any importing tool relies on
+(``fmi_checks``: the model structure, the units it uses defined, a binary for this platform).  On the FMUs
+``pztsim build`` made (the project's and your own scripts', marked ``VendorAnnotations/Tool[@name="pztsim"]``)
+it also checks this project's build rules (``build_checks``):
 
 - every Real variable has a unit, declared in UnitDefinitions;
 - ``needsExecutionTool="false"`` (the FMU runs in the importing process; it needs a Python there, see
@@ -57,35 +60,36 @@ def _platform_binary() -> str:
     return platform
 
 
-def own_checks(fmu: Path) -> list[str]:
-    """This project's checks of one FMU (see the module docstring); [] when it passes."""
+def _read(fmu: Path):
+    """(archive names, modelDescription root, fmpy's ModelDescription) or a problem text."""
     from fmpy import read_model_description
 
-    problems = []
     try:
         with zipfile.ZipFile(fmu) as z:
             names = z.namelist()
             root = ET.fromstring(z.read("modelDescription.xml"))
     except (OSError, zipfile.BadZipFile, KeyError, ET.ParseError) as exc:
-        return [f"not an FMU archive with a readable modelDescription.xml ({exc})"]
+        return f"not an FMU archive with a readable modelDescription.xml ({exc})"
     try:
         md = read_model_description(str(fmu), validate=False)
     except Exception as exc:  # fmpy raises many kinds for a malformed description
-        return [f"modelDescription.xml cannot be read ({exc})"]
-    cs = md.coSimulation
-    if cs is None:
-        return ["no CoSimulation element: not a co-simulation FMU"]
-    cs_el = root.find("CoSimulation")
-    if cs_el.get("needsExecutionTool", "false") != "false":
-        problems.append(f"needsExecutionTool={cs_el.get('needsExecutionTool')!r}, expected 'false'")
-    for flag in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate"):
-        if cs_el.get(flag) != "true":
-            problems.append(f"{flag}={cs_el.get(flag)!r}, expected 'true'")
+        return f"modelDescription.xml cannot be read ({exc})"
+    if md.coSimulation is None:
+        return "no CoSimulation element: not a co-simulation FMU"
+    return names, root, md
+
+
+def fmi_checks(fmu: Path) -> list[str]:
+    """The FMI 2.0 rules an importing tool relies on, for any FMU (besides fmpy's validation): the model
+    structure (every output in Outputs, InitialUnknowns exactly the outputs with initial approx/calculated
+    and the calculated parameters, dependencies on inputs only), the units it uses defined, a binary for this
+    platform."""
+    read = _read(fmu)
+    if isinstance(read, str):
+        return [read]
+    names, root, md = read
+    problems = []
     units = {u.name for u in md.unitDefinitions}
-    no_unit = [v.name for v in md.modelVariables if v.type == "Real" and not v.unit and not
-               (v.declaredType is not None and v.declaredType.unit)]
-    if no_unit:
-        problems.append(f"Real variables without a unit: {no_unit}")
     undefined = sorted({v.unit for v in md.modelVariables if v.type == "Real" and v.unit and v.unit not in units})
     if undefined:
         problems.append(f"units used but not in UnitDefinitions: {undefined}")
@@ -107,6 +111,42 @@ def own_checks(fmu: Path) -> list[str]:
         bad = [d.name for d in (u.dependencies or []) if d.causality != "input"]
         if bad:
             problems.append(f"output {u.variable.name!r} depends on {bad}, which are not inputs")
+    lib = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}
+    plat = _platform_binary()
+    wanted = f"binaries/{plat}/{md.coSimulation.modelIdentifier}{lib.get(plat, '')}"
+    if wanted not in names:
+        problems.append(f"no binary for this platform ({wanted})")
+    return problems
+
+
+def built_by_pztsim(fmu: Path) -> bool:
+    """An FMU ``pztsim build`` made (it carries ``VendorAnnotations/Tool[@name="pztsim"]``): this project's
+    build rules apply to it."""
+    from .build import MISSING_SHIM_TOOL
+
+    read = _read(fmu)
+    return not isinstance(read, str) and read[1].find(f"VendorAnnotations/Tool[@name='{MISSING_SHIM_TOOL}']") is not None
+
+
+def build_checks(fmu: Path) -> list[str]:
+    """This project's build rules (the module docstring), for the FMUs ``pztsim build`` makes: a unit on every
+    Real, the capability flags, a reproducible archive, the DefaultExperiment, the display units, Integer
+    counts, and the status shim on every platform."""
+    read = _read(fmu)
+    if isinstance(read, str):
+        return [read]
+    names, root, md = read
+    problems = []
+    cs_el = root.find("CoSimulation")
+    if cs_el.get("needsExecutionTool", "false") != "false":
+        problems.append(f"needsExecutionTool={cs_el.get('needsExecutionTool')!r}, expected 'false'")
+    for flag in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate"):
+        if cs_el.get(flag) != "true":
+            problems.append(f"{flag}={cs_el.get(flag)!r}, expected 'true'")
+    no_unit = [v.name for v in md.modelVariables if v.type == "Real" and not v.unit and not
+               (v.declaredType is not None and v.declaredType.unit)]
+    if no_unit:
+        problems.append(f"Real variables without a unit: {no_unit}")
     problems += reproducibility_checks(fmu, root)
     de = root.find("DefaultExperiment")
     missing_de = [a for a in ("startTime", "stopTime", "tolerance", "stepSize") if de is None or de.get(a) is None]
@@ -117,17 +157,18 @@ def own_checks(fmu: Path) -> list[str]:
             shown = {d.name for d in u.displayUnits}
             if not {"mm", "um"} <= shown:
                 problems.append(f"unit m has display units {sorted(shown)}, expected mm and um")
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
     counts = [v.name for v in outputs if v.type == "Real" and v.variability == "discrete" and
               (v.unit or "") in ("", "1")]
     if counts:
         problems.append(f"discrete dimensionless Real outputs {counts}: counts and flags should be Integer")
-    lib = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}
-    plat = _platform_binary()
-    wanted = f"binaries/{plat}/{cs.modelIdentifier}{lib.get(plat, '')}"
-    if wanted not in names:
-        problems.append(f"no binary for this platform ({wanted})")
-    problems += shim_checks(fmu, root, cs.modelIdentifier)
+    problems += shim_checks(fmu, root, md.coSimulation.modelIdentifier)
     return problems
+
+
+def own_checks(fmu: Path) -> list[str]:
+    """Every check of a project FMU: the FMI rules and this project's build rules; [] when it passes."""
+    return fmi_checks(fmu) + build_checks(fmu)
 
 
 def shim_checks(fmu: Path, root, identifier: str) -> list[str]:
@@ -176,14 +217,18 @@ def reproducibility_checks(fmu: Path, root) -> list[str]:
 
 
 def validate_fmu(fmu: Path) -> list[str]:
-    """fmpy's validation problems plus ours; [] when the FMU passes."""
+    """fmpy's validation and the FMI rules for any FMU, and this project's build rules for the FMUs
+    ``pztsim build`` made (``built_by_pztsim``); [] when the FMU passes."""
     from fmpy.validation import validate_fmu as fmpy_validate
 
     try:
         problems = [f"fmpy: {p}" for p in fmpy_validate(str(fmu))]
     except Exception as exc:  # a file fmpy cannot open at all
         problems = [f"fmpy: cannot validate ({exc})"]
-    return problems + own_checks(fmu)
+    problems += fmi_checks(fmu)
+    if built_by_pztsim(fmu):
+        problems += [f"pztsim build: {p}" for p in build_checks(fmu)]
+    return problems
 
 
 def describe(fmu: Path) -> str:

@@ -1,0 +1,74 @@
+"""`pztsim new-controller`: the script, the scenario and the FMU it writes build, validate and run with no
+edits, with u answering the inputs of the same communication point (no one-step delay); the same law
+computed inside do_step shows the delay the docs warn of."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import pztsim
+from pztsim.cli import main
+
+pytestmark = pytest.mark.fmu
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory, project_fmus):
+    out = tmp_path_factory.mktemp("mine")
+    proc = subprocess.run([sys.executable, "-m", "pztsim", "new-controller", "MyController", "--out", str(out)],
+                          capture_output=True, text=True, timeout=600, cwd=out)
+    assert proc.returncode == 0, proc.stderr
+    return out / "MyController"
+
+
+def test_it_writes_a_script_a_scenario_and_an_fmu_that_validates(made, capsys):
+    assert sorted(p.name for p in made.iterdir()) == ["MyController.fmu", "MyController.py", "MyController.toml"]
+    assert main(["validate", str(made / "MyController.fmu")]) == 0
+    assert "1 of 1 FMUs pass" in capsys.readouterr().out
+
+
+def test_its_scenario_runs_with_no_edits(made, project_fmus, tmp_path):
+    res = pztsim.run(made / "MyController.toml", fmu_dir=project_fmus)
+    assert set(res.runs) == {"mycontroller", "pid-karnopp"}
+    mine = res.runs["mycontroller"].metrics
+    assert mine["max_abs_error_m"] < 100e-6 and mine["steady_state_error_m"] < 10e-6  # it controls the stage
+
+
+def _p_only(made, tmp_path, script=None):
+    """The scenario with the law reduced to u = Kp e (Kd = Kff = 0), its FMU built from ``script``."""
+    text = (made / "MyController.toml").read_text().replace("Kp = 10000.0", "Kp = 2000.0\nKd = 0.0\nKff = 0.0")
+    (tmp_path / "p.toml").write_text(text.replace('fmu = "MyController.fmu"', f'fmu = "{tmp_path / "MyController.fmu"}"'))
+    src = script or (made / "MyController.py").read_text()
+    (tmp_path / "MyController.py").write_text(src)
+    assert main(["build", str(tmp_path / "MyController.py"), "--out", str(tmp_path)]) == 0
+    return tmp_path / "p.toml"
+
+
+def test_u_answers_the_inputs_of_the_same_point(made, project_fmus, tmp_path):
+    scn = _p_only(made, tmp_path)
+    d = pztsim.run(pztsim.load_scenario(scn).only("mycontroller"), fmu_dir=project_fmus).runs["mycontroller"].data
+    expected = np.clip(2000.0 * (d["x_ref"] - d["x"]), -10.0, 10.0)
+    np.testing.assert_allclose(d["u"], expected, rtol=0, atol=1e-12)
+    assert np.abs(d["u"]).max() > 0.5  # it commanded something
+
+
+def test_u_computed_in_do_step_acts_one_step_late(made, project_fmus, tmp_path):
+    src = (made / "MyController.py").read_text()
+    late = src.replace("getter=self.command))", "getter=lambda: self._late))").replace(
+        "        self._x_last = self.x_meas\n", "        self._x_last = self.x_meas\n        self._late = self.command()\n").replace(
+        "        self._v_hat = 0.0\n", "        self._v_hat = 0.0\n        self._late = 0.0\n")
+    assert late.count("_late") == 3
+    scn = _p_only(made, tmp_path, late)
+    d = pztsim.run(pztsim.load_scenario(scn).only("mycontroller"), fmu_dir=project_fmus).runs["mycontroller"].data
+    lagged = np.clip(2000.0 * (d["x_ref"] - d["x"]), -10.0, 10.0)
+    np.testing.assert_allclose(d["u"][1:], lagged[:-1], rtol=0, atol=1e-12)  # the command of the sample before
+    assert np.abs(d["u"][1:] - lagged[1:]).max() > 1e-3
+
+
+def test_bad_names_are_refused(tmp_path, capsys):
+    assert main(["new-controller", "lower", "--out", str(tmp_path)]) == 2
+    assert main(["new-controller", "FATController", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "capital letter" in err[0] and "project FMU" in err[1]
