@@ -384,7 +384,7 @@ sequential wall; the figures returned are those of the median turn."""
 
     from .build import DEFAULT_OUT
     from .runner import prepare
-    from .sweep import _start_client, load_spec, sweep
+    from .sweep import load_spec, start_client, sweep
 
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
         raise ValueError(f"repeat: expected a whole number >= 1, got {repeat!r}")
@@ -416,7 +416,7 @@ sequential wall; the figures returned are those of the median turn."""
         })
     median = sorted(turns, key=lambda tr: tr["ratio_total"])[(len(turns) - 1) // 2]
     bound_s, bound_cpu = _no_dask_bound(fmu_dir, Path(spec), n, workers)
-    client, cluster, _ = _start_client(None, workers)
+    client, cluster, _ = start_client(None, workers)
     try:
         sweep(s, client=client, fmu_dir=fmu_dir, build=False, plots=False)  # FMUs onto the workers, untimed
         begin = time.perf_counter()

@@ -1,6 +1,8 @@
 """pztsim sweep (issue 13): spec validation, seeded sampling, reproducibility on 1 and 2 local workers and on
-an external Dask cluster, a killed worker, failed samples, atomic results."""
+an external Dask cluster, a killed worker, failed samples, atomic results.  Faults are injected into the
+workers by a Dask worker preload of the tests (tests/sweep_faults.py, the fixture ``inject_faults``)."""
 
+import contextlib
 import json
 import os
 import signal
@@ -14,7 +16,8 @@ import numpy as np
 import pytest
 
 from pztsim.errors import ScenarioError, UserError
-from pztsim.sweep import FAULTS_ENV, format_table, load_spec, markdown_table, relative_bases, sample_scenarios, sweep
+from pztsim.sweep import format_table, load_spec, markdown_table, relative_bases, sample_scenarios, sweep
+from sweep_faults import CONFIG_KEY as FAULTS_KEY, fingerprint
 
 pytestmark = pytest.mark.fmu
 ROOT = Path(__file__).resolve().parents[1]
@@ -291,7 +294,7 @@ def test_sweeps_on_one_open_client_give_identical_samples_csv(reference, tmp_pat
             assert client.status == "running" and res.timing["workers"] == 2
         assert client.submit(sum, [1, 2]).result() == 3  # still usable
         # the samples ran on this client's workers: each has the FMUs unpacked, once
-        unpacked = client.run(lambda: sorted(__import__("pztsim.sweep", fromlist=["_FMU_DIRS"])._FMU_DIRS))
+        unpacked = client.run(lambda: sorted(__import__("pztsim.sweep.worker", fromlist=["FMU_DIRS"]).FMU_DIRS))
         assert len(unpacked) == 2 and all(len(v) == 1 for v in unpacked.values())
 
 
@@ -301,9 +304,9 @@ def test_the_local_cluster_settings():
     the worker, its nanny and the scheduler (docs/sweep.md)."""
     import dask
 
-    from pztsim.sweep import _start_client
+    from pztsim.sweep import start_client
 
-    client, cluster, owned = _start_client(None, 1)
+    client, cluster, owned = start_client(None, 1)
     try:
         assert owned and len(client.scheduler_info()["workers"]) == 1
         settings = client.run_on_scheduler(lambda dask_scheduler: (dask_scheduler.allowed_failures,
@@ -345,13 +348,34 @@ def test_bad_client_is_a_user_error(tmp_path, project_fmus, external_cluster):
     assert not (tmp_path / "out").exists()
 
 
-def test_killed_worker_and_failing_sample(reference, tmp_path, project_fmus, monkeypatch):
+@pytest.fixture
+def inject_faults():
+    """``inject_faults(spec_path, {"raise": [i], "kill": [i], "kill_once": [marker, i]})``: the sweeps that
+    follow in the test run tests/sweep_faults.py in each worker process, which makes the runs of the listed
+    samples of that spec raise, kill their worker at every attempt, or kill it once."""
+    import dask
+
+    FAULTS = Path(__file__).with_name("sweep_faults.py")
+    with contextlib.ExitStack() as stack:
+        def inject(spec_path, faults):
+            spec = load_spec(spec_path)
+            scenarios = sample_scenarios(spec, relative_bases(spec, None))
+            samples = {fingerprint(scn): i for i, (_, scn) in enumerate(scenarios)}
+            assert len(samples) == spec.samples  # each sample's scenario tells it apart
+            stack.enter_context(dask.config.set({"distributed.worker.preload": [str(FAULTS)],
+                                                 FAULTS_KEY: json.dumps({"samples": samples, **faults})}))
+
+        yield inject
+
+
+def test_killed_worker_and_failing_sample(reference, tmp_path, project_fmus, inject_faults):
     """A worker process that dies mid-sweep costs a retry (nothing lost); a sample that raises twice is
     recorded with its error and the rest of its batch is kept."""
     _, ref = reference
     marker = tmp_path / "killed"
-    monkeypatch.setenv(FAULTS_ENV, json.dumps({"raise": [1], "kill_once": [str(marker), 4]}))
-    res = sweep(write(tmp_path), workers=2, fmu_dir=project_fmus, build=False, batch_size=2)
+    p = write(tmp_path)
+    inject_faults(p, {"raise": [1], "kill_once": [str(marker), 4]})
+    res = sweep(p, workers=2, fmu_dir=project_fmus, build=False, batch_size=2)
     assert marker.exists()  # a worker process did die
     assert len(res.rows) == 12 and res.failed == 1 and res.folder is None
     for r, r0 in zip(res.rows, ref.rows):
@@ -363,11 +387,12 @@ def test_killed_worker_and_failing_sample(reference, tmp_path, project_fmus, mon
 
 
 @pytest.mark.slow
-def test_a_sample_that_always_kills_its_worker_is_recorded(reference, tmp_path, project_fmus, monkeypatch):
+def test_a_sample_that_always_kills_its_worker_is_recorded(reference, tmp_path, project_fmus, inject_faults):
     """Dask retries the batch once, then its samples one by one; the poison sample is recorded."""
     _, ref = reference
-    monkeypatch.setenv(FAULTS_ENV, json.dumps({"kill": [2]}))
-    res = sweep(write(tmp_path), workers=2, fmu_dir=project_fmus, build=False, batch_size=2)
+    p = write(tmp_path)
+    inject_faults(p, {"kill": [2]})
+    res = sweep(p, workers=2, fmu_dir=project_fmus, build=False, batch_size=2)
     assert len(res.rows) == 12 and res.failed == 1
     for r, r0 in zip(res.rows, ref.rows):
         if r["sample"] == 2:
@@ -376,9 +401,9 @@ def test_a_sample_that_always_kills_its_worker_is_recorded(reference, tmp_path, 
             assert r == r0
 
 
-def test_failed_sample_exits_1_from_the_cli_path(tmp_path, project_fmus, monkeypatch, capsys):
-    monkeypatch.setenv(FAULTS_ENV, json.dumps({"raise": [0]}))
+def test_failed_sample_exits_1_from_the_cli_path(tmp_path, project_fmus, inject_faults, capsys):
     p = write(tmp_path, SPEC.replace("samples = 6", "samples = 2"))
+    inject_faults(p, {"raise": [0]})
     code = cli_main([str(p), "--out", str(tmp_path / "out"), "--workers", "1", "--no-plots", "--fmu-dir",
                      str(project_fmus)])
     out, err = capsys.readouterr()

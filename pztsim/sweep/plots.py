@@ -1,19 +1,21 @@
-"""sweep.png: the distribution of max_abs_error_m per controller, and that error against each varied key."""
+"""sweep.png: the distribution of max_abs_error_m per controller, and that error against each varied key.
+
+A plain ``matplotlib.figure.Figure`` (no pyplot state, no backend chosen here: a notebook keeps its own),
+as pztsim/plots.py.
+"""
 
 from __future__ import annotations
 
 import math
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
 METRIC = "max_abs_error_m"
 
 
-def plot_sweep(result, path=None):
+def plot_sweep(result, path=None) -> Figure:
+    """The figure of a SweepResult; saved to ``path`` when given."""
     spec = result.spec
     labels = sorted({r["label"] for r in result.rows})
     ok = [r for r in result.rows if r["status"] == "ok" and r.get(METRIC) is not None]
@@ -21,7 +23,8 @@ def plot_sweep(result, path=None):
     n = 1 + len(keys)
     cols = min(3, n)
     nrows = math.ceil(n / cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(4.6 * cols, 3.4 * nrows), squeeze=False)
+    fig = Figure(figsize=(4.6 * cols, 3.4 * nrows))
+    axes = fig.subplots(nrows, cols, squeeze=False)
     flat = axes.ravel()
     ax = flat[0]
     allv = np.array([r[METRIC] for r in ok]) * 1e6
@@ -48,5 +51,4 @@ def plot_sweep(result, path=None):
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)
-        plt.close(fig)
     return fig

@@ -1,0 +1,261 @@
+"""The client side of a sweep: connect to a cluster, send the FMUs, submit the batches, collect the results.
+
+``sweep`` reads as its steps: load and check the spec, build every sample's scenario and the FMU bundle
+(``_prepare``), connect (``start_client``), send the FMUs (``_register_fmus``), cut the samples into
+batches (``_batches``), submit them and collect what comes back (``_collect``), disconnect
+(``_disconnect``), then assemble the rows and the summary (pztsim/sweep/tables.py) and write them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+from ..errors import UserError
+from .samples import relative_bases, sample_scenarios
+from .spec import SweepSpec, load_spec
+from .tables import SweepResult, metric_names, sample_rows, summarize
+from .worker import fmu_blobs, one_line, run_batch
+
+# The Dask settings of the LocalCluster a sweep starts.  One retry after a worker death; one task at a
+# time per worker thread (worker-saturation 1.0, not Dask's 1.1, which sends a second task ahead): a dying
+# worker then takes only the running batch down, and the blame of a worker death falls on the sample that
+# caused it, not on one queued behind it.  No statistical profiler in the workers (it samples the task
+# thread's stack every 10 ms for the dashboard, which a sweep does not start): with it, 5-10 % more
+# wall time per sample on 2 cores (python tools/sweep_profiler.py).  The event-loop health tick
+# (20 ms), the system monitor (500 ms, for the dashboard) and the memory monitor (100 ms; pause at 80 %,
+# the nanny's kill at 95 %) every 1 s: in the client process (scheduler, one nanny per worker) and in each
+# worker these wake-ups took 8.0 % of a core together while idle, 2.3 % at 1 s (medians of
+# python tools/sweep_idle.py): CPU and GIL turns taken from the samples.
+LOCAL_CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 1,
+                        "distributed.scheduler.worker-saturation": 1.0,
+                        "distributed.worker.profile.enabled": False,
+                        "distributed.admin.tick.interval": "1s",
+                        "distributed.admin.system-monitor.interval": "1s",
+                        "distributed.worker.memory.monitor-interval": "1s"}
+
+
+class Connection(NamedTuple):
+    """A client to submit to; ``cluster`` the LocalCluster started for it (or None); ``owned``: the
+    client (and the cluster) are to be closed by whoever asked for the connection."""
+
+    client: object
+    cluster: object
+    owned: bool
+
+
+class _Work(NamedTuple):
+    values: list  # each sample's {key: value}
+    scenarios: list  # each sample's validated Scenario
+    digest: str  # of the FMU bundle
+    blobs: dict  # {file name: bytes}
+    user: dict  # {label: file name of a user FMU in the bundle}
+
+
+class _Collected(NamedTuple):
+    results: dict  # sample -> {label: metrics or error text}
+    run_s: dict  # sample -> its own run time in the worker [s]
+    run_cpu: dict  # sample -> the CPU time of that run [s]
+
+
+def check_client(client, scheduler, workers):
+    """A ``client=`` argument: a running distributed.Client, not given with scheduler/workers (UserError)."""
+    from distributed import Client
+
+    if not isinstance(client, Client):
+        raise UserError(f"client: expected a distributed.Client, got {type(client).__name__}")
+    if scheduler is not None or workers is not None:
+        raise UserError("client: give a client, or scheduler/workers to make one, not both")
+    if client.status != "running":
+        raise UserError(f"client: expected a running distributed.Client, its status is {client.status!r}")
+
+
+def start_client(scheduler=None, workers=None, client=None, *, config=None) -> Connection:
+    """The given ``client`` (left open), one connected to ``scheduler``, or one on a new LocalCluster of
+    ``workers`` single-threaded processes (default: the CPU count) started with the Dask settings
+    ``config`` (default: LOCAL_CLUSTER_CONFIG; the caller's own configuration is left as it was).
+    Raises UserError when no worker joins within 60 s or the scheduler cannot be reached."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    if client is not None:
+        try:
+            client.wait_for_workers(1, timeout=60)
+        except TimeoutError:
+            raise UserError(f"client: no Dask worker joined its scheduler {client.scheduler.address} "
+                            "within 60 s") from None
+        return Connection(client, None, False)
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise UserError(f"scheduler {scheduler}: expected the address of a running Dask scheduler "
+                            f"(tcp://host:port), cannot connect ({exc})") from None
+        try:
+            client.wait_for_workers(1, timeout=60)
+        except TimeoutError:
+            client.close()
+            raise UserError(f"scheduler {scheduler}: no Dask worker joined within 60 s") from None
+        return Connection(client, None, True)
+    n = workers or os.cpu_count() or 1
+    with dask.config.set(LOCAL_CLUSTER_CONFIG if config is None else config):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               scheduler_port=0, silence_logs=50)
+        client = Client(cluster)
+    return Connection(client, cluster, True)
+
+
+def _check_arguments(workers, scheduler, client):
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise UserError(f"workers: expected a whole number >= 1, got {workers!r}")
+    if client is not None:
+        check_client(client, scheduler, workers)
+
+
+def _prepare(spec: SweepSpec, fmu_dir: Path, build: bool, out) -> _Work:
+    """Everything checked and made before a cluster is touched: the FMUs (built when missing or stale
+    unless not ``build``), every sample's scenario, a writable ``out``, the FMU bundle."""
+    from ..runner import prepare, writable_dir
+
+    prepare([spec.scenario], fmu_dir, build=build)  # builds what is missing, checks the base scenario
+    samples = sample_scenarios(spec, relative_bases(spec, fmu_dir), fmu_dir)
+    if out is not None:
+        writable_dir(out, "out")
+    digest, blobs, user = fmu_blobs(spec.scenario, fmu_dir)
+    return _Work([v for v, _ in samples], [s for _, s in samples], digest, blobs, user)
+
+
+def _plugin_name(work: _Work) -> str:
+    return f"pztsim-fmus-{work.digest[:16]}"
+
+
+def _register_fmus(client, work: _Work):
+    """The FMUs onto every worker process (and those that join or restart later)."""
+    from . import worker
+
+    client.register_plugin(worker.FmuPlugin(work.digest, work.blobs), name=_plugin_name(work))
+
+
+def _batches(work: _Work, n_workers: int, batch_size) -> list:
+    """[(index, Scenario), ...] per task: ``batch_size`` samples (default: about four tasks per worker, at
+    most 10 samples)."""
+    n = len(work.scenarios)
+    size = batch_size or max(1, min(10, math.ceil(n / (4 * n_workers))))
+    items = list(enumerate(work.scenarios))
+    return [items[k:k + size] for k in range(0, len(items), size)]
+
+
+def _collect(client, spec: SweepSpec, work: _Work, batches: list, bar) -> _Collected:
+    """Submit the batches and gather every sample's results.  A batch that Dask gives up on (its worker
+    died more often than allowed) is split: each of its samples is submitted once more, alone, without
+    retries; a sample that then fails again is recorded as "worker lost: ...".  Unfinished tasks are
+    cancelled on the way out (also on Ctrl-C)."""
+    from distributed import as_completed
+
+    token = hashlib.sha256(f"{work.digest}{time.time_ns()}{os.getpid()}".encode()).hexdigest()[:12]
+    pending: dict = {}
+    got = _Collected({}, {}, {})
+
+    def submit(batch, key, retries):
+        f = client.submit(run_batch, work.digest, work.user, batch, key=key, retries=retries, pure=False)
+        pending[f.key] = batch
+        return f
+
+    futures = [submit(b, f"pztsim-sweep-{token}-{k}", 1) for k, b in enumerate(batches)]
+    try:
+        ac = as_completed(futures)
+        split = 0
+        for fut in ac:
+            batch = pending.pop(fut.key)
+            if fut.status == "finished":
+                for index, res, secs, cpu in fut.result():
+                    got.results[index] = res
+                    got.run_s[index] = secs
+                    got.run_cpu[index] = cpu
+                if bar is not None:
+                    bar.update(len(batch))
+            elif len(batch) > 1 or not fut.key.startswith(f"pztsim-sweep-{token}-s"):
+                for item in batch:  # Dask gave up on the batch: each sample once more, alone
+                    split += 1
+                    ac.add(submit([item], f"pztsim-sweep-{token}-s{split}", 0))
+            else:
+                err = one_line(fut.exception())
+                for index, _ in batch:
+                    got.results[index] = {ct.label: f"worker lost: {err}" for ct in spec.scenario.controllers}
+                if bar is not None:
+                    bar.update(len(batch))
+            fut.release()
+    finally:
+        for f in futures:
+            f.cancel()
+    return got
+
+
+def _disconnect(conn: Connection, work: _Work):
+    """Take the FMU plugin off the workers; close the client and the cluster when they are ours."""
+    try:
+        conn.client.unregister_worker_plugin(_plugin_name(work))
+    except Exception:
+        pass
+    if conn.owned:
+        conn.client.close()
+        if conn.cluster is not None:
+            conn.cluster.close()
+
+
+def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, progress=None, fmu_dir=None,
+          build=True, batch_size=None, client=None) -> SweepResult:
+    """Run a sweep (a spec file or a SweepSpec) and return its rows and summary.
+
+    out         results folder: when given, ``out/<name>/`` gets samples.csv, summary.json and, with
+                ``plots``, sweep.png (atomically); when None nothing is written
+    scheduler   address of an existing Dask scheduler (tcp://host:port); default: a LocalCluster
+    workers     LocalCluster worker processes (default: the CPU count)
+    progress    ``progress(desc=str, total=int)`` returning an object with update(n) and close() (tqdm fits)
+    fmu_dir     where the project FMUs are (default: the project's fmus/); built there when missing or
+                stale unless ``build=False``
+    batch_size  samples per task (default: about four tasks per worker, at most 10 samples)
+    client      a running ``distributed.Client`` to submit to instead (not with scheduler/workers); it is
+                left open, so that several sweeps share one cluster and pay its start once (the FMUs are
+                registered for each call and unpacked once per worker process and content)
+
+    Raises ScenarioError/UserError for mistakes in the spec (before anything runs or is written),
+    BuildError, OSError for a failed write.  Failed samples do not raise: see ``result.failed``.
+    """
+    from ..build import DEFAULT_OUT
+
+    t_start = time.perf_counter()
+    spec = spec_or_path if isinstance(spec_or_path, SweepSpec) else load_spec(spec_or_path)
+    _check_arguments(workers, scheduler, client)
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
+    work = _prepare(spec, fmu_dir, build, out)
+
+    t0 = time.perf_counter()
+    conn = start_client(scheduler, workers, client)
+    bar = None
+    try:
+        _register_fmus(conn.client, work)
+        n_workers = len(conn.client.scheduler_info()["workers"]) or 1
+        t1 = time.perf_counter()
+        batches = _batches(work, n_workers, batch_size)
+        bar = progress(desc=f"sweep {spec.name}", total=spec.samples) if progress else None
+        got = _collect(conn.client, spec, work, batches, bar)
+        t2 = time.perf_counter()
+    finally:
+        if bar is not None:
+            bar.close()
+        _disconnect(conn, work)
+
+    metrics = metric_names(got.results)
+    rows = sample_rows(spec, work.values, got.results, metrics)
+    result = SweepResult(spec, rows, summarize(spec, rows, metrics), None, run_s=got.run_s, metrics=metrics)
+    if out is not None:
+        result.write(out, plots=plots)
+    result.timing = {"cluster": t1 - t0, "compute": t2 - t1, "total": time.perf_counter() - t_start,
+                     "run": float(sum(got.run_s.values())), "run_cpu": float(sum(got.run_cpu.values())),
+                     "workers": n_workers}
+    return result
