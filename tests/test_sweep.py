@@ -213,7 +213,8 @@ def external_cluster(tmp_path):
     procs = []
     try:
         procs.append(subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                       "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT,
+                                       "--no-dashboard", "--dashboard-address", "127.0.0.1:0"], stdout=log,
+                                      stderr=subprocess.STDOUT,
                                       start_new_session=True))
         procs.append(subprocess.Popen([str(dask), "worker", addr, "--nworkers", "2", "--nthreads", "1",
                                        "--no-dashboard", "--host", "127.0.0.1"], stdout=log,
@@ -328,6 +329,31 @@ def test_the_local_cluster_settings():
         client.close()
         cluster.close()
     assert dask.config.get(key) is True  # the caller's configuration is left as it was
+
+
+def test_the_local_cluster_takes_no_dashboard_port():
+    """The scheduler's HTTP server (no dashboard routes) is not on Dask's 8787: with 8787 taken by another
+    cluster on the machine (held here if it is free), starting one says nothing about it."""
+    import warnings
+
+    from pztsim.sweep import start_client
+
+    with socket.socket() as holder:
+        try:
+            holder.bind(("127.0.0.1", 8787))
+            holder.listen()
+        except OSError:
+            pass  # another process has it: as good
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            client, cluster, _ = start_client(None, 1)
+        try:
+            port = client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.http_server.port)
+        finally:
+            client.close()
+            cluster.close()
+    assert not [w for w in caught if "8787" in str(w.message)], [str(w.message) for w in caught]
+    assert port != 8787
 
 
 def test_bad_client_is_a_user_error(tmp_path, project_fmus, external_cluster):

@@ -37,6 +37,10 @@ LOCAL_CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 1,
                         "distributed.admin.tick.interval": "1s",
                         "distributed.admin.system-monitor.interval": "1s",
                         "distributed.worker.memory.monitor-interval": "1s"}
+# No dashboard, and the scheduler's own HTTP server (health and metrics routes, which distributed always
+# starts, dashboard or not) on a free port of 127.0.0.1: on its default, 8787, it warns "Port 8787 is
+# already in use" whenever another cluster on the machine has that port.
+SCHEDULER_HTTP_ADDRESS = "127.0.0.1:0"
 
 
 class Connection(NamedTuple):
@@ -104,7 +108,8 @@ def start_client(scheduler=None, workers=None, client=None, *, config=None) -> C
     n = workers or os.cpu_count() or 1
     with dask.config.set(LOCAL_CLUSTER_CONFIG if config is None else config):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               scheduler_port=0, silence_logs=50)
+                               scheduler_port=0, silence_logs=50,
+                               scheduler_kwargs={"dashboard_address": SCHEDULER_HTTP_ADDRESS})
         client = Client(cluster)
     return Connection(client, cluster, True)
 
