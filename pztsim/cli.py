@@ -63,19 +63,34 @@ def _cmd_run(args) -> int:
     return 0
 
 
-def _cmd_bench(args) -> int:
-    from . import bench
+def _benchmarks_on_path():
+    """Make the benchmarks/ folder of a source checkout importable (it is not installed with pztsim)."""
+    from .build import ROOT
 
+    if not ((ROOT / "pyproject.toml").is_file() and (ROOT / "benchmarks" / "plant_step.py").is_file()):
+        raise UserError("needs a source checkout of pztsim: the benchmarks/ folder is not installed "
+                        f"(looked in {ROOT})")
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+
+
+def _cmd_bench(args) -> int:
+    _benchmarks_on_path()
+    fmu_dir = Path(args.fmu_dir)
     if args.sweep:
-        print(bench.format_sweep(bench.bench_sweep(Path(args.fmu_dir), repeat=args.repeat)))
+        from benchmarks.sweep_throughput import bench_sweep, format_sweep
+
+        print(format_sweep(bench_sweep(fmu_dir, repeat=args.repeat)))
         return 0
-    print(bench.format_plant(bench.bench_plant(Path(args.fmu_dir), args.steps)))
+    from benchmarks import closed_loop, fmi_calls, plant_step, two_axes
+
+    print(plant_step.format_plant(plant_step.bench_plant(fmu_dir, args.steps)))
     print()
-    print(bench.format_closed_loop(bench.bench_closed_loop(Path(args.fmu_dir))))
+    print(closed_loop.format_closed_loop(closed_loop.bench_closed_loop(fmu_dir)))
     print()
-    print(bench.format_two_axes(bench.bench_two_axes(Path(args.fmu_dir))))
+    print(two_axes.format_two_axes(two_axes.bench_two_axes(fmu_dir)))
     print()
-    print(bench.format_fmi_calls(bench.bench_fmi_calls(Path(args.fmu_dir))))
+    print(fmi_calls.format_fmi_calls(fmi_calls.bench_fmi_calls(fmu_dir)))
     return 0
 
 
@@ -225,7 +240,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
-    p = _add(sub, "bench", _cmd_bench, "Print cost figures of the plant and of the closed loop.")
+    p = _add(sub, "bench", _cmd_bench, "Print cost figures of the plant and of the closed loop (the benchmarks/ "
+                                       "of a source checkout).")
     p.add_argument("--steps", type=_positive_int, default=4000, help="communication steps per measurement")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR")
     p.add_argument("--sweep", action="store_true", help="sweep throughput instead: 40 samples on 2 local Dask "

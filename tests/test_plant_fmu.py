@@ -7,7 +7,6 @@ import sys
 
 import pytest
 
-from pztsim.bench import bench_plant
 from pztsim.errors import FmuError
 from pztsim.fmi import FmuInstance, FmuModel
 
@@ -138,15 +137,3 @@ def test_hard_stop_holds_the_slide_finite_and_logs_a_warning(instance):
         inst.set_port(port_in, [-3.0, 0.0])
         inst.step(k * H, H)
     assert inst.get_port(port_out)[1] < 2e-3 - 1e-4
-
-
-def test_bench_times_the_plant_against_an_empty_fmu(plant_fmu_dir, capsys):
-    r = bench_plant(plant_fmu_dir, steps=200)
-    assert set(r["runs"]) == {"closed_loop", "stick_slip"}
-    for run in r["runs"].values():
-        assert run["fmu_us"] > run["direct_us"] > 0 and run["empty_fmu_us"] > 0
-        assert run["ratio_fmu_to_empty"] == pytest.approx(run["fmu_us"] / run["empty_fmu_us"])
-        assert run["final_x_true_difference_m"] == 0.0  # the FMU runs the same code as the plain class
-        assert run["substeps_per_step"] >= 1.0
-    with pytest.raises(ValueError, match="expected steps >= 1, got 0"):
-        bench_plant(plant_fmu_dir, steps=0)

@@ -522,7 +522,7 @@ def test_the_throughput_benchmark_runs_the_same_samples(project_fmus):
     """`pztsim bench --sweep`'s measurement end to end on a few samples: the sequential runs, the sweep
     on a new cluster and the sweep on a kept cluster give the same metrics (figures are printed, not
     judged: they belong to the benchmark)."""
-    from pztsim.bench import bench_sweep, format_sweep
+    from benchmarks.sweep_throughput import bench_sweep, format_sweep
 
     r = bench_sweep(project_fmus, n=3, workers=1, repeat=2)
     assert r["same_metrics"] is True and r["failed"] == 0 and len(r["turns"]) == 2 and r["workers"] == 1

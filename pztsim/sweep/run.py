@@ -26,11 +26,11 @@ from .worker import fmu_blobs, one_line, run_batch
 # worker then takes only the running batch down, and the blame of a worker death falls on the sample that
 # caused it, not on one queued behind it.  No statistical profiler in the workers (it samples the task
 # thread's stack every 10 ms for the dashboard, which a sweep does not start): with it, 5-10 % more
-# wall time per sample on 2 cores (python tools/sweep_profiler.py).  The event-loop health tick
+# wall time per sample on 2 cores (python -m benchmarks.sweep_profiler).  The event-loop health tick
 # (20 ms), the system monitor (500 ms, for the dashboard) and the memory monitor (100 ms; pause at 80 %,
 # the nanny's kill at 95 %) every 1 s: in the client process (scheduler, one nanny per worker) and in each
 # worker these wake-ups took 8.0 % of a core together while idle, 2.3 % at 1 s (medians of
-# python tools/sweep_idle.py): CPU and GIL turns taken from the samples.
+# python -m benchmarks.sweep_idle): CPU and GIL turns taken from the samples.
 LOCAL_CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 1,
                         "distributed.scheduler.worker-saturation": 1.0,
                         "distributed.worker.profile.enabled": False,

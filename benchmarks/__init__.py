@@ -1,0 +1,16 @@
+"""The project's benchmarks: figures printed, not judged (the tests only check that each one runs).
+
+Not part of the installed library; run them from the repository root, one module per benchmark:
+
+    python -m benchmarks.plant_step         the plant per 2.5 ms step: via fmpy, called directly, an empty FMU
+    python -m benchmarks.closed_loop        a closed loop's real-time factor on both back ends (FMUs, plain)
+    python -m benchmarks.two_axes           a two-axis step against a one-axis step
+    python -m benchmarks.fmi_calls          single FMI calls into the plant FMU
+    python -m benchmarks.sweep_throughput   a sweep on local Dask workers against the same samples in one process
+    python -m benchmarks.sweep_profiler     the sweep with the workers' statistical profiler on and off
+    python -m benchmarks.sweep_idle         the CPU an idle sweep cluster's own event loops take
+
+``pztsim bench`` runs the first four, ``pztsim bench --sweep [--repeat N]`` the sweep throughput (from a
+source checkout: pztsim/cli.py finds this folder next to the pztsim package).  Each module has
+``main(argv) -> int`` and ``--help``.
+"""

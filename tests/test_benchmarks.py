@@ -1,0 +1,121 @@
+"""benchmarks/: each benchmark runs at tiny sizes and prints its headings (its figures are not judged: they
+belong to the benchmark); each is runnable as ``python -m benchmarks.<name>`` from the repository root;
+``pztsim bench`` dispatches to them from a source checkout and is a clear user error without one.
+(The sweep throughput's end-to-end check is in tests/test_sweep.py.)"""
+
+import ast
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCHMARKS = sorted(p.stem for p in (ROOT / "benchmarks").glob("*.py") if not p.stem.startswith("_"))
+
+pytestmark = pytest.mark.fmu
+
+
+def test_every_benchmark_is_listed():
+    assert BENCHMARKS == ["closed_loop", "fmi_calls", "plant_step", "sweep_idle", "sweep_profiler", "sweep_throughput",
+                          "two_axes"]
+
+
+@pytest.mark.parametrize("name", BENCHMARKS)
+def test_runs_as_a_module_from_the_repository_root(name):
+    """``python -m benchmarks.<name> --help`` from the root: the module's own parser, described by the first
+    line of its docstring."""
+    doc = ast.get_docstring(ast.parse((ROOT / "benchmarks" / f"{name}.py").read_text()))
+    proc = subprocess.run([sys.executable, "-m", f"benchmarks.{name}", "--help"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("usage: ") and " ".join(doc.splitlines()[0].split()[:4]) in " ".join(
+        proc.stdout.split()), proc.stdout
+
+
+def test_plant_step_against_an_empty_fmu(project_fmus):
+    from benchmarks.plant_step import bench_plant
+
+    r = bench_plant(project_fmus, steps=200)
+    assert set(r["runs"]) == {"closed_loop", "stick_slip"}
+    for run in r["runs"].values():
+        assert run["fmu_us"] > run["direct_us"] > 0 and run["empty_fmu_us"] > 0
+        assert run["ratio_fmu_to_empty"] == pytest.approx(run["fmu_us"] / run["empty_fmu_us"])
+        assert run["final_x_true_difference_m"] == 0.0  # the FMU runs the same code as the plain class
+        assert run["substeps_per_step"] >= 1.0
+    with pytest.raises(ValueError, match="expected steps >= 1, got 0"):
+        bench_plant(project_fmus, steps=0)
+
+
+@pytest.mark.parametrize("name,argv,headings", [
+    ("plant_step", ["--steps", "20"], ["plant PZTStage, 20 steps", "via fmpy", "empty FMU", "closed_loop",
+                                       "stick_slip", "|x_true(end) fmpy - direct|"]),
+    ("closed_loop", [], ["closed loop x_cubic_5mms / fat", "co-simulation (3 FMUs via fmpy)",
+                         "plain classes, no FMI", "FMI overhead ratio"]),
+    ("two_axes", ["--repeats", "1"], ["two axes (xy_circle_1mm_0p5hz) against one (x_sine_1mm_0p5hz), fat",
+                                      "one-axis step", "two-axis step"]),
+    ("fmi_calls", ["--calls", "10"], ["single FMI calls into PZTStage.fmu", "getReal 1 output", "getReal 5 outputs",
+                                      "setReal 1 input", "doStep, step 1 ns"]),
+], ids=["plant_step", "closed_loop", "two_axes", "fmi_calls"])
+def test_a_benchmark_prints_its_headings(name, argv, headings, project_fmus, capsys):
+    import importlib
+
+    module = importlib.import_module(f"benchmarks.{name}")
+    assert module.main([*argv, "--fmu-dir", str(project_fmus)]) == 0
+    out = capsys.readouterr().out
+    for heading in headings:
+        assert heading in out, out
+
+
+def test_sweep_profiler_prints_its_headings(project_fmus, capsys):
+    from benchmarks import sweep_profiler
+
+    argv = ["--samples", "2", "--pairs", "1", "--workers", "1", "--fmu-dir", str(project_fmus)]
+    assert sweep_profiler.main(argv) == 0
+    out = capsys.readouterr().out
+    for heading in ("one after another in one process", "profiler on : whole call", "profiler off: whole call",
+                    "CPU per sample in the workers", "median whole-call ratio: profiler on"):
+        assert heading in out, out
+
+
+def test_sweep_idle_prints_its_headings(capsys):
+    from benchmarks import sweep_idle
+
+    assert sweep_idle.main(["--rounds", "1", "--seconds", "0.5", "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    for heading in ("monitor intervals of pztsim.sweep: distributed.admin.tick.interval = 1s",
+                    "Dask's monitor intervals   client process", "pztsim.sweep's             client process",
+                    "median, all processes together, pztsim.sweep's"):
+        assert heading in out, out
+
+
+def test_sweep_idle_reads_cpu_times_of_a_process():
+    from benchmarks.sweep_idle import own_cpu, process_cpu
+
+    spent = own_cpu()
+    assert spent > 0 and process_cpu(os.getpid()) == pytest.approx(spent, abs=0.05)
+
+
+def test_pztsim_bench_dispatches_the_sweep_throughput(project_fmus, monkeypatch, capsys):
+    """`pztsim bench --sweep --repeat N` is benchmarks.sweep_throughput with N turns (the run itself: see
+    tests/test_sweep.py)."""
+    from benchmarks import sweep_throughput
+
+    from pztsim.cli import main
+
+    calls = []
+    monkeypatch.setattr(sweep_throughput, "bench_sweep", lambda fmu_dir, repeat: calls.append((fmu_dir, repeat)) or {})
+    monkeypatch.setattr(sweep_throughput, "format_sweep", lambda r: "sweep throughput: (stub)")
+    assert main(["bench", "--sweep", "--repeat", "3", "--fmu-dir", str(project_fmus)]) == 0
+    assert calls == [(project_fmus, 3)] and "sweep throughput: (stub)" in capsys.readouterr().out
+
+
+def test_pztsim_bench_needs_a_source_checkout(tmp_path, monkeypatch, capsys):
+    """An installed pztsim has no benchmarks/ next to it: one line, exit 2."""
+    import pztsim.cli
+
+    monkeypatch.setattr(sys.modules["pztsim.build"], "ROOT", tmp_path)
+    assert pztsim.cli.main(["bench"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pztsim bench: error: needs a source checkout of pztsim") and err.count("\n") == 1, err
