@@ -1,21 +1,27 @@
 """The counts that docs/sweep.md and the README quote about a sweep of FAT against the PID.
 
-    python tools/sweep_reading.py results/x_cubic_5mms_plants/samples.csv
+    python -m experiments.sweep_reading results/x_cubic_5mms_plants/samples.csv
 
 Reads samples.csv of `pztsim sweep` (labels fat and pid-karnopp) and prints: in how many samples FAT has
 the smaller max |e|; how many samples exceed 20 um for FAT and the largest plant.sigma2_pos among them;
 the correlation of FAT's max |e| with plant.sigma2_pos; FAT's p95 where plant.sigma2_pos > 3 N s/m;
 in how many samples each controller ends more than 1 um from rest, and the largest steady-state error.
+Quoted in docs/sweep.md ("The committed study") and the README ("Robustness over plants").
 """
 
+import argparse
 import csv
 import sys
 
 import numpy as np
 
 
-def main(path: str) -> int:
-    rows = list(csv.DictReader(open(path)))
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("samples_csv", help="samples.csv of `pztsim sweep` (labels fat and pid-karnopp)")
+    path = ap.parse_args(argv).samples_csv
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
     by = {}
     for r in rows:
         if r["status"] == "ok":
@@ -41,4 +47,4 @@ def main(path: str) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1]) if len(sys.argv) == 2 else (print(__doc__), 2)[1])
+    sys.exit(main())

@@ -1,10 +1,10 @@
 """Measure the FAT targets of issue #10 on the plain classes (the master's feedthrough loop).
 
-    python tools/fat_targets.py                 # every case, table on stdout
-    python tools/fat_targets.py --only repeat   # cases whose name contains "repeat"
-    python tools/fat_targets.py --fat Q11=3e6   # override FAT parameters of the new design (experiments)
-    python tools/fat_targets.py --fat stick_gain=0.1 --pid stick_gain=0.1   # ... and of the PID
-    python tools/fat_targets.py --jobs 2 --json out.json
+    python -m experiments.fat_targets                 # every case, table on stdout
+    python -m experiments.fat_targets --only repeat   # cases whose name contains "repeat"
+    python -m experiments.fat_targets --fat Q11=3e6   # override FAT parameters of the new design (experiments)
+    python -m experiments.fat_targets --fat stick_gain=0.1 --pid stick_gain=0.1   # ... and of the PID
+    python -m experiments.fat_targets --jobs 2 --json out.json
 
 Each case is run with the Karnopp PID ("pid"), the FAT with the paper's basis ("paper": basis = 0, Table 1
 and the old defaults) and the FAT with the default basis ("new": the FATLaw defaults), every controller
@@ -20,7 +20,8 @@ are not in the repository: other mismatches (+-10 %, +-15 %, one direction high 
 speeds, waypoints, a faster sine, the y axis at +-5 %, viscous x2, mass x1.5, drift 0.02/s, and the
 plant without driver damping and droop (Kfv = 0, v_max = 0, sigma2 = the paper's total 10.8 / 19 N s/m:
 the same steady-state curve, other dynamics).  The "target" column says which of the
-issue's targets the case carries and whether the new FAT meets it.
+issue's targets the case carries and whether the new FAT meets it.  Quoted in docs/controllers.md (the
+FAT's cases and their targets, the sensitivity of each parameter, stick_gain, the single-axis cost).
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """The X-Y contours that are not in the repository: FAT against PID-Karnopp (issue #14).
 
-    python tools/contour_generality.py              # every case, a markdown table on stdout
-    python tools/contour_generality.py --only rect  # cases whose name contains "rect"
-    python tools/contour_generality.py --backend fmu
-    python tools/contour_generality.py --pid breakaway_release=1   # the PID column with PID parameters changed
+    python -m experiments.contour_generality              # every case, a markdown table on stdout
+    python -m experiments.contour_generality --only rect  # cases whose name contains "rect"
+    python -m experiments.contour_generality --backend fmu
+    python -m experiments.contour_generality --pid breakaway_release=1   # the PID column, PID parameters changed
 
 Each case is one of the two committed X-Y files (scenarios/xy_square_5mm_5mms.toml,
 scenarios/xy_circle_1mm_0p5hz.toml) with its [path] changed: other sizes, speeds, dwells, directions,
@@ -19,7 +19,8 @@ start points, rectangles and circles.  Every case is run with
 Cells: the max contour error in um, and the worst corner rest (corner_steady_state_m, the larger axis) for
 polylines.  The last column is the contour set's ratio to the PID (issue #14's target on the committed
 files: <= 0.5).  Each run is ``pztsim.run(scenario, backend=...)``; "plain" (default) gives the numbers
-of the FMUs.
+of the FMUs.  Quoted in the README (the X-Y table's contours not in the repository) and in
+docs/controllers.md ("Release after a break-away at rest", "Measured").
 """
 
 from __future__ import annotations
@@ -28,10 +29,9 @@ import argparse
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import pztsim
 
-import pztsim  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 MM = 1e-3
 SQUARE = ROOT / "scenarios" / "xy_square_5mm_5mms.toml"
@@ -78,26 +78,30 @@ CASES = [
     ("circle 1 mm 1 Hz", CIRCLE, {"frequency": 1.0}),
 ]
 
+
+def _on_both_axes(scn, label: str, params: dict) -> dict:
+    """Scenario.with_overrides(axes=...) of ``params`` for controller ``label`` on every axis of ``scn``."""
+    return {a: {"controllers": {label: dict(params)}} for a in scn.axes}
+
+
 def _contour_set_off(scn) -> dict:
-    """Overrides that put every FAT parameter a file's per-axis table sets beyond the identified friction (its
-    contour set) back to the FATController default."""
+    """Scenario.with_overrides(axes=...) that puts every FAT parameter a file's per-axis table sets beyond the
+    identified friction (its contour set) back to the FATController default."""
     from pztctl.fat import FAT_PARAMS
 
     from pztsim.identification import FRICTION_PARAMETERS
 
     tables = {a: t.get("controllers", {}).get("fat", {}) for a, t in scn.raw["axes"].items()}
-    return {f"axes.{a}.controllers.fat": {k: FAT_PARAMS[k].default for k in t if k not in FRICTION_PARAMETERS}
+    return {a: {"controllers": {"fat": {k: FAT_PARAMS[k].default for k in t if k not in FRICTION_PARAMETERS}}}
             for a, t in tables.items()}
 
 
 def _variants(scn, pid=None):
     """(name, scenario with only the controllers of that column)."""
-    pid_scn = scn.with_overrides(**{f"axes.{a}.controllers.pid-karnopp": pid for a in "xy"}) if pid else scn
+    pid_scn = scn.with_overrides(axes=_on_both_axes(scn, "pid-karnopp", pid)) if pid else scn
     yield "pid", pid_scn.only("pid-karnopp")
-    yield "defaults", scn.with_overrides(**_contour_set_off(scn)).only("fat")
-    off = {"breakaway_release": 0}
-    yield "no release", scn.with_overrides(**{"axes.x.controllers.fat": off,
-                                              "axes.y.controllers.fat": off}).only("fat")
+    yield "defaults", scn.with_overrides(axes=_contour_set_off(scn)).only("fat")
+    yield "no release", scn.with_overrides(axes=_on_both_axes(scn, "fat", {"breakaway_release": 0})).only("fat")
     yield "contour set", scn.only("fat")
 
 

@@ -1,7 +1,7 @@
 """Damping of the sampled position loop's mode (about 37 Hz on x): the linear model of issue #10's analysis.
 
-    python tools/loop_damping.py            # x preset, the FAT's k1 and the PID's KD
-    python tools/loop_damping.py --c 0      # a plant without viscous friction, driver damping or droop
+    python -m experiments.loop_damping            # x preset, the FAT's k1 and the PID's KD
+    python -m experiments.loop_damping --c 0      # a plant without viscous friction, driver damping or droop
 
 The loop as the controllers run it, linearised about a constant velocity (friction then acts as the
 viscous slope c; its Coulomb level is a constant the feedforward cancels):
@@ -10,7 +10,8 @@ viscous slope c; its Coulomb level is a constant the feedforward cancels):
   law          u_k = -k0 x_k - kd v_hat_k  (applied over [t_k, t_k + h]: the master's feedthrough order).
 For each bandwidth f of the estimate in the damping term and each damping gain kd it prints the damping
 ratio and frequency of the oscillatory closed-loop pole pair (z = exp(s h)).  c defaults to the x preset's
-sigma2_pos + Kfv + Kf u / v_max at u = 0.6 V (the drive's droop), about 10 N s/m.
+sigma2_pos + Kfv + Kf u / v_max at u = 0.6 V (the drive's droop), about 10 N s/m.  Quoted in
+docs/controllers.md ("The damping term's estimate", the y axis's mass and Q11).
 """
 
 from __future__ import annotations
