@@ -94,6 +94,14 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_compare(args) -> int:
+    from .compare import compare, format_comparison
+
+    result = compare(Path(args.before), Path(args.after))
+    print(format_comparison(result))
+    return 0 if result.identical else 1
+
+
 def _cmd_identify(args) -> int:
     from .identification import format_summary, identify, load_job
 
@@ -248,6 +256,11 @@ def make_parser() -> argparse.ArgumentParser:
                                                         "workers against the same 40 in one process")
     p.add_argument("--repeat", type=_positive_int, default=1, metavar="N",
                    help="with --sweep: N turns of (sequential, sweep), the median turn's figures")
+
+    p = _add(sub, "compare", _cmd_compare, "Compare two results folders of pztsim run: every */*.csv byte for "
+                                           "byte, summary.json's metrics but wall_s; exit 1 if any differs.")
+    p.add_argument("before", metavar="BEFORE_DIR", help="a results folder of pztsim run")
+    p.add_argument("after", metavar="AFTER_DIR", help="the results folder to compare with it")
 
     p = _add(sub, "sweep", _cmd_sweep, "Monte Carlo / grid robustness study of a scenario on Dask (docs/sweep.md).")
     p.add_argument("spec", help="sweep spec TOML file")
