@@ -186,6 +186,23 @@ def test_a_draw_that_breaks_the_scenario_fails_up_front_and_writes_nothing(tmp_p
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
+def test_the_keys_blamed_for_a_broken_draw_are_found_by_validating_not_by_reading_the_error(tmp_path):
+    """One key that breaks the scenario alone is named alone; two keys that break it only together (Fc_pos
+    above Fs_pos: each of their ranges is valid with the other at the preset's value) are named both."""
+    alone = write(tmp_path, SPEC.replace("normal = [0.1425, 0.01]", "normal = [0.0, 0.01]"))
+    with pytest.raises(ScenarioError) as exc:
+        sample_scenarios(load_spec(alone), relative_bases(load_spec(alone), None))
+    assert str(exc.value).startswith(f"{alone}: [[vary]] #3 key plant.M: expected draws that make a valid "
+                                     "scenario, got {"), str(exc.value)
+    both = write(tmp_path, SPEC.replace("uniform = [0.85, 1.15]", "uniform = [1.05, 1.10]", 1)
+                 .replace("uniform = [0.85, 1.15]", "uniform = [0.91, 0.94]", 1))
+    with pytest.raises(ScenarioError) as exc:
+        sample_scenarios(load_spec(both), relative_bases(load_spec(both), None))
+    msg = str(exc.value)
+    assert msg.startswith(f"{both}: [[vary]] #1 key plant.Fc_pos, [[vary]] #2 key plant.Fs_pos: expected draws "
+                          "that make a valid scenario, got {") and " at sample 0: " in msg, msg
+
+
 # --- running ---------------------------------------------------------------------------------------------
 def _free_port():
     with socket.socket() as s:

@@ -3,9 +3,10 @@
 ``relative_bases`` reads the scenario's (or the controller FMU's) value of each relative key;
 ``sample_scenarios`` applies each sample's draws and validates the result exactly as ``pztsim run`` would.
 A draw that makes an impossible scenario raises ScenarioError naming the spec file, the [[vary]] entries
-to blame and the sample.  The entries to blame are found by trying the sample's value of each varied key
-alone (every other key at the scenario's value): those that fail alone, or every varied key when only
-their combination fails.  Nothing reads the text of an error to find them.
+to blame and the sample.  The entries to blame are found by validating again: with the sample's value of
+one varied key alone (every other key at the scenario's value), the keys that fail alone; when none does
+(a combination fails), the keys without whose value the others pass; else every varied key.  Nothing
+reads the text of an error to find them.
 """
 
 from __future__ import annotations
@@ -63,15 +64,21 @@ def _scenario(spec: SweepSpec, values: dict, fmu_dir, check: bool) -> Scenario:
 
 
 def _to_blame(spec: SweepSpec, values: dict, fmu_dir, check: bool) -> list[Vary]:
-    """The [[vary]] entries whose value in ``values`` alone makes an invalid scenario; all of them when none
-    does alone (their combination does)."""
-    alone = []
-    for v in spec.vary:
+    """The [[vary]] entries to blame for the invalid sample ``values``: those whose value alone (every other
+    key at the scenario's value) makes an invalid scenario; else, a combination, those without whose value
+    the others make a valid one; else all."""
+    def valid(vals: dict) -> bool:
         try:
-            _scenario(spec, {v.key: values[v.key]}, fmu_dir, check)
+            _scenario(spec, vals, fmu_dir, check)
         except ScenarioError:
-            alone.append(v)
-    return alone or list(spec.vary)
+            return False
+        return True
+
+    alone = [v for v in spec.vary if not valid({v.key: values[v.key]})]
+    if alone:
+        return alone
+    needed = [v for v in spec.vary if valid({k: x for k, x in values.items() if k != v.key})]
+    return needed or list(spec.vary)
 
 
 def sample_scenarios(spec: SweepSpec, bases: dict, fmu_dir=None) -> list[tuple[dict, Scenario]]:
