@@ -281,6 +281,15 @@ def test_one_worker_result_folder(reference):
     assert res.timing["workers"] == 1 and len(res.run_s) == 6
 
 
+def test_the_sweep_figure_leaves_the_matplotlib_backend_alone():
+    """Importing the figure module (and pztsim) keeps a notebook's backend: no matplotlib.use at import."""
+    code = ("import matplotlib; matplotlib.use('svg'); import pztsim, pztsim.sweep.plots; "
+            "print(matplotlib.get_backend())")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "svg"
+
+
 def test_two_local_workers_give_identical_samples_csv(reference, tmp_path, project_fmus):
     ref, _ = reference
     res = sweep(write(tmp_path), out=tmp_path / "out", workers=2, fmu_dir=project_fmus, build=False, plots=False,
