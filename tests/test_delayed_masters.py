@@ -45,9 +45,11 @@ def test_the_predictor_is_exact_for_a_frictionless_mass():
 
 def test_delay_compensation_is_a_checked_parameter(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text(X5.read_text().replace('label = "fat"\nfmu = "FATController"\n[controller.parameters]',
-                                          'label = "fat"\nfmu = "FATController"\n[controller.parameters]\n'
-                                          'delay_compensation = 2'))
+    text = X5.read_text().replace('label = "fat"\nfmu = "FATController"\n',
+                                  'label = "fat"\nfmu = "FATController"\n[controller.parameters]\n'
+                                  'delay_compensation = 2\n')
+    assert "delay_compensation = 2" in text
+    bad.write_text(text)
     with pytest.raises(pztsim.ScenarioError, match=r"delay_compensation: expected 0 \(direct feedthrough\) or 1"):
         pztsim.run(bad, backend="plain")
 

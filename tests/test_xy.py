@@ -201,9 +201,12 @@ def test_bad_two_axis_files_name_file_and_key(tmp_path, edit, match):
 
 
 def test_per_axis_controller_parameters_override_the_common_ones(tmp_path):
+    own = {a: axis.model["Fc_pos"] for a, axis in pztsim.load_scenario(CIRCLE).axes.items()}  # identified per axis
     text = CIRCLE.read_text().replace('[[controller]]\nlabel = "fat"\nfmu = "FATController"',
                                       '[[controller]]\nlabel = "fat"\nfmu = "FATController"\n[controller.parameters]\n'
                                       'Fc_pos = 0.5\nT_basis = 500.0')
+    for a, fc in own.items():  # each axis's own table sets it too (the files leave it to the identified model)
+        text = text.replace(f"[axes.{a}.controllers.fat]\n", f"[axes.{a}.controllers.fat]\nFc_pos = {fc!r}\n")
     p = tmp_path / "c.toml"
     p.write_text(text)
     scn = pztsim.load_scenario(p)
