@@ -1,6 +1,8 @@
 """pztsim sweep (issue 13): spec validation, seeded sampling, reproducibility on 1 and 2 local workers and on
-an external Dask cluster, a killed worker, failed samples, atomic results."""
+an external Dask cluster, a killed worker, failed samples, atomic results.  Faults are injected into the
+workers by a Dask worker preload of the tests (tests/sweep_faults.py, the fixture ``inject_faults``)."""
 
+import contextlib
 import json
 import os
 import signal
@@ -14,7 +16,8 @@ import numpy as np
 import pytest
 
 from pztsim.errors import ScenarioError, UserError
-from pztsim.sweep import FAULTS_ENV, format_table, load_spec, markdown_table, relative_bases, sample_scenarios, sweep
+from pztsim.sweep import format_table, load_spec, markdown_table, relative_bases, sample_scenarios, sweep
+from sweep_faults import CONFIG_KEY as FAULTS_KEY, fingerprint
 
 pytestmark = pytest.mark.fmu
 ROOT = Path(__file__).resolve().parents[1]
@@ -183,6 +186,23 @@ def test_a_draw_that_breaks_the_scenario_fails_up_front_and_writes_nothing(tmp_p
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
+def test_the_keys_blamed_for_a_broken_draw_are_found_by_validating_not_by_reading_the_error(tmp_path):
+    """One key that breaks the scenario alone is named alone; two keys that break it only together (Fc_pos
+    above Fs_pos: each of their ranges is valid with the other at the preset's value) are named both."""
+    alone = write(tmp_path, SPEC.replace("normal = [0.1425, 0.01]", "normal = [0.0, 0.01]"))
+    with pytest.raises(ScenarioError) as exc:
+        sample_scenarios(load_spec(alone), relative_bases(load_spec(alone), None))
+    assert str(exc.value).startswith(f"{alone}: [[vary]] #3 key plant.M: expected draws that make a valid "
+                                     "scenario, got {"), str(exc.value)
+    both = write(tmp_path, SPEC.replace("uniform = [0.85, 1.15]", "uniform = [1.05, 1.10]", 1)
+                 .replace("uniform = [0.85, 1.15]", "uniform = [0.91, 0.94]", 1))
+    with pytest.raises(ScenarioError) as exc:
+        sample_scenarios(load_spec(both), relative_bases(load_spec(both), None))
+    msg = str(exc.value)
+    assert msg.startswith(f"{both}: [[vary]] #1 key plant.Fc_pos, [[vary]] #2 key plant.Fs_pos: expected draws "
+                          "that make a valid scenario, got {") and " at sample 0: " in msg, msg
+
+
 # --- running ---------------------------------------------------------------------------------------------
 def _free_port():
     with socket.socket() as s:
@@ -210,7 +230,8 @@ def external_cluster(tmp_path):
     procs = []
     try:
         procs.append(subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                       "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT,
+                                       "--no-dashboard", "--dashboard-address", "127.0.0.1:0"], stdout=log,
+                                      stderr=subprocess.STDOUT,
                                       start_new_session=True))
         procs.append(subprocess.Popen([str(dask), "worker", addr, "--nworkers", "2", "--nthreads", "1",
                                        "--no-dashboard", "--host", "127.0.0.1"], stdout=log,
@@ -260,6 +281,15 @@ def test_one_worker_result_folder(reference):
     assert res.timing["workers"] == 1 and len(res.run_s) == 6
 
 
+def test_the_sweep_figure_leaves_the_matplotlib_backend_alone():
+    """Importing the figure module (and pztsim) keeps a notebook's backend: no matplotlib.use at import."""
+    code = ("import matplotlib; matplotlib.use('svg'); import pztsim, pztsim.sweep.plots; "
+            "print(matplotlib.get_backend())")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "svg"
+
+
 def test_two_local_workers_give_identical_samples_csv(reference, tmp_path, project_fmus):
     ref, _ = reference
     res = sweep(write(tmp_path), out=tmp_path / "out", workers=2, fmu_dir=project_fmus, build=False, plots=False,
@@ -291,7 +321,7 @@ def test_sweeps_on_one_open_client_give_identical_samples_csv(reference, tmp_pat
             assert client.status == "running" and res.timing["workers"] == 2
         assert client.submit(sum, [1, 2]).result() == 3  # still usable
         # the samples ran on this client's workers: each has the FMUs unpacked, once
-        unpacked = client.run(lambda: sorted(__import__("pztsim.sweep", fromlist=["_FMU_DIRS"])._FMU_DIRS))
+        unpacked = client.run(lambda: sorted(__import__("pztsim.sweep.worker", fromlist=["FMU_DIRS"]).FMU_DIRS))
         assert len(unpacked) == 2 and all(len(v) == 1 for v in unpacked.values())
 
 
@@ -301,9 +331,9 @@ def test_the_local_cluster_settings():
     the worker, its nanny and the scheduler (docs/sweep.md)."""
     import dask
 
-    from pztsim.sweep import _start_client
+    from pztsim.sweep import start_client
 
-    client, cluster, owned = _start_client(None, 1)
+    client, cluster, owned = start_client(None, 1)
     try:
         assert owned and len(client.scheduler_info()["workers"]) == 1
         settings = client.run_on_scheduler(lambda dask_scheduler: (dask_scheduler.allowed_failures,
@@ -327,6 +357,31 @@ def test_the_local_cluster_settings():
     assert dask.config.get(key) is True  # the caller's configuration is left as it was
 
 
+def test_the_local_cluster_takes_no_dashboard_port():
+    """The scheduler's HTTP server (no dashboard routes) is not on Dask's 8787: with 8787 taken by another
+    cluster on the machine (held here if it is free), starting one says nothing about it."""
+    import warnings
+
+    from pztsim.sweep import start_client
+
+    with socket.socket() as holder:
+        try:
+            holder.bind(("127.0.0.1", 8787))
+            holder.listen()
+        except OSError:
+            pass  # another process has it: as good
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            client, cluster, _ = start_client(None, 1)
+        try:
+            port = client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.http_server.port)
+        finally:
+            client.close()
+            cluster.close()
+    assert not [w for w in caught if "8787" in str(w.message)], [str(w.message) for w in caught]
+    assert port != 8787
+
+
 def test_bad_client_is_a_user_error(tmp_path, project_fmus, external_cluster):
     from distributed import Client
 
@@ -345,13 +400,34 @@ def test_bad_client_is_a_user_error(tmp_path, project_fmus, external_cluster):
     assert not (tmp_path / "out").exists()
 
 
-def test_killed_worker_and_failing_sample(reference, tmp_path, project_fmus, monkeypatch):
+@pytest.fixture
+def inject_faults():
+    """``inject_faults(spec_path, {"raise": [i], "kill": [i], "kill_once": [marker, i]})``: the sweeps that
+    follow in the test run tests/sweep_faults.py in each worker process, which makes the runs of the listed
+    samples of that spec raise, kill their worker at every attempt, or kill it once."""
+    import dask
+
+    FAULTS = Path(__file__).with_name("sweep_faults.py")
+    with contextlib.ExitStack() as stack:
+        def inject(spec_path, faults):
+            spec = load_spec(spec_path)
+            scenarios = sample_scenarios(spec, relative_bases(spec, None))
+            samples = {fingerprint(scn): i for i, (_, scn) in enumerate(scenarios)}
+            assert len(samples) == spec.samples  # each sample's scenario tells it apart
+            stack.enter_context(dask.config.set({"distributed.worker.preload": [str(FAULTS)],
+                                                 FAULTS_KEY: json.dumps({"samples": samples, **faults})}))
+
+        yield inject
+
+
+def test_killed_worker_and_failing_sample(reference, tmp_path, project_fmus, inject_faults):
     """A worker process that dies mid-sweep costs a retry (nothing lost); a sample that raises twice is
     recorded with its error and the rest of its batch is kept."""
     _, ref = reference
     marker = tmp_path / "killed"
-    monkeypatch.setenv(FAULTS_ENV, json.dumps({"raise": [1], "kill_once": [str(marker), 4]}))
-    res = sweep(write(tmp_path), workers=2, fmu_dir=project_fmus, build=False, batch_size=2)
+    p = write(tmp_path)
+    inject_faults(p, {"raise": [1], "kill_once": [str(marker), 4]})
+    res = sweep(p, workers=2, fmu_dir=project_fmus, build=False, batch_size=2)
     assert marker.exists()  # a worker process did die
     assert len(res.rows) == 12 and res.failed == 1 and res.folder is None
     for r, r0 in zip(res.rows, ref.rows):
@@ -363,11 +439,12 @@ def test_killed_worker_and_failing_sample(reference, tmp_path, project_fmus, mon
 
 
 @pytest.mark.slow
-def test_a_sample_that_always_kills_its_worker_is_recorded(reference, tmp_path, project_fmus, monkeypatch):
+def test_a_sample_that_always_kills_its_worker_is_recorded(reference, tmp_path, project_fmus, inject_faults):
     """Dask retries the batch once, then its samples one by one; the poison sample is recorded."""
     _, ref = reference
-    monkeypatch.setenv(FAULTS_ENV, json.dumps({"kill": [2]}))
-    res = sweep(write(tmp_path), workers=2, fmu_dir=project_fmus, build=False, batch_size=2)
+    p = write(tmp_path)
+    inject_faults(p, {"kill": [2]})
+    res = sweep(p, workers=2, fmu_dir=project_fmus, build=False, batch_size=2)
     assert len(res.rows) == 12 and res.failed == 1
     for r, r0 in zip(res.rows, ref.rows):
         if r["sample"] == 2:
@@ -376,9 +453,9 @@ def test_a_sample_that_always_kills_its_worker_is_recorded(reference, tmp_path, 
             assert r == r0
 
 
-def test_failed_sample_exits_1_from_the_cli_path(tmp_path, project_fmus, monkeypatch, capsys):
-    monkeypatch.setenv(FAULTS_ENV, json.dumps({"raise": [0]}))
+def test_failed_sample_exits_1_from_the_cli_path(tmp_path, project_fmus, inject_faults, capsys):
     p = write(tmp_path, SPEC.replace("samples = 6", "samples = 2"))
+    inject_faults(p, {"raise": [0]})
     code = cli_main([str(p), "--out", str(tmp_path / "out"), "--workers", "1", "--no-plots", "--fmu-dir",
                      str(project_fmus)])
     out, err = capsys.readouterr()
@@ -471,7 +548,7 @@ def test_the_throughput_benchmark_runs_the_same_samples(project_fmus):
     """`pztsim bench --sweep`'s measurement end to end on a few samples: the sequential runs, the sweep
     on a new cluster and the sweep on a kept cluster give the same metrics (figures are printed, not
     judged: they belong to the benchmark)."""
-    from pztsim.bench import bench_sweep, format_sweep
+    from benchmarks.sweep_throughput import bench_sweep, format_sweep
 
     r = bench_sweep(project_fmus, n=3, workers=1, repeat=2)
     assert r["same_metrics"] is True and r["failed"] == 0 and len(r["turns"]) == 2 and r["workers"] == 1
