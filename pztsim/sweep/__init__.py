@@ -50,11 +50,11 @@ sample's validated scenario), worker.py (what runs in a Dask worker: the FMU plu
 samples.csv, summary.json, the printed tables), plots.py (sweep.png).
 """
 
-from .run import LOCAL_CLUSTER_CONFIG, Connection, start_client, sweep
+from .run import LOCAL_CLUSTER_CONFIG, Connection, run_scenarios, start_client, sweep
 from .samples import relative_bases, sample_scenarios
 from .spec import SweepSpec, Vary, load_spec
 from .tables import SweepResult, format_table, markdown_table, samples_csv, summarize
 
-__all__ = ["LOCAL_CLUSTER_CONFIG", "Connection", "SweepResult", "SweepSpec", "Vary", "format_table", "load_spec",
+__all__ = ["LOCAL_CLUSTER_CONFIG", "Connection", "run_scenarios", "SweepResult", "SweepSpec", "Vary", "format_table", "load_spec",
            "markdown_table", "relative_bases", "sample_scenarios", "samples_csv", "start_client", "summarize",
            "sweep"]

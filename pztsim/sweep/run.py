@@ -264,3 +264,56 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
                      "run": float(sum(got.run_s.values())), "run_cpu": float(sum(got.run_cpu.values())),
                      "workers": n_workers}
     return result
+
+
+def run_scenarios(scenarios: list, *, fmu_dir=None, workers=None, scheduler=None, client=None, progress=None) -> list:
+    """Run several (different) scenarios on Dask, as a sweep runs its samples (the FMUs sent once per worker,
+    each run retried once, then its error recorded): [{label: metrics or the error text}] in their order.
+    For ``pztsim score --workers N``."""
+    from distributed import as_completed
+
+    from ..build import DEFAULT_OUT
+    from ..references import KINDS
+    from ..registry import FMUS, PLANT
+    from ..runner import resolve_controller_fmu
+    from . import worker
+
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
+    files, user = {}, {}
+    for i, scn in enumerate(scenarios):
+        for name in {PLANT, KINDS[scn.reference_kind].fmu}:
+            files[f"{name}.fmu"] = fmu_dir / f"{name}.fmu"
+        for ct in scn.controllers:
+            if ct.fmu in FMUS:
+                files[f"{ct.fmu}.fmu"] = fmu_dir / f"{ct.fmu}.fmu"
+            else:
+                path = resolve_controller_fmu(scn, ct.fmu, fmu_dir)
+                files[f"user/{ct.label}/{path.name}"] = path
+                user[ct.label] = f"user/{ct.label}/{path.name}"
+    blobs = {name: Path(p).read_bytes() for name, p in sorted(files.items())}
+    h = hashlib.sha256()
+    for name, data in blobs.items():
+        h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
+    work = _Work([], list(scenarios), h.hexdigest(), blobs, user)
+    conn = start_client(scheduler, workers, client)
+    results: dict = {}
+    bar = progress(desc="scenarios", total=len(scenarios), unit="scenario") if progress else None
+    try:
+        _register_fmus(conn.client, work)
+        token = hashlib.sha256(f"{work.digest}{time.time_ns()}{os.getpid()}".encode()).hexdigest()[:12]
+        futures = {conn.client.submit(run_batch, work.digest, work.user, [(i, s)], key=f"pztsim-run-{token}-{i}",
+                                      retries=1, pure=False): i for i, s in enumerate(scenarios)}
+        for fut in as_completed(list(futures)):
+            i = futures[fut]
+            if fut.status == "finished":
+                (_, res, _, _), = fut.result()
+                results[i] = res
+            else:
+                results[i] = {ct.label: f"worker lost: {one_line(fut.exception())}" for ct in scenarios[i].controllers}
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+        _disconnect(conn, work)
+    return [results[i] for i in range(len(scenarios))]
