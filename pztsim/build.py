@@ -248,7 +248,7 @@ def finish_archive(built: Path, md: bytes, name: str, allow_missing_shim: bool =
     the status shim in front of pythonfmu's binary of every platform (pztsim/native.py), and a content GUID.
 
     The host's platform (linux64) must have its shim: without a compiler the build fails (native.ShimError);
-    with ``allow_missing_shim`` it keeps pythonfmu's binary alone and the FMU is marked (a MissingShim vendor
+    with ``allow_missing_shim`` it keeps pythonfmu's binary alone and the FMU is marked (a missingShim vendor
     annotation) so that ``pztsim validate`` refuses it.  A cross-compiled platform (win64) without its
     compiler is left out of the FMU (native.OPTIONAL_PLATFORMS): an FMU never carries pythonfmu's binary
     without the shim in front of it, and a host of that platform finds no binary, a clear refusal."""
@@ -281,28 +281,34 @@ def finish_archive(built: Path, md: bytes, name: str, allow_missing_shim: bool =
     return entries
 
 
-MISSING_SHIM_TOOL = "pztsim"
+TOOL_NAME = "pztsim"  # VendorAnnotations/Tool[@name="pztsim"]/Build: what pztsim build records in an FMU
 
 
-def annotate(md: bytes, element: str, **attrs) -> bytes:
-    """modelDescription.xml with ``VendorAnnotations/Tool[@name="pztsim"]/<element attrs...>`` added."""
+def annotate(md: bytes, **attrs) -> bytes:
+    """modelDescription.xml with these attributes set on ``VendorAnnotations/Tool[@name="pztsim"]/Build``, the
+    one element the schema allows a Tool (``sources``: the digest of the sources; ``missingShim``: the
+    platforms built without the status shim)."""
     root = ET.fromstring(md)
     va = root.find("VendorAnnotations")
     if va is None:
         va = ET.Element("VendorAnnotations")
         # schema order: ... DefaultExperiment, VendorAnnotations, ModelVariables
         root.insert(list(root).index(root.find("ModelVariables")), va)
-    tool = va.find(f"Tool[@name='{MISSING_SHIM_TOOL}']")
+    tool = va.find(f"Tool[@name='{TOOL_NAME}']")
     if tool is None:
-        tool = ET.SubElement(va, "Tool", name=MISSING_SHIM_TOOL)
-    ET.SubElement(tool, element, attrs)
+        tool = ET.SubElement(va, "Tool", name=TOOL_NAME)
+    build = tool.find("Build")
+    if build is None:
+        build = ET.SubElement(tool, "Build")
+    for k, v in attrs.items():
+        build.set(k, v)
     ET.indent(root)
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
 def mark_missing_shim(md: bytes, platforms) -> bytes:
-    """modelDescription.xml with ``VendorAnnotations/Tool[@name="pztsim"]/MissingShim platforms="..."``."""
-    return annotate(md, "MissingShim", platforms=" ".join(platforms),
+    """modelDescription.xml marked ``VendorAnnotations/Tool[@name="pztsim"]/Build missingShim="..."``."""
+    return annotate(md, missingShim=" ".join(platforms),
                     reason="built with --allow-missing-shim: pythonfmu's binary alone, without the status shim")
 
 
@@ -336,7 +342,7 @@ def build_one(spec: FmuSpec, out_dir: Path, allow_missing_shim: bool = False) ->
             md = z.read("modelDescription.xml")
         md = complete_model_description(md, output_dependencies(spec.script), spec.name)
         if spec.digest:
-            md = annotate(md, "Build", sources=spec.digest)
+            md = annotate(md, sources=spec.digest)
         entries = finish_archive(built, md, spec.name, allow_missing_shim)
         built = Path(tmp) / "final" / f"{spec.name}.fmu"
         built.parent.mkdir()
@@ -370,7 +376,7 @@ def built_from(fmu: Path) -> str | None:
             root = ET.fromstring(z.read("modelDescription.xml"))
     except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
         return None
-    build = root.find(f"VendorAnnotations/Tool[@name='{MISSING_SHIM_TOOL}']/Build")
+    build = root.find(f"VendorAnnotations/Tool[@name='{TOOL_NAME}']/Build")
     return build.get("sources") if build is not None else None
 
 

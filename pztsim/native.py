@@ -8,7 +8,7 @@ the FMU carries a binary for has the shim, compiled by a compiler that targets i
 checked (an x86-64 ELF shared object for linux64, an x86-64 PE DLL for win64, exporting the FMI functions)
 so that a compiler for another platform cannot put its binary in the wrong folder.  Without a linux64
 compiler the build fails (``ShimError``), unless the caller allows it explicitly: then linux64 keeps
-pythonfmu's binary alone and the FMU is marked (``VendorAnnotations/Tool[@name="pztsim"]/MissingShim``),
+pythonfmu's binary alone and the FMU is marked (``VendorAnnotations/Tool[@name="pztsim"]/Build missingShim``),
 which ``pztsim validate`` refuses.  Without the win64 cross compiler the FMU has no win64 binary at all
 (``OPTIONAL_PLATFORMS``; Windows hosts then find none and say so) rather than pythonfmu's without the shim.
 

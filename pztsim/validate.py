@@ -15,7 +15,7 @@ it also checks this project's build rules (``build_checks``):
   dependencies of outputs name inputs only;
 - a binary for this platform is in the archive, and every platform's binary is the status shim built for
   that platform (pztsim/native.py) with pythonfmu's binary next to it; an FMU built with
-  ``--allow-missing-shim`` (marked ``VendorAnnotations/Tool[@name="pztsim"]/MissingShim``) fails;
+  ``--allow-missing-shim`` (marked ``VendorAnnotations/Tool[@name="pztsim"]/Build missingShim``) fails;
 - resources/fmu_guid.txt holds the GUID (the shim checks fmi2Instantiate's fmuGUID against it);
 - a reproducible archive: the GUID is a hash of the contents, every zip entry has the fixed date
   1980-01-01 00:00 and mode 0644, no byte-code caches (two builds of the same sources: identical bytes);
@@ -122,10 +122,10 @@ def fmi_checks(fmu: Path) -> list[str]:
 def built_by_pztsim(fmu: Path) -> bool:
     """An FMU ``pztsim build`` made (it carries ``VendorAnnotations/Tool[@name="pztsim"]``): this project's
     build rules apply to it."""
-    from .build import MISSING_SHIM_TOOL
+    from .build import TOOL_NAME
 
     read = _read(fmu)
-    return not isinstance(read, str) and read[1].find(f"VendorAnnotations/Tool[@name='{MISSING_SHIM_TOOL}']") is not None
+    return not isinstance(read, str) and read[1].find(f"VendorAnnotations/Tool[@name='{TOOL_NAME}']") is not None
 
 
 def build_checks(fmu: Path) -> list[str]:
@@ -173,14 +173,14 @@ def own_checks(fmu: Path) -> list[str]:
 
 def shim_checks(fmu: Path, root, identifier: str) -> list[str]:
     """The status shim in front of pythonfmu's binary on every platform, and the GUID it checks."""
-    from .build import GUID_RESOURCE, MISSING_SHIM_TOOL
+    from .build import GUID_RESOURCE, TOOL_NAME
     from .native import shim_problems
 
     problems = []
     for tool in root.findall("VendorAnnotations/Tool"):
-        mark = tool.find("MissingShim")
-        if tool.get("name") == MISSING_SHIM_TOOL and mark is not None:
-            problems.append(f"built without the status shim for {mark.get('platforms')} (pztsim build "
+        mark = tool.find("Build")
+        if tool.get("name") == TOOL_NAME and mark is not None and mark.get("missingShim"):
+            problems.append(f"built without the status shim for {mark.get('missingShim')} (pztsim build "
                             "--allow-missing-shim): it would return OK for misuse and crash on a freed state")
     with zipfile.ZipFile(fmu) as z:
         names = z.namelist()

@@ -21,7 +21,7 @@ def run_twice(tmp_path_factory):
     """The committed x_cubic_5mms run twice on the plain back end, written as `pztsim run` writes it."""
     tmp = tmp_path_factory.mktemp("compare")
     for name in ("a", "b"):
-        pztsim.run(SCENARIO, backend="plain").write(tmp / name, plots=False)
+        pztsim.run(pztsim.load_scenario(SCENARIO).only("pid-karnopp", "fat"), backend="plain").write(tmp / name, plots=False)
     return tmp
 
 

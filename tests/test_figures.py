@@ -39,7 +39,7 @@ def _run(name, stop, *labels):
 @pytest.fixture(scope="module")
 def sine():
     """x sine, three controllers, the first 2.2 s: the rest, stretch 1, the first reversals, 3 stretches."""
-    return _run("x_sine_1mm_0p5hz", 2.2)
+    return _run("x_sine_1mm_0p5hz", 2.2, "pid-lugre", "pid-karnopp", "fat")
 
 
 @pytest.fixture(scope="module")

@@ -292,7 +292,10 @@ def test_progress_is_told_of_every_run(tmp_path, fmu_dir):
     path = write_toml(tmp_path / "p.toml", TRUTHS["x_paper"], plan)
     ticks = []
     job = ident.load_job(path)
-    ident.identify(job, fmu_dir=fmu_dir, progress=ticks.append)
+    # five fast speeds (1 to 16 mm/s) cannot pin the Stribeck tail of v < 0 (vs = 0.18 mm/s): refused, after
+    # every run was made and told
+    with pytest.raises(ident.IdentificationError, match=r"the fit of neg .* has no finite 95 % interval"):
+        ident.identify(job, fmu_dir=fmu_dir, progress=ticks.append)
     assert sum(ticks) == job.plan.n_tasks == 2 + 2 * 5
 
 

@@ -26,11 +26,10 @@ def test_the_notebook_is_a_notebook():
 def test_the_quickstart_notebook_runs(tmp_path):
     nb = json.loads(NOTEBOOK.read_text())
     source = "\n\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code")
-    # a notebook displays the value of a cell's last expression; a script just evaluates it
-    script = tmp_path / "quickstart.py"
-    script.write_text(source)
+    # as a kernel runs it: the main module is no file (python -c), so that Dask's spawned workers do not run it
+    # again; a notebook displays the value of a cell's last expression, python just evaluates it
     env = dict(clean_env(), MPLBACKEND="Agg", XDG_CACHE_HOME=str(tmp_path / "cache"))
-    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, env=env,
+    proc = subprocess.run([sys.executable, "-c", source], cwd=tmp_path, capture_output=True, text=True, env=env,
                           timeout=900)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "pid-karnopp" in proc.stdout and "fat" in proc.stdout and "sweep quickstart_sweep" in proc.stdout

@@ -291,11 +291,11 @@ def test_the_release_removes_the_slip_after_a_break_away_at_a_corner(points, wit
 
 
 def test_the_contour_generality_tool_runs_its_columns():
-    """tools/contour_generality.py (the docs' table of contours not in the repository): one case, every column
+    """experiments/contour_generality.py (the docs' table of contours not in the repository): one case, every column
     from its own run, the contour set's column equal to the file's FAT, and a bad --pid a clear exit 2."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("contour_generality", ROOT / "tools" / "contour_generality.py")
+    spec = importlib.util.spec_from_file_location("contour_generality", ROOT / "experiments" / "contour_generality.py")
     tool = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tool)
     case = next(c for c in tool.CASES if c[0] == "rectangle 4 x 2 mm")

@@ -126,10 +126,16 @@ def mean_force_noise(points, direction: str) -> float:
     return float(np.median(sems)) if sems else math.inf
 
 
+# a residual below 1 mN is accepted whatever the data's noise: on noiseless synthetic plants eq (5) leaves
+# about 0.015 mN (its own model error), the committed identifications 1.7 / 2.2 mN against noise of 8.5 / 4.9
+RESIDUAL_FLOOR_N = 1e-3
+
+
 def check_fit(summary: dict, points, where: str) -> None:
     """Refuse an identification that is not one (IdentificationError, one line naming the direction and the
     parameter): a 95 % interval that is not finite, a parameter at the bound of its range (alpha0 = 0: no
-    Coulomb friction at all), or a residual above the data's own noise (``mean_force_noise``)."""
+    Coulomb friction at all), or a residual above the data's own noise (``mean_force_noise``, at least
+    RESIDUAL_FLOOR_N)."""
     from .plan import DIRECTIONS
 
     for d in DIRECTIONS:
@@ -143,7 +149,7 @@ def check_fit(summary: dict, points, where: str) -> None:
             raise IdentificationError(f"{where}: the fit of {d} {bound[0]} = {summary[d][bound[0]]:.4g} sits at the bound "
                                       "of its range: the data do not fit eq (5) (a plant whose friction drifts during "
                                       "the runs, or too few speeds)")
-        noise = mean_force_noise(points, d)
+        noise = max(mean_force_noise(points, d), RESIDUAL_FLOOR_N)
         rms = summary["residual_rms_N"][d]
         if rms > noise:
             raise IdentificationError(f"{where}: the fit of {d} leaves a residual of {rms * 1e3:.3g} mN rms, above the "

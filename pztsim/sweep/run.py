@@ -276,7 +276,6 @@ def run_scenarios(scenarios: list, *, fmu_dir=None, workers=None, scheduler=None
     from ..references import KINDS
     from ..registry import FMUS, PLANT
     from ..runner import resolve_controller_fmu
-    from . import worker
 
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
     files, user = {}, {}
