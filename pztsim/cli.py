@@ -24,14 +24,14 @@ def _err(text):
     print(text, file=sys.stderr)
 
 
-def _progress_bar(enabled: bool):
-    """A ``progress(desc=, total=)`` factory for the library (tqdm on stderr), or None."""
+def _progress_bar(enabled: bool, unit: str = "step"):
+    """A ``progress(desc=, total=)`` factory for the library (tqdm on stderr, counting ``unit``s), or None."""
     if not enabled:
         return None
     from tqdm import tqdm
 
-    return lambda desc, total, unit="step": tqdm(total=total, desc=desc, unit=unit, leave=False, disable=None,
-                                                 mininterval=0.5, file=sys.stderr)
+    return lambda desc, total: tqdm(total=total, desc=desc, unit=unit, leave=False, disable=None, mininterval=0.5,
+                                    file=sys.stderr)
 
 
 # --- the subcommands ---------------------------------------------------------------------------------------
@@ -184,7 +184,7 @@ def _cmd_identify(args) -> int:
     from .identification import format_summary, identify, load_job
 
     job = load_job(Path(args.scenario))
-    make_bar = _progress_bar(not args.no_progress)
+    make_bar = _progress_bar(not args.no_progress, "run")
     bar = make_bar(desc=f"identify {job.name}", total=job.plan.n_tasks) if make_bar else None
     try:
         result = identify(job, fmu_dir=Path(args.fmu_dir), out=Path(args.out), plots=not args.no_plots,
@@ -230,7 +230,7 @@ def _cmd_score(args) -> int:
         raise UserError(f"--set {next(iter(params))}.*: expected the label of a --controller "
                         f"({', '.join(controllers) or 'none given'})")
     card = score(args.suite, controllers=controllers, fmu_dir=Path(args.fmu_dir), workers=args.workers,
-                 scheduler=args.scheduler, progress=_progress_bar(not args.no_progress), out=Path(args.out),
+                 scheduler=args.scheduler, progress=_progress_bar(not args.no_progress, "case"), out=Path(args.out),
                  plots=not args.no_plots)
     print(card.table())
     print(f"results: {card.folder}")
@@ -246,7 +246,8 @@ def _cmd_sweep(args) -> int:
     from .sweep import format_table, markdown_table, sweep
 
     result = sweep(Path(args.spec), out=Path(args.out), scheduler=args.scheduler, workers=args.workers,
-                   plots=not args.no_plots, progress=_progress_bar(not args.no_progress), fmu_dir=Path(args.fmu_dir))
+                   plots=not args.no_plots, progress=_progress_bar(not args.no_progress, "sample"),
+                   fmu_dir=Path(args.fmu_dir))
     print(markdown_table(result.summary) if args.markdown else format_table(result))
     print(f"results: {result.folder}")
     if args.update:

@@ -321,7 +321,7 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="fmu",
         for (case, _), res in zip(cases, results):
             rows[case.name] = res
     else:
-        bar = progress(desc=f"score {suite.name}", total=len(cases), unit="case") if progress else None
+        bar = progress(desc=f"score {suite.name}", total=len(cases)) if progress else None
         try:
             for (case, scn), prep in zip(cases, preps):
                 try:

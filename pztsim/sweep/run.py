@@ -145,11 +145,11 @@ def _register_fmus(client, work: _Work):
     client.register_plugin(worker.FmuPlugin(work.digest, work.blobs), name=_plugin_name(work))
 
 
-def _batches(work: _Work, n_workers: int, batch_size) -> list:
-    """[(index, Scenario), ...] per task: ``batch_size`` samples (default: about four tasks per worker, at
-    most 10 samples)."""
+def _batches(work: _Work, n_workers: int, batch_size, counted: bool = False) -> list:
+    """[(index, Scenario), ...] per task: ``batch_size`` samples (default: one sample when a progress bar
+    counts them, so that it moves sample by sample; else about four tasks per worker, at most 10 samples)."""
     n = len(work.scenarios)
-    size = batch_size or max(1, min(10, math.ceil(n / (4 * n_workers))))
+    size = batch_size or (1 if counted else max(1, min(10, math.ceil(n / (4 * n_workers)))))
     items = list(enumerate(work.scenarios))
     return [items[k:k + size] for k in range(0, len(items), size)]
 
@@ -223,7 +223,8 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
     progress    ``progress(desc=str, total=int)`` returning an object with update(n) and close() (tqdm fits)
     fmu_dir     where the project FMUs are (default: the project's fmus/); built there when missing or
                 stale unless ``build=False``
-    batch_size  samples per task (default: about four tasks per worker, at most 10 samples)
+    batch_size  samples per task (default: 1 with a progress bar, which then counts samples one by one;
+                else about four tasks per worker, at most 10 samples)
     client      a running ``distributed.Client`` to submit to instead (not with scheduler/workers); it is
                 left open, so that several sweeps share one cluster and pay its start once (the FMUs are
                 registered for each call and unpacked once per worker process and content)
@@ -246,7 +247,7 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
         _register_fmus(conn.client, work)
         n_workers = len(conn.client.scheduler_info()["workers"]) or 1
         t1 = time.perf_counter()
-        batches = _batches(work, n_workers, batch_size)
+        batches = _batches(work, n_workers, batch_size, counted=progress is not None)
         bar = progress(desc=f"sweep {spec.name}", total=spec.samples) if progress else None
         got = _collect(conn.client, spec, work, batches, bar)
         t2 = time.perf_counter()
@@ -296,7 +297,7 @@ def run_scenarios(scenarios: list, *, fmu_dir=None, workers=None, scheduler=None
     work = _Work([], list(scenarios), h.hexdigest(), blobs, user)
     conn = start_client(scheduler, workers, client)
     results: dict = {}
-    bar = progress(desc="scenarios", total=len(scenarios), unit="scenario") if progress else None
+    bar = progress(desc="scenarios", total=len(scenarios)) if progress else None
     try:
         _register_fmus(conn.client, work)
         token = hashlib.sha256(f"{work.digest}{time.time_ns()}{os.getpid()}".encode()).hexdigest()[:12]
