@@ -7,9 +7,15 @@ the file names another (``model = "path/to/identified.json"``), and single value
 ``[controller.parameters]``.
 
 The controller parameters of a model (``controller_model``): Fc = alpha0, Fs = alpha0 + alpha1, vs, sigma2
-per direction, and f_max = the larger Fs (eq (8)'s bound), each rounded to 6 significant digits: the fit's
-95 % confidence intervals are in the third digit (docs/identification.md), so six digits carry the model
-exactly and read the same in a scenario file, a table and an SSP parameter set.
+per direction, and f_max = F_MAX_MARGIN x the larger Fs (eq (8)'s bound on the stuck force), each rounded to
+6 significant digits: the fit's 95 % confidence intervals are in the third digit (docs/identification.md), so
+six digits carry the model exactly and read the same in a scenario file, a table and an SSP parameter set.
+
+F_MAX_MARGIN = 1.2: in eq (8)'s saturated branch the stuck force is clipped to f_max, and a plant whose static
+friction is above it is pushed by the law's feedback alone: it stops at (Fs_plant - f_max) / k0 from the
+reference (a y sine with friction 9-12 % above the model rested 3.5 um off at 1.0 x).  The bound covers what the
+plant's static friction can be against the identified one: a 12 % model error, the 3.5 % ripple along the
+travel and the drift of a run (1.16-1.17 x), and the committed 15 % files (1.15 x 1.035 = 1.19).
 """
 
 from __future__ import annotations
@@ -27,20 +33,23 @@ DATA_ROOT = project_file("data").parent  # the folder holding data/identified/ (
 IDENTIFIED = project_file("data/identified")
 
 
+F_MAX_MARGIN = 1.2
+
+
 def _digits(value: float) -> float:
     return float(f"{value:.6g}")
 
 
 def controller_model(summary: dict) -> dict:
     """The LuGre friction parameters of a PIDController / FATController from an identification (identified.json's
-    dict): Fc = alpha0, Fs = alpha0 + alpha1, vs, sigma2 per direction, and f_max = the larger Fs, to 6
-    significant digits (the module docstring says why)."""
+    dict): Fc = alpha0, Fs = alpha0 + alpha1, vs, sigma2 per direction, and f_max = F_MAX_MARGIN x the larger
+    Fs, to 6 significant digits (the module docstring says why)."""
     out = {}
     for d in DIRECTIONS:
         p = summary[d]
         out.update({f"Fc_{d}": _digits(p["alpha0"]), f"Fs_{d}": _digits(p["alpha0"] + p["alpha1"]),
                     f"vs_{d}": _digits(p["vs"]), f"sigma2_{d}": _digits(p["sigma2"])})
-    out["f_max"] = max(out["Fs_pos"], out["Fs_neg"])
+    out["f_max"] = _digits(F_MAX_MARGIN * max(out["Fs_pos"], out["Fs_neg"]))
     return out
 
 

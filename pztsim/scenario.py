@@ -326,6 +326,18 @@ def instance_parameters(coupling: str, fmu: str, parameters: dict) -> dict:
     return dict(parameters)
 
 
+def _idle(fmu: str, given: dict) -> set:
+    """The parameters in ``given`` that have no effect in the composition they choose (empty when the law
+    refuses the values: check_project_controller reports that)."""
+    from pztctl.base import ControllerParameterError
+
+    law = law_class(fmu)
+    try:
+        return set(law.unused_parameters({**{n: p.default for n, p in law.PARAMS.items()}, **given}))
+    except ControllerParameterError:
+        return set()
+
+
 def check_project_controller(scenario_path: Path, label: str, fmu_name: str, parameters: dict):
     """The project's controllers: their law validates every parameter the instance gets, exactly as the FMU's
     exitInitializationMode does (rules, magnitude limits, delay compensation, parameters with no effect),
@@ -406,6 +418,9 @@ def _controllers(doc, c: Checker, axes: dict, two_axes: bool, coupling: str) -> 
                 base.update(law_presets(fmu)[preset])
             base.update(params)
             base.update(own[axis].get(label, {}))
+            if preset is not None:  # a preset's value that the file's choices make idle is dropped, not refused
+                idle = _idle(fmu, base)
+                base = {k: v for k, v in base.items() if k not in idle or k in params or k in own[axis].get(label, {})}
             resolved[label][axis] = base
         specs.append((label, fmu, resolved[label], {axis: {**params, **own[axis].get(label, {})} for axis in axes}))
     out, warnings = [], []

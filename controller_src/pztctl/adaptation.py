@@ -6,9 +6,9 @@ the time and of the reference:
                            w = 2 pi / T_basis, t counted from reset(t0): Table 1's law as published
     basis 1 "directional" ``DirectionalBasis``: Z = [F(t), c_d d(t)]  (18 terms), d(t) = the direction of the
                            planned motion: sgn(v_ref) once |v_ref| > v_dir, held through dwells and reversals
-                           until the reference moves the other way faster than v_dir (0 before the first move);
-                           the default (Q11 = 1.5e6, T_basis = 1000 s, c_d = 3, v_dir = 0.2 mm/s,
-                           sigma_f = 0.001 1/s; Table 1's 0.1 is PAPER_PRESET's)
+                           until the reference moves the other way faster than v_dir (0 before the first move)
+    basis 2 "direction" ``DirectionBasis``, the default: Z = [1, c_d d(t)] (2 terms): a common mode and the
+                           direction term, constant within a move (c_d = 3, v_dir = 0.2 mm/s)
     velocity terms (directional basis, c_v > 0, opt-in) ``VelocityTerms``: Z = [F(t), c_d d(t), c_v r+, c_v r-]
                            (20 terms), r = v_ref / v_nom clipped to [-1, 1], r+ = max(r, 0), r- = min(r, 0): one
                            term per direction, so a speed-dependent model error (the y driver's droop) is learned
@@ -38,7 +38,7 @@ from .velocity import VelocityFilter
 
 N_BASIS = paper.FAT_TABLE1["n_basis"]  # 17 = 1 + 2 * 8: the time basis F(t)
 N_HARMONICS = (N_BASIS - 1) // 2
-PAPER_BASIS, DIRECTIONAL_BASIS = 0, 1
+PAPER_BASIS, DIRECTIONAL_BASIS, DIRECTION_BASIS = 0, 1, 2
 
 
 def fourier_basis(t, w):
@@ -134,7 +134,7 @@ class FourierBasis:
     ``__call__(t, d, v_ref)`` Z at t (counted from t0) for the direction d."""
 
     NAME = "paper"
-    USES = ()
+    USES = ("T_basis",)
     STUCK = EveryBranch
 
     def __init__(self, p):
@@ -152,7 +152,7 @@ class DirectionalBasis(FourierBasis):
     """basis = 1: [F(t), c_d d(t)] and, with c_v > 0, the two velocity terms."""
 
     NAME = "directional"
-    USES = ("v_dir", "c_d", "c_v", "v_nom")
+    USES = ("T_basis", "v_dir", "c_d", "c_v", "v_nom")
     STUCK = FrozenWhenStuck
 
     def __init__(self, p):
@@ -170,8 +170,34 @@ class DirectionalBasis(FourierBasis):
         return Z
 
 
-BASIS = Choice("basis", {PAPER_BASIS: FourierBasis, DIRECTIONAL_BASIS: DirectionalBasis},
-               owns=("v_dir", "c_d", "c_v", "v_nom"))
+class DirectionBasis(DirectionalBasis):
+    """basis = 2, the default: Z = [1, c_d d(t)] and, with c_v > 0, the two velocity terms.
+
+    What a scaled Coulomb and static friction leaves, f = F_hat - F = -(s_d - 1) g_d d, is a function of the
+    direction of motion alone, constant over a move (speed-independent above vs), and {1, d} spans every such
+    function.  A Fourier series in t adds nothing over a run but common-mode gain (with T_basis = 1000 s it is a
+    constant vector, |F|^2 = 9), which takes half of a lesson learned in one direction into the common mode, so
+    the opposite move starts at f_hat = 0.  With Z = [1, c_d d] a lesson L at d = +1 goes L/(1 + c_d^2) into the
+    common weight and c_d^2 L/(1 + c_d^2) into the direction's: at d = -1 the weights predict -rho L, rho =
+    (c_d^2 - 1)/(c_d^2 + 1) = 0.8 at c_d = 3 (docs/controllers.md, "The direction basis")."""
+
+    NAME = "direction"
+    USES = ("v_dir", "c_d", "c_v", "v_nom")
+
+    def __init__(self, p):
+        self.v_dir, self.c_d = float(p["v_dir"]), float(p["c_d"])
+        self.terms = VELOCITY_TERMS.part(p)(p)
+        self.size = 2 + self.terms.SIZE
+
+    def __call__(self, t, d, v_ref):
+        Z = [1.0, self.c_d * d]
+        self.terms.extend(Z, v_ref)
+        return Z
+
+
+BASIS = Choice("basis", {PAPER_BASIS: FourierBasis, DIRECTIONAL_BASIS: DirectionalBasis,
+                         DIRECTION_BASIS: DirectionBasis},
+               owns=("T_basis", "v_dir", "c_d", "c_v", "v_nom"))
 
 
 # -- the gradient rule --------------------------------------------------------------------------------------

@@ -27,7 +27,7 @@ Param = namedtuple("Param", "default unit description rule")
 CHOICES = {
     "model": {0: "none", 1: "LuGre", 2: "Karnopp-modified LuGre"},
     "velocity": {0: "velocity estimate", 1: "reference-led"},
-    "basis": {0: "paper", 1: "directional"},
+    "basis": {0: "paper", 1: "directional", 2: "direction"},
     "flag": {0: None, 1: None},
     "delay": {0: "direct feedthrough", 1: "one step of input delay compensated"},
 }

@@ -31,7 +31,7 @@ from fmu_common import paper
 from .base import (ControllerParameterError, Param, clip, merge_params, refuse_unused, require, unused_parameters,
                    validate)
 from .delay import PREDICTOR
-from .friction import FRICTION
+from .friction import FRICTION, V_REFERENCE
 from .observer import KARNOPP_PARAMS, LUGRE, OBSERVER_PARAMS, check_observer
 from .velocity import DAMPING, VelocityFilter
 
@@ -40,9 +40,13 @@ COMMON_PARAMS = {
     "Kc": Param(paper.KF_PAPER, "N/V", "Force per volt of command assumed by the controller", "positive"),
     # 20 Hz: docs/controllers.md (quantization noise vs. lag at the 38 Hz loop mode)
     "f_v": Param(20.0, "Hz", "Bandwidth of the velocity filter (alpha-beta tracking filter)", "positive"),
-    # 0: the damping term uses the same estimate (docs/controllers.md: what a faster one does to both laws)
-    "f_vd": Param(0.0, "Hz", "Bandwidth of the velocity estimate in the law's damping term (k1 de, KD de); "
+    # 150 Hz, both laws: the damping term's own estimate, fast enough to damp the loop's mode (38 Hz on x, 23 on
+    # y) where the 20 Hz estimate lags too much; its noise is harmless there (docs/controllers.md, "Shared parts")
+    "f_vd": Param(150.0, "Hz", "Bandwidth of the velocity estimate in the law's damping term (k1 de, KD de); "
                   "0 = the shared estimate of bandwidth f_v", "nonneg"),
+    # reference-led, both laws: the friction to compensate flips when the planned motion does (docs/controllers.md)
+    "friction_velocity": Param(V_REFERENCE, "", "Velocity driving the friction estimate: 0 v_hat, 1 reference-led",
+                               "velocity"),
     **KARNOPP_PARAMS,
     **OBSERVER_PARAMS,
 }

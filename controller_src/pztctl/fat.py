@@ -31,20 +31,23 @@ VELOCITY_TERMS, GRADIENT and UPDATE_ERROR; ``PRESETS["paper"]`` (= PAPER_PRESET)
 import math
 
 from fmu_common import paper
-from .adaptation import (BASIS, DIRECTIONAL_BASIS, GRADIENT, N_BASIS, PAPER_BASIS, UPDATE_ERROR, VELOCITY_TERMS,
+from .adaptation import (BASIS, DIRECTION_BASIS, GRADIENT, N_BASIS, PAPER_BASIS, UPDATE_ERROR, VELOCITY_TERMS,
                          direction, directional_basis, fourier_basis, velocity_terms)
 from .base import Param
 from .common import COMMON_PARAMS, SampledLaw
 from .delay import DELAY_PARAMS
-from .friction import KARNOPP_MODEL, V_REFERENCE
+from .friction import KARNOPP_MODEL
 
 __all__ = ["FATLaw", "FATFeedback", "FAT_PARAMS", "N_BASIS", "PAPER_PRESET", "PRESETS", "direction",
            "directional_basis", "fourier_basis", "lyapunov_P", "velocity_terms"]
 
 _T1 = paper.FAT_TABLE1
 
-# The paper's law exactly as Table 1, eq (8) as published and the old defaults had it: FATLaw(**PAPER_PRESET)
-PAPER_PRESET = {"basis": PAPER_BASIS, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": _T1["sigma_f"], "stick_gain": 0.0}
+# The paper's law exactly as Table 1 and eq (8) as published: FATLaw(**PAPER_PRESET).  Every part that differs
+# from the published law in the defaults is pinned here (the Fourier basis, Table 1's Qf_inv and sigma_f, the update
+# with the control law's v_ref - v_hat, the shared velocity estimate in the damping term, eq (8)'s own stuck step)
+PAPER_PRESET = {"basis": PAPER_BASIS, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": _T1["sigma_f"], "stick_gain": 0.0,
+                "Qf_inv": _T1["Qf_inv"], "de_filtered": 0, "f_vd": 0.0}
 # named compositions (FATLaw.preset(name, **more)); a new one is one entry here
 PRESETS = {"paper": PAPER_PRESET}
 
@@ -52,7 +55,9 @@ FAT_PARAMS = {
     "m": Param(_T1["m"], "kg", "Moving mass assumed by the controller", "positive"),
     "k0": Param(_T1["k0"], "N/m", "Position error gain k0 (A = [[0, 1], [-k0/m, -k1/m]])", "positive"),
     "k1": Param(_T1["k1"], "N.s/m", "Velocity error gain k1", "positive"),
-    "Qf_inv": Param(_T1["Qf_inv"], "1", "Adaptation gain Qf^-1 (times the identity)", "nonneg"),
+    # 20 (Table 1: 10): with the direction basis a learning rate lambda = Qf_inv (1 + c_d^2) Kc Q11 / (2 k0^2) =
+    # 2.3 /s, which leaves the y loop mode 70 % of its damping (docs/controllers.md, "The rate")
+    "Qf_inv": Param(20.0, "1", "Adaptation gain Qf^-1 (times the identity)", "nonneg"),
     # Table 1: 0.1 (the paper preset); 0.001: docs/controllers.md ("the sigma floor": the leak between moves)
     "sigma_f": Param(0.001, "1/s", "sigma-modification rate of the weights", "nonneg"),
     # Q: the Lyapunov weight, not given by the paper (docs/controllers.md); V = E'PE in N.V
@@ -60,8 +65,10 @@ FAT_PARAMS = {
     "Q12": Param(0.0, "V.kg/(m.s2)", "Lyapunov weight Q[0,1] = Q[1,0]", "finite"),
     "Q22": Param(0.0, "V.kg/(m.s)", "Lyapunov weight Q[1,1] (on de^2)", "nonneg"),
     "T_basis": Param(1000.0, "s", "Period T of the Fourier basis (w = 2 pi / T)", "positive"),
-    "basis": Param(DIRECTIONAL_BASIS, "", "Basis Z of f_hat = W'Z: 0 paper (Fourier series in t, 17 terms), "
-                   "1 directional (the same and the direction term c_d d(t), 18 terms)", "basis"),
+    # 2: Z = [1, c_d d], what a scaled Coulomb and static friction leaves (docs/controllers.md, "The direction basis")
+    "basis": Param(DIRECTION_BASIS, "", "Basis Z of f_hat = W'Z: 0 paper (Fourier series in t, 17 terms), "
+                   "1 directional (the same and the direction term c_d d(t), 18 terms), 2 direction (1 and c_d d(t))",
+                   "basis"),
     "v_dir": Param(2.0e-4, "m/s",
                    "Reference speed above which the direction d(t) of the directional basis follows sgn(v_ref)",
                    "nonneg"),
@@ -69,7 +76,7 @@ FAT_PARAMS = {
     # 0: E = [e, v_ref - v_hat] in the update law; 1: [e, v_ref_hat - v_hat], the reference through the same
     # velocity filter as the encoder, so the filter's lag (14.8 ms times a_ref at f_v = 20 Hz) is not read as a
     # velocity error (docs/controllers.md, "The adaptation's velocity error"); the control law's k1 de is unchanged
-    "de_filtered": Param(0, "", "Velocity error in the update law's s = b'P E: 0 v_ref - v_hat, 1 the reference "
+    "de_filtered": Param(1, "", "Velocity error in the update law's s = b'P E: 0 v_ref - v_hat, 1 the reference "
                          "through the same velocity filter as the encoder reading, minus v_hat", "flag"),
     # opt-in (c_v = 0, n_norm = 0: off): docs/controllers.md, "Velocity terms and the normalized gradient"
     "c_v": Param(0.0, "1", "Amplitude c_v of the directional basis's two velocity terms c_v max(r, 0) and "
@@ -79,8 +86,6 @@ FAT_PARAMS = {
                     "(0 = plain gradient)", "nonneg"),
     "friction_model": Param(KARNOPP_MODEL, "", "Friction estimate F_hat: 0 none, 1 LuGre, 2 Karnopp-modified LuGre",
                             "model"),
-    "friction_velocity": Param(V_REFERENCE, "", "Velocity driving the friction estimate: 0 v_hat, 1 reference-led",
-                               "velocity"),
     **COMMON_PARAMS,
     **DELAY_PARAMS,
 }

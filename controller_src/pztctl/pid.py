@@ -24,13 +24,9 @@ PID_PARAMS = {
     "KI": Param(paper.PID_GAINS["KI"], "V/(m.s)", "Integral gain", "nonneg"),
     "friction_model": Param(KARNOPP_MODEL, "", "Friction compensation: 0 none, 1 LuGre, 2 Karnopp-modified LuGre",
                             "model"),
-    "friction_velocity": Param(V_ESTIMATE, "", "Velocity driving the friction estimate: 0 v_hat, 1 reference-led",
-                               "velocity"),
+    # every non-adaptive part is the FAT's (COMMON_PARAMS: the velocity estimates, the friction estimate's
+    # velocity, eq (8)'s stuck step): a fair baseline; eq (7)-(8) as written is PRESETS["paper"]
     **COMMON_PARAMS,
-    # eq (8) as published: with the PID's v_hat-driven observer the stuck step starts a limit cycle at rest on
-    # plants whose static friction is below the model's (docs/controllers.md, "The stuck step")
-    "stick_gain": Param(0.0, "1", "Stuck branch of eq (8): fraction of the way to the observer's presliding force "
-                        "for the error e taken per sample (0 = eq (8) as published)", "nonneg"),
     **DELAY_PARAMS,
 }
 
