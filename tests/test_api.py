@@ -170,3 +170,21 @@ def test_a_run_with_more_than_two_moves_reports_each_and_draws_the_learning_figu
     assert (res.folder / "learning.png").stat().st_size > 10_000
     two = pztsim.run(X5, fmu_dir=project_fmus, out=tmp_path / "two", plots=True)
     assert not (two.folder / "learning.png").exists()  # two moves: no learning figure
+
+
+def test_a_run_with_encoder_noise_is_reproducible_and_reports_the_true_rest_error():
+    """[plant] encoder_noise and noise_seed: the same seed gives the same samples, another seed others; the
+    steady state is reported on the reading and on the true position (x_true)."""
+    scn = pztsim.load_scenario(X5).only("pid-karnopp")
+    noisy = {"encoder_noise": 1e-7, "noise_seed": 3}
+    a = pztsim.run(scn.with_overrides(plant=noisy), backend="plain").runs["pid-karnopp"]
+    b = pztsim.run(scn.with_overrides(plant=noisy), backend="plain").runs["pid-karnopp"]
+    c = pztsim.run(scn.with_overrides(plant=dict(noisy, noise_seed=4)), backend="plain").runs["pid-karnopp"]
+    np.testing.assert_array_equal(a.trace.data, b.trace.data)
+    assert not np.array_equal(a.data["x"], c.data["x"])
+    m = a.metrics
+    final = a.data["time"] >= a.data["time"][-1] - 0.25 - 1e-12
+    assert m["steady_state_true_error_m"] == pytest.approx(np.abs(a.data["x_ref"] - a.data["x_true"])[final].max())
+    assert m["steady_state_error_m"] == pytest.approx(np.abs(a.data["x_ref"] - a.data["x"])[final].max())
+    with pytest.raises(pztsim.ScenarioError, match=r"\[plant\] noise_seed: expected a whole number"):
+        scn.with_overrides(plant={"noise_seed": 2.5})

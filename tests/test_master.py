@@ -283,6 +283,13 @@ def test_metrics_against_hand_computed_values():
     assert m["control_tv_V_per_s"] == pytest.approx(2.0)
     assert (m["steps"], m["wall_s"]) == (100, 0.5)
     assert compute_metrics(t, x_ref, np.ones_like(t), x, u, moving, 100, 0.5)["reversal_peak_m"] is None
+    assert "steady_state_true_error_m" not in m
+    x_true = np.zeros_like(t)
+    x_true[-3] = -6e-7  # within the final 0.25 s
+    x_true[-40] = 9e-7  # before it
+    m = compute_metrics(t, x_ref, v_ref, x, u, moving, 100, 0.5, x_true=x_true)
+    assert m["steady_state_true_error_m"] == pytest.approx(6e-7)
+    assert m["steady_state_error_m"] == pytest.approx(4e-7)  # the reading's, unchanged
 
 
 @pytest.mark.fmu

@@ -119,6 +119,25 @@ def test_fmu_state_get_set_replays_bit_identically(instance):
     assert {row[5] for row in first} != {1}  # with real integration work in it
 
 
+def test_fmu_state_get_set_restores_the_encoder_noise_exactly(instance):
+    inst = instance({"encoder_noise": 2e-7, "noise_seed": 99})
+    inst.exit_initialization()
+    _run(inst, 0, 300)
+    state = inst.get_state()
+    first = _run(inst, 300, 700)
+    _run(inst, 700, 800)
+    inst.set_state(state)
+    again = _run(inst, 300, 700)
+    inst.free_state(state)
+    assert again == first
+    assert sum(abs(row[0] - row[1]) > 1.5e-7 for row in first) > 50  # reading x against x_true: noisy
+    quiet = instance({"noise_seed": 99}, name="quiet")  # noise off: the seed changes nothing
+    quiet.exit_initialization()
+    plain = instance(name="plain")
+    plain.exit_initialization()
+    assert _run(quiet, 0, 300) == _run(plain, 0, 300)
+
+
 def test_hard_stop_holds_the_slide_finite_and_logs_a_warning(instance):
     inst = instance({"x_max": 2e-3})
     inst.exit_initialization()

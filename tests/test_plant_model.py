@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from pztstage_model import noise
 from pztstage_model.model import ParameterError, PZTStageModel, _dense, _interp
 from pztstage_model.presets import PRESETS, X_PRESET
 
@@ -269,7 +270,11 @@ def test_get_set_state_replays_bit_identically():
 BAD = [("M", 0.0, "parameter M"), ("M", -1.0, "parameter M"), ("sigma0", 0.0, "parameter sigma0"),
        ("Fs_pos", 0.5, "parameter Fs_pos"), ("Fs_neg", 0.6, "parameter Fs_neg"),
        ("encoder_resolution", -1e-7, "parameter encoder_resolution"), ("x_min", 0.06, "parameter x_min"),
-       ("M", float("nan"), "parameter M")]
+       ("M", float("nan"), "parameter M"), ("encoder_noise", -1e-8, "parameter encoder_noise: expected >= 0"),
+       ("encoder_noise", float("inf"), "parameter encoder_noise: expected a finite number"),
+       ("noise_seed", 1.5, "parameter noise_seed: expected a whole number in 0 .. 2147483647"),
+       ("noise_seed", -1, "parameter noise_seed: expected a whole number"),
+       ("noise_seed", 2**31, "parameter noise_seed: expected a whole number")]
 
 
 @pytest.mark.parametrize("name,value,message", BAD, ids=[f"{n}={v}" for n, v, _ in BAD])
@@ -315,3 +320,90 @@ def test_non_finite_input_is_refused_by_the_model(name):
     with pytest.raises(ValueError, match=f"input {name} = nan; expected a finite number"):
         m.step(2.5e-3)
     assert m.t == 0.0 and m.x == 0.0  # nothing happened
+
+
+# -- encoder noise ------------------------------------------------------------------------------------------
+def test_splitmix64_gives_the_published_reference_outputs():
+    # the reference C code (Vigna, splitmix64.c) and java.util.SplittableRandom: seeds 1234567 and 0
+    assert [noise.splitmix64(1234567, j) for j in range(5)] == [
+        6457827717110365317, 3203168211198807973, 9817491932198370423, 4593380528125082431, 16408922859458223821]
+    assert [noise.splitmix64(0, j) for j in range(3)] == [0xE220A8397B1DCDAF, 0x6E789E6AA1B965F4, 0x06C45D188009454F]
+
+
+def _readings_at_rest(n, **params):
+    """(x_meas - x) over n communication points of a slide held at rest (u = 0)."""
+    m = PZTStageModel(**params)
+    out = []
+    for _ in range(n):
+        out.append(m.x_meas() - m.x)
+        m.step(2.5e-3)
+    assert m.x == 0.0  # the noise does not enter the dynamics
+    return np.array(out)
+
+
+def test_encoder_noise_is_gaussian_white_with_the_given_rms():
+    n, rms = 20000, 1e-7
+    e = _readings_at_rest(n, encoder_resolution=0.0, encoder_noise=rms, noise_seed=11)
+    # statistical uncertainty of n independent N(0, rms^2) samples; 4 standard deviations each
+    assert abs(e.mean()) <= 4 * rms / math.sqrt(n)
+    assert abs(e.std() / rms - 1.0) <= 4 / math.sqrt(2 * n)
+    assert abs(np.corrcoef(e[:-1], e[1:])[0, 1]) <= 4 / math.sqrt(n)
+    kurtosis = np.mean(e ** 4) / e.var() ** 2  # 3 for a Gaussian; its standard deviation is sqrt(24 / n)
+    assert abs(kurtosis - 3.0) <= 4 * math.sqrt(24 / n)
+
+
+def test_encoder_noise_is_added_before_quantization():
+    # the reading of a slide at x = 0 is q round(n / q): its variance is sum_k (k q)^2 P(k), with
+    # P(k) = Phi((k + 1/2) q / rms) - Phi((k - 1/2) q / rms) (computed here from the normal distribution)
+    n, q, rms = 20000, 1e-7, 1e-7
+    e = _readings_at_rest(n, encoder_noise=rms, noise_seed=5)
+    np.testing.assert_allclose(e / q, np.round(e / q), atol=1e-6)  # whole counts
+    phi = lambda a: 0.5 * (1 + math.erf(a / math.sqrt(2)))  # noqa: E731
+    var = sum((k * q) ** 2 * (phi((k + 0.5) * q / rms) - phi((k - 0.5) * q / rms)) for k in range(-12, 13))
+    fourth = sum((k * q) ** 4 * (phi((k + 0.5) * q / rms) - phi((k - 0.5) * q / rms)) for k in range(-12, 13))
+    sd_var = math.sqrt((fourth - var ** 2) / n)  # standard deviation of the sample variance
+    assert abs(np.mean(e ** 2) - var) <= 4 * sd_var
+    assert var == pytest.approx(rms ** 2 + q ** 2 / 12, rel=1e-3)  # Sheppard's correction, for scale
+
+
+def test_encoder_noise_is_reproducible_with_its_seed_and_read_once_per_point():
+    a = _readings_at_rest(400, encoder_noise=2e-7, noise_seed=42)
+    b = _readings_at_rest(400, encoder_noise=2e-7, noise_seed=42)
+    c = _readings_at_rest(400, encoder_noise=2e-7, noise_seed=43)
+    assert np.array_equal(a, b)
+    assert np.count_nonzero(a != c) > 300
+    m = PZTStageModel(encoder_noise=2e-7, noise_seed=42)
+    m.step(2.5e-3)
+    assert m.x_meas() == m.x_meas() == a[1]  # reading twice gives the same point
+    m.step(0.0)  # no time passes: no new point
+    assert m.x_meas() == a[1]
+
+
+def test_encoder_noise_off_by_default_leaves_the_reading_as_it_was():
+    m = PZTStageModel()
+    assert m.p["encoder_noise"] == 0.0 and m.noise == 0.0
+    for k in range(400):
+        m.u = stick_slip_command(k * 2.5e-3 + 0.4)
+        m.step(2.5e-3)
+        assert m.x_meas() == 1e-7 * round(m.x / 1e-7)
+    assert m.noise_index == 0  # the stream is never consulted
+
+
+def test_get_set_state_restores_the_noise_stream_exactly():
+    def run(model, k0, k1):
+        out = []
+        for k in range(k0, k1):
+            model.u = stick_slip_command(k * 2.5e-3 + 0.4)
+            model.step(2.5e-3)
+            out.append((model.x, model.x_meas()))
+        return out
+
+    params = dict(encoder_noise=1.5e-7, noise_seed=2024)
+    m = PZTStageModel(**params)
+    run(m, 0, 300)
+    saved = m.get_state()
+    first = run(m, 300, 700)
+    fresh = PZTStageModel(**params)
+    fresh.set_state(saved)
+    assert run(fresh, 300, 700) == first
+    assert sum(xm != 1e-7 * round(x / 1e-7) for x, xm in first) > 200  # the readings are noisy

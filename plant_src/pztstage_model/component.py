@@ -9,7 +9,7 @@ import math
 from fmu_common.component import Component, Var, inputs, outputs
 
 from .model import PZTStageModel
-from .presets import DEFAULTS, PARAMETERS
+from .presets import DEFAULTS, INTEGER_PARAMETERS, PARAMETERS
 
 INPUTS = {"u": ("V", "Driver command voltage"), "F_ext": ("N", "External force on the slide")}
 OUTPUTS = {
@@ -25,7 +25,8 @@ OUTPUTS = {
 class StageComponent(Component):
     NAME = "PZTStage"
     VARIABLES = [*inputs(INPUTS), *outputs(OUTPUTS, integer=("substeps",)),
-                 *(Var(n, "parameter", "Real", u, d, "fixed", float(DEFAULTS[n])) for n, (u, d) in PARAMETERS.items())]
+                 *(Var(n, "parameter", "Integer", "", d, "fixed", int(DEFAULTS[n])) if n in INTEGER_PARAMETERS else
+                   Var(n, "parameter", "Real", u, d, "fixed", float(DEFAULTS[n])) for n, (u, d) in PARAMETERS.items())]
 
     def __init__(self, log=None):
         super().__init__(log)

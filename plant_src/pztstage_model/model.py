@@ -5,7 +5,7 @@
     F_friction: the LuGre model (lugre.py) with per-direction Fc, Fs, vs, sigma2, and a friction level
             L(x, t) = (1 + offset_ripple sin(2 pi x / offset_ripple_period)) (1 + offset_drift_rate t)
             that multiplies g(v) (the dead zone moves with position and drifts with time)
-    x_meas  = encoder_resolution * round(x / encoder_resolution)
+    x_meas  = encoder_resolution * round((x + n_k) / encoder_resolution),   n_k ~ N(0, encoder_noise^2)
 
 ``PZTStageModel.step(h)`` integrates over one communication step with u and F_ext held (zero-order
 hold, as an FMI master delivers them):
@@ -22,12 +22,19 @@ Accuracy and cost, measured against an independent Radau reference (docs/plant.m
 tests/test_plant_model.py): position within about 1 nm over a 10 s stick-slip-reversal run for
 communication steps from 0.1 ms to 10 ms.  Pure-Python floats: three states do not pay numpy's
 per-call overhead.
+
+Encoder noise (``encoder_noise`` m rms, ``noise_seed``; off by default): n_k is the k-th deviate of the
+counter-based stream of noise.py, k = the communication points since reset (k = 0 at t0, one more after
+each step of h > 0), so the reading at a communication point is the same however often it is read, and the
+state (the counter k) restores it exactly.  The noise is white from sample to sample; it does not enter the
+dynamics (x, v, z and ``x_true`` are the slide's).
 """
 
 import math
 
 from fmu_common import lugre
-from .presets import DEFAULTS, PARAMETERS
+from . import noise
+from .presets import DEFAULTS, INTEGER_PARAMETERS, PARAMETERS
 
 TWO_PI = 2.0 * math.pi
 
@@ -63,6 +70,9 @@ _PHI_TIGHT, _LOOSE_MAX = 0.6, 31.0
 MAX_SUBSTEPS_PER_STEP = 20000
 
 
+MAX_SEED = 2**31 - 1  # noise_seed is an FMI Integer (32-bit signed)
+
+
 class ParameterError(ValueError):
     """A nonsensical plant parameter; the message names it and says what was expected."""
 
@@ -82,10 +92,13 @@ def validate_parameters(p):
         if p[name] <= 0.0:
             raise ParameterError(f"parameter {name}: expected > 0, got {p[name]!r}")
     nonneg = ("Kfv", "v_max", "sigma1", "sigma1_vd", "sigma2_pos", "sigma2_neg", "encoder_resolution",
-              "offset_ripple_period")
+              "offset_ripple_period", "encoder_noise")
     for name in nonneg:
         if p[name] < 0.0:
             raise ParameterError(f"parameter {name}: expected >= 0, got {p[name]!r}")
+    for name in INTEGER_PARAMETERS:
+        if not (p[name] == int(p[name]) and 0 <= p[name] <= MAX_SEED):
+            raise ParameterError(f"parameter {name}: expected a whole number in 0 .. {MAX_SEED}, got {p[name]!r}")
     for d in ("pos", "neg"):
         if p[f"Fs_{d}"] < p[f"Fc_{d}"]:
             raise ParameterError(
@@ -150,7 +163,7 @@ class PZTStageModel:
     ``get_state()``/``set_state()`` save and restore everything that the next step depends on.
     """
 
-    STATE = ("t", "x", "v", "z", "at_stop", "stop_events", "h_next", "n_substeps")
+    STATE = ("t", "x", "v", "z", "at_stop", "stop_events", "h_next", "n_substeps", "noise_index", "noise")
 
     def __init__(self, **params):
         p = dict(DEFAULTS)
@@ -177,6 +190,8 @@ class PZTStageModel:
         self.h_next = 0.0  # integrator's step-size guess carried between calls
         self._budget_end = math.inf
         self.n_substeps = 0  # integrator steps tried (accepted and rejected) since reset
+        self.noise_index = 0  # communication points since reset: the encoder noise stream's counter
+        self.noise = self._noise_at(0)  # the encoder noise of the current reading [m]
 
     def _bind(self):
         p = self.p
@@ -185,6 +200,8 @@ class PZTStageModel:
         self._neg = (p["Fc_neg"], p["Fs_neg"], p["vs_neg"], p["sigma2_neg"])
         self._k_ripple = TWO_PI / p["offset_ripple_period"] if p["offset_ripple"] > 0.0 else 0.0
         self._v_max_inv = 1.0 / p["v_max"] if p["v_max"] > 0.0 else 0.0
+        self._noise_rms = float(p["encoder_noise"])
+        self._noise_seed = int(p["noise_seed"])
         # Error weights of the step-size control (docs/plant.md, "Integrator").  The position error
         # that the importer sees is what matters: a local error in x stays in x; one in v ends up in x
         # times the velocity time constant (at most ~10 ms on either preset); one in z ends up in x up
@@ -310,7 +327,14 @@ class PZTStageModel:
                 self.at_stop = 0
             self._integrate(t_end)
         self.t = t_end
+        if self._noise_rms:
+            self.noise_index += 1
+            self.noise = self._noise_at(self.noise_index)
         return self.n_substeps - n0
+
+    def _noise_at(self, k):
+        """The encoder noise of the k-th communication point [m] (0.0 when encoder_noise = 0)."""
+        return self._noise_rms * noise.gauss(self._noise_seed, k) if self._noise_rms else 0.0
 
     def _integrate(self, t_end):
         """Integrate until t_end, or until v changes sign or the stage reaches a stop.
@@ -465,9 +489,10 @@ class PZTStageModel:
 
     # -- outputs --------------------------------------------------------------------------------------
     def x_meas(self):
-        """Encoder reading [m]: x quantized to encoder_resolution (0 = ideal)."""
+        """Encoder reading [m]: x plus the encoder noise, quantized to encoder_resolution (0 = ideal)."""
         q = self.p["encoder_resolution"]
-        return q * round(self.x / q) if q > 0.0 else self.x
+        x = self.x + self.noise if self._noise_rms else self.x
+        return q * round(x / q) if q > 0.0 else x
 
     def friction_now(self):
         """LuGre friction force on the slide at the current state [N].

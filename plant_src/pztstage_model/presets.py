@@ -35,7 +35,11 @@ PARAMETERS = {
     "x_max": ("m", "Upper travel limit (hard stop)"),
     "rtol": ("1", "Relative tolerance of the internal integrator"),
     "atol_x": ("m", "Absolute position tolerance of the internal integrator"),
+    "encoder_noise": ("m", "Encoder noise: rms of the Gaussian noise added to x before quantization (0 = none)"),
+    "noise_seed": ("", "Seed of the encoder noise stream (whole number, 0 .. 2^31 - 1)"),
 }
+
+INTEGER_PARAMETERS = ("noise_seed",)  # FMI Integer parameters; every other plant parameter is a Real
 
 _x = paper.X_IDENTIFIED
 
@@ -101,6 +105,9 @@ X_PRESET = {
     "x_max": paper.TRAVEL / 2,
     "rtol": 1e-9,
     "atol_x": 1e-11,
+    # encoder noise: off (the rig's noise is not given by the paper); a scenario sets its rms and seed
+    "encoder_noise": 0.0,
+    "noise_seed": 0,
 }
 
 # y axis, HR4 motor.  The paper prints only the dead zone (+1.80..1.93 V, -1.68..-1.74 V) and the
