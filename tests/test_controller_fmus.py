@@ -172,7 +172,7 @@ def test_bad_parameters_refused_at_initialization(controller_fmus, name, params,
 
 def test_good_parameters_accepted(controller_fmus):
     proc = subprocess.run([sys.executable, "-c", _REFUSAL, str(controller_fmus["FATController"].path),
-                           '{"m": 0.4, "T_basis": 50.0, "friction_model": 1}'], capture_output=True, text=True,
+                           '{"m": 0.4, "basis": 1, "T_basis": 50.0, "friction_model": 1}'], capture_output=True, text=True,
                           timeout=120)
     assert proc.stdout.strip() == "accepted"
 

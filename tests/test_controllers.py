@@ -76,7 +76,7 @@ def test_perfect_model_error_dynamics_match_the_analytic_solution():
     """f = 0 (a pure mass, no friction, no adaptation): e'' + (k1/m) e' + (k0/m) e = 0."""
     m, k0, k1 = 0.1425, 8e3, 4.0
     h = 1e-5  # fine sampling: the sampled loop approaches the continuous one
-    law = FATLaw(m=m, k0=k0, k1=k1, friction_model=0, Qf_inv=0.0, f_v=5e3)
+    law = FATLaw(m=m, k0=k0, k1=k1, friction_model=0, Qf_inv=0.0, f_v=5e3, f_vd=0.0)  # one 5 kHz estimate
     e0 = 10e-6
     t, e = mass_loop(law, h, int(0.1 / h), lambda t: 0.0, m=m, x_ref=e0)
     zeta_w = k1 / (2 * m)
@@ -170,13 +170,18 @@ def _direction_run(law, moves=8, F0=0.05, c=16.0):
     return peaks, law
 
 
+# the 18-term directional basis as it was the default (basis 1, Table 1's Qf_inv, the update's raw v_ref - v_hat,
+# the shared velocity estimate in the damping term)
+DIRECTIONAL = {"basis": 1, "Qf_inv": 10.0, "de_filtered": 0, "f_vd": 0.0}
+
+
 def test_directional_basis_learns_a_force_that_flips_with_the_direction():
     """f = F0 d(t) is in the span of the directional basis (its last term c_d d): the weight converges to
     F0 / c_d, up to the sigma-modification's leak, and the error falls from move to move.  The paper's
     time-only basis cannot represent it (a Fourier series in t with T_basis = 100 s cannot flip sign every
     0.75 s): its error does not fall, and the sign it learned in one move is wrong in the next."""
     F0, k0 = 0.05, 8e3
-    new, law = _direction_run(FATLaw(friction_model=0, sigma_f=0.001))
+    new, law = _direction_run(FATLaw(friction_model=0, sigma_f=0.001, **DIRECTIONAL))
     # the paper's law without friction compensation: its eq (8) stuck step (stick_gain) has nothing to act on
     old, _ = _direction_run(FATLaw(friction_model=0, **{k: v for k, v in PAPER_PRESET.items() if k != "stick_gain"}))
     still, _ = _direction_run(FATLaw(friction_model=0, Qf_inv=0.0))
@@ -189,8 +194,35 @@ def test_directional_basis_learns_a_force_that_flips_with_the_direction():
     assert law.W[-1] * law.p["c_d"] == pytest.approx(F0, rel=0.2)
     assert max(abs(w) for w in law.W[:N_BASIS]) <= 0.01 * F0
     # the sigma floor: with sigma_f = 0.1 (Table 1's) the weight leaks towards zero between corrections
-    _, leaky = _direction_run(FATLaw(friction_model=0, sigma_f=0.1))
+    _, leaky = _direction_run(FATLaw(friction_model=0, sigma_f=0.1, **DIRECTIONAL))
     assert 0.5 * F0 < leaky.W[-1] * leaky.p["c_d"] < law.W[-1] * law.p["c_d"]
+
+
+def test_direction_basis_learns_the_direction_term_and_carries_it_to_the_other_direction():
+    """basis = 2 (the default), Z = [1, c_d d]: f = F0 d(t) is in its span, so the error falls from move to move;
+    and because the gradient step is along Z, what one move teaches goes (c_d^2 - 1) / (c_d^2 + 1) into the
+    other direction with the opposite sign (docs/controllers.md, "The direction basis"): one update step at
+    d = +1 predicts -0.8 of its f_hat change for d = -1 at c_d = 3, 0 at c_d = 1, -0.6 at c_d = 2."""
+    h, e = paper.SAMPLE_TIME, 1e-6
+    for c_d, rho in ((3.0, 0.8), (1.0, 0.0), (2.0, 0.6)):
+        law = FATLaw(friction_model=0, basis=2, c_d=c_d, sigma_f=0.0)
+        law.reset(0.0)
+        law.compute(0.0, 0.0, e, 5e-3, 0.0)  # moving forward (d = +1), 1 um behind
+        assert law.feedback.Z == [1.0, c_d]
+        law.advance(h)
+        plus, minus = law.W[0] + c_d * law.W[1], law.W[0] - c_d * law.W[1]
+        assert plus < 0.0 and minus == pytest.approx(-rho * plus, rel=1e-12, abs=1e-18)
+    F0 = 0.05
+    new, law = _direction_run(FATLaw(friction_model=0, basis=2, sigma_f=0.001, de_filtered=1))
+    still, _ = _direction_run(FATLaw(friction_model=0, basis=2, Qf_inv=0.0))
+    assert len(law.W) == 2
+    assert new[-1] <= 0.1 * new[0] and new[-1] <= 0.1 * still[-1]
+    # the weights: the direction term holds F0 / c_d, the common mode next to nothing (f has none)
+    assert law.W[1] == pytest.approx(F0 / 3.0, rel=0.05) and abs(law.W[0]) <= 0.05 * F0
+    # with the update's velocity error v_ref - v_hat (de_filtered = 0) the filter's lag under acceleration
+    # (14.8 ms x a_ref) is learned as well: f_hat overshoots F0 and the moves keep 2-3 um
+    lagged, law0 = _direction_run(FATLaw(friction_model=0, basis=2, sigma_f=0.001, de_filtered=0))
+    assert law0.W[0] + 3.0 * law0.W[1] >= 1.1 * F0 and min(lagged[2:]) >= 2.0 * max(new[2:])
 
 
 def test_directional_state_replays_across_a_reversal():
@@ -550,8 +582,8 @@ def test_velocity_filter_tracks_a_ramp_and_quantization():
     (FATLaw, "Kc", 0.0, r"parameter Kc: expected > 0"),
     (FATLaw, "friction_model", 3, r"parameter friction_model: expected 0 \(none\), 1"),
     (FATLaw, "friction_velocity", 2, r"parameter friction_velocity: expected 0"),
-    (FATLaw, "basis", 2, r"parameter basis: expected 0 \(paper\) or 1 \(directional\)"),
-    (FATLaw, "basis", 0.5, r"parameter basis: expected 0 \(paper\) or 1"),
+    (FATLaw, "basis", 3, r"parameter basis: expected 0 \(paper\), 1 \(directional\) or 2 \(direction\)"),
+    (FATLaw, "basis", 0.5, r"parameter basis: expected 0 \(paper\), 1"),
     (FATLaw, "c_d", 0.0, r"parameter c_d: expected > 0"),
     (FATLaw, "v_dir", -1e-4, r"parameter v_dir: expected >= 0"),
     (FATLaw, "c_v", -1.0, r"parameter c_v: expected >= 0"),
@@ -577,13 +609,19 @@ def test_unknown_parameter_is_refused():
         PIDLaw(kp=1.0)
 
 
-def test_defaults_are_the_papers():
-    """Table 1's gains are the defaults; sigma_f is the one Table 1 value changed (0.001, docs/controllers.md),
-    and the paper preset restores it."""
+def test_defaults_are_the_papers_gains_and_the_paper_preset_is_table_1():
+    """Table 1's gains are the defaults; what the FAT's defaults change (sigma_f 0.001, Qf_inv 20, the direction
+    basis, de_filtered, the 150 Hz damping estimate: docs/controllers.md) the paper preset restores; both laws
+    share every non-adaptive default (the friction estimate's velocity, eq (8)'s stuck step, f_v, f_vd)."""
     fat, pid = FATLaw().p, PIDLaw().p
-    assert (fat["m"], fat["Kc"], fat["k0"], fat["k1"], fat["Qf_inv"]) == (
-        0.1425, 1.0, pytest.approx(8e3), pytest.approx(4.0), 10.0)
-    assert fat["sigma_f"] == 0.001 and FATLaw(**PAPER_PRESET).p["sigma_f"] == paper.FAT_TABLE1["sigma_f"] == 0.1
+    assert (fat["m"], fat["Kc"], fat["k0"], fat["k1"]) == (0.1425, 1.0, pytest.approx(8e3), pytest.approx(4.0))
+    assert (fat["Qf_inv"], fat["sigma_f"], fat["basis"], fat["de_filtered"]) == (20.0, 0.001, 2, 1)
+    table1 = FATLaw(**PAPER_PRESET).p
+    assert (table1["Qf_inv"], table1["sigma_f"], table1["basis"]) == (paper.FAT_TABLE1["Qf_inv"], 0.1, 0)
+    assert (table1["de_filtered"], table1["f_vd"], table1["stick_gain"]) == (0, 0.0, 0.0)
+    shared = ("friction_velocity", "stick_gain", "f_v", "f_vd", "delta", "phi", "f_max", "breakaway_release",
+              "sigma0", "sigma1")
+    assert {k: fat[k] for k in shared} == {k: pid[k] for k in shared}
     assert (pid["Kp"], pid["KD"], pid["KI"]) == (pytest.approx(1e4), pytest.approx(7.0), pytest.approx(0.2))
     x = paper.X_IDENTIFIED
     assert fat["Fs_neg"] == pytest.approx(x["neg"]["alpha0"] + x["neg"]["alpha1"])
@@ -637,15 +675,17 @@ def test_output_is_clipped():
 # --- one closed loop on the plain classes -----------------------------------------------------------------
 def test_closed_loop_x_cubic_5mms():
     """The paper's x run (scenarios/x_cubic_5mms.toml) on the master's plain back end: the plant's x preset
-    differs from the controller's model (ripple, Kfv, droop, drift, quantized encoder).  FAT within the
-    paper's bounds, and better than the Karnopp PID with the same friction model."""
+    differs from the controller's model (ripple, Kfv, droop, drift, quantized encoder).  The FAT within the
+    paper's bounds; the published PID (eqs 7-8 with v_hat) far behind both the FAT and the fair PID, which gets
+    every non-adaptive part the FAT has."""
     import pztsim
 
     res = pztsim.run(ROOT / "scenarios" / "x_cubic_5mms.toml", backend="plain")
-    fat, pid = res.runs["fat"].metrics, res.runs["pid-karnopp"].metrics
+    fat, pid, paper_pid = (res.runs[k].metrics for k in ("fat", "pid-karnopp", "pid-paper"))
     assert fat["max_moving_error_m"] <= 5e-6  # paper: mid-move lag < 10 um
     assert fat["steady_state_error_m"] <= 0.3e-6
-    assert fat["max_moving_error_m"] < 0.5 * pid["max_moving_error_m"]
+    assert fat["max_moving_error_m"] < 0.5 * paper_pid["max_moving_error_m"]
+    assert pid["max_moving_error_m"] < 0.5 * paper_pid["max_moving_error_m"]
 
 
 @pytest.mark.parametrize("cls", [FATLaw, PIDLaw])
@@ -653,7 +693,8 @@ def test_the_damping_term_reads_its_own_velocity_estimate(cls):
     """f_vd = 0: the damping term's de is the shared estimate's; f_vd > 0: its own filter of that bandwidth
     (a pztctl.velocity filter of bandwidth f_vd, run alongside here), which follows a velocity step faster."""
     h = 0.0025
-    shared, own = cls(), cls(f_vd=150.0)
+    update = {"de_filtered": 0} if cls is FATLaw else {}  # the FAT's update law's de: the control law's too
+    shared, own = cls(f_vd=0.0, **update), cls(f_vd=150.0, **update)
     for law in (shared, own):
         law.reset(0.0)
     ref = VelocityFilter(150.0)
@@ -676,7 +717,7 @@ def test_the_update_laws_velocity_error_can_see_the_reference_through_the_same_f
     velocity error; with de_filtered = 1 the reference goes through the same filter and de is zero.  The
     control law's damping term keeps v_ref - v_hat (same command), only the update law's s changes."""
     h, a = 0.0025, 0.03
-    raw, filt = FATLaw(), FATLaw(de_filtered=1)
+    raw, filt = FATLaw(de_filtered=0, f_vd=0.0), FATLaw(de_filtered=1, f_vd=0.0)  # the damping term on v_hat
     for law in (raw, filt):
         law.reset(0.0)
     for k in range(400):
@@ -706,7 +747,8 @@ def test_velocity_terms_are_bounded_one_per_direction_and_off_by_default():
     assert velocity_terms(-2.5e-3, 5e-3, 6.0) == [0.0, -3.0]
     assert velocity_terms(8e-3, 5e-3, 6.0) == [6.0, 0.0] and velocity_terms(-1.0, 5e-3, 6.0) == [0.0, -6.0]
     assert velocity_terms(0.0, 5e-3, 6.0) == [0.0, 0.0]
-    for params, n in [({}, 18), ({"c_v": 6.0}, 20), ({"basis": 0}, 17)]:  # (c_v with basis = 0 is refused)
+    for params, n in [({}, 2), ({"c_v": 6.0}, 4), ({"basis": 1}, 18), ({"basis": 1, "c_v": 6.0}, 20), ({"basis": 0}, 17)]:
+        # (c_v with basis = 0 is refused)
         law = FATLaw(**params)
         law.reset(0.0)
         law.compute(0.0, 0.0, 0.0, 4e-3, 0.0)
@@ -721,7 +763,7 @@ def test_the_normalized_gradient_bounds_the_gain_along_the_basis():
     steps = {}
     for name, params in [("plain", {"c_v": 6.0, "sigma_f": 0.0}), ("norm", {"c_v": 6.0, "n_norm": 18.0, "sigma_f": 0.0}),
                          ("small", {"n_norm": 100.0, "sigma_f": 0.0})]:
-        law = FATLaw(**params)
+        law = FATLaw(basis=1, Qf_inv=10.0, **params)  # the 18-term basis: |Z|^2 = 18 (+ c_v^2)
         law.reset(0.0)
         law.compute(0.0, 0.0, e, v, 0.0)
         Z = list(law.feedback.Z)

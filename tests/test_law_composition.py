@@ -64,7 +64,7 @@ def test_a_parameter_with_no_effect_is_refused_naming_it(law, params, message):
 @pytest.mark.parametrize("law, params", [
     ("FAT", {"Qf_inv": 0.0, "c_v": 6.0, "v_nom": 4e-3, "n_norm": 18.0, "de_filtered": 1}),  # frozen: the same FAT
     ("FAT", {"basis": 0, "c_v": 0.0, "v_dir": FAT_PARAMS["v_dir"].default}),  # defaults are harmless
-    ("PID", {"friction_model": 1, "f_max": PID_PARAMS["f_max"].default, "stick_gain": 0.0}),
+    ("PID", {"friction_model": 1, "f_max": PID_PARAMS["f_max"].default, "stick_gain": PID_PARAMS["stick_gain"].default}),
     ("PID", {"friction_model": 2, "f_max": 0.5, "stick_gain": 0.3, "breakaway_release": 1}),
     ("FAT", {"friction_model": 1, "friction_velocity": 0, "sigma0": 3e5}),
     ("PID", {"delay_compensation": 1, "m_delay": 0.3}),
@@ -95,7 +95,8 @@ def test_unused_parameters_are_exactly_what_reset_refuses(law, params):
 
 def test_unused_parameters_of_the_default_compositions():
     fat = FATLaw.unused_parameters({name: spec.default for name, spec in FAT_PARAMS.items()})
-    assert fat == {"v_nom": "has no effect with c_v = 0 (no velocity terms)",
+    assert fat == {"T_basis": "has no effect with basis = 2 (direction)",
+                   "v_nom": "has no effect with c_v = 0 (no velocity terms)",
                    "m_delay": "has no effect with delay_compensation = 0 (direct feedthrough)"}
     pid = PIDLaw.unused_parameters({"friction_model": 1})  # missing names take their defaults
     assert set(pid) == {*KARNOPP_PARAMS, "m_delay"}
@@ -147,7 +148,7 @@ def test_the_scenario_check_is_the_laws(tmp_path):
 
     text = (ROOT / "scenarios" / "x_sine_1mm_0p5hz.toml").read_text()
     bad = tmp_path / "bad.toml"
-    bad.write_text(text.replace("friction_model = 1\n", "friction_model = 1\nf_max = 0.768719\n", 1))
+    bad.write_text(re.sub(r"(?m)^friction_model = 1\b.*$", "friction_model = 1\nf_max = 0.768719", text, count=1))
     with pytest.raises(pztsim.ScenarioError, match=rf"^{re.escape(str(bad))}: \[\[controller\]\] pid-lugre parameters: "
                        r"PIDController: parameter f_max: has no effect with friction_model = 1 \(LuGre\)"):
         pztsim.run(bad, backend="plain")
@@ -197,11 +198,16 @@ def test_the_fat_paper_preset_is_table_1():
     assert _run(FATLaw.preset("paper", Qf_inv=0.0)) != _run(FATLaw.preset("paper"))  # overrides on top
 
 
-def test_the_pid_paper_preset_is_eqs_7_8_as_published_and_todays_default():
+def test_the_pid_paper_preset_is_eqs_7_8_as_published():
+    """Eq (7) with eq (8) as written: the LuGre estimate of v_hat, eq (8)'s own integration, the shared velocity
+    estimate in the damping term; the default (the fair baseline) differs from it in exactly these parts."""
     p = PIDLaw.preset("paper").p
-    assert (p["friction_model"], p["friction_velocity"], p["stick_gain"], p["breakaway_release"]) == (2, 0, 0.0, 0)
-    assert p == PIDLaw().p
-    assert _run(PIDLaw.preset("paper")) == _run(PIDLaw())
+    assert (p["friction_model"], p["friction_velocity"], p["stick_gain"], p["breakaway_release"], p["f_vd"]) == \
+        (2, 0, 0.0, 0, 0.0)
+    fair = PIDLaw().p
+    assert {k for k in p if p[k] != fair[k]} == {"friction_velocity", "stick_gain", "f_vd"}
+    assert _run(PIDLaw.preset("paper")) == _run(PIDLaw(friction_velocity=0, stick_gain=0.0, f_vd=0.0))
+    assert _run(PIDLaw.preset("paper")) != _run(PIDLaw())
 
 
 # --- the predictor and the pending sample -----------------------------------------------------------------------
@@ -242,6 +248,8 @@ def test_before_initialization_a_delayed_controller_outputs_no_command():
         c.setup(0.0)
         c.set_input("x_ref", 1e-5)
     assert delayed.get_output("u") == 0.0 and delayed.get_output("e") == 0.0
-    assert direct.get_output("u") == pytest.approx(1e4 * 1e-5, rel=1e-12) and direct.get_output("e") == 1e-5
+    law = PIDLaw()  # the default law answers the inputs as they are
+    law.reset(0.0)
+    assert direct.get_output("u") == law.compute(0.0, 0.0, 1e-5, 0.0, 0.0) != 0.0 and direct.get_output("e") == 1e-5
     delayed.initialize()
     assert delayed.get_output("u") == 0.0
