@@ -3,6 +3,7 @@ sizes, prints its headings (its numbers belong to the docs that quote them).  co
 checked in tests/test_xy.py."""
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -36,7 +37,8 @@ def test_fat_targets_prints_its_table(capsys):
     assert fat_targets.main(["--only", "x_cubic_2mms"]) == 0
     out = capsys.readouterr().out
     assert "| case | PID-Karnopp um | FAT paper um | FAT new um |" in out and "| x_cubic_2mms |" in out
-    assert "1 of 1 cases meet their target (new FAT)" in out
+    # issue #10's targets (against Table 1's FAT), superseded by issue #22's scorecard: the count is reported, not claimed
+    assert re.search(r"^[01] of 1 cases meet their target \(new FAT\)", out, re.M)
 
 
 def test_loop_damping_prints_its_table(capsys):

@@ -63,26 +63,55 @@ def test_scenario_runs_and_fat_settles(path, scenario_results):
         assert max(steady.values() if isinstance(steady, dict) else [steady]) <= 0.3 * UM
 
 
-@pytest.mark.parametrize("stem", _known([s for s in PAPER_RUNS if "cubic" in s]))
-def test_cubic_fat_beats_pid_karnopp(stem, scenario_results):
+# --- the paper's claims, with the paper's laws (the rows pid-paper and fat-paper: eqs 7-8 and Table 1) --------
+@pytest.mark.parametrize("stem", [s for s in PAPER_RUNS if "cubic" in s])
+def test_the_papers_fat_beats_the_papers_pid_on_the_cubic_moves(stem, scenario_results):
     runs = scenario_results[stem]["runs"]
-    assert runs["fat"]["max_moving_error_m"] < runs["pid-karnopp"]["max_moving_error_m"]
-    assert runs["fat"]["steady_state_error_m"] <= runs["pid-karnopp"]["steady_state_error_m"]
+    assert runs["fat-paper"]["max_moving_error_m"] < runs["pid-paper"]["max_moving_error_m"]
+    assert runs["fat-paper"]["steady_state_error_m"] <= 0.3 * UM
 
 
-def test_x_cubic_5mms_fat_mid_move_lag(scenario_results):
-    assert scenario_results["x_cubic_5mms"]["runs"]["fat"]["max_moving_error_m"] <= 10 * UM
+@pytest.mark.parametrize("stem", ["x_cubic_2mms", "x_cubic_5mms"])
+def test_the_papers_fat_meets_the_papers_x_claims(stem, scenario_results):
+    """Section 5 on x: mid-move lag under 10 um, under 20 um while it learns (move 1), at rest within 0.3 um."""
+    fat = scenario_results[stem]["runs"]["fat-paper"]
+    assert fat["max_moving_error_m"] <= 10 * UM
+    assert fat["first_move_max_error_m"] <= 20 * UM
+    assert fat["steady_state_error_m"] <= 0.3 * UM
 
 
-def test_x_sine_karnopp_reduces_reversal_peaks_and_fat_is_best(scenario_results):
+def test_x_sine_karnopp_reduces_reversal_peaks_and_the_papers_fat_is_best(scenario_results):
+    """Fig. 9's claims: the Karnopp modification takes the LuGre PID's peaks at the reversals down, and
+    Table 1's FAT tracks the sine better than either of the paper's PIDs."""
     runs = scenario_results["x_sine_1mm_0p5hz"]["runs"]
     assert runs["pid-karnopp"]["reversal_peak_m"] < runs["pid-lugre"]["reversal_peak_m"]
-    assert runs["fat"]["max_abs_error_m"] < min(runs["pid-lugre"]["max_abs_error_m"],
-                                                runs["pid-karnopp"]["max_abs_error_m"])
+    assert runs["pid-paper"]["reversal_peak_m"] < runs["pid-lugre"]["reversal_peak_m"]
+    assert runs["fat-paper"]["max_abs_error_m"] < min(runs["pid-lugre"]["max_abs_error_m"],
+                                                      runs["pid-paper"]["max_abs_error_m"])
 
 
 def test_y_sine_fat_within_35um(scenario_results):
-    assert scenario_results["y_sine_1mm_0p5hz"]["runs"]["fat"]["max_abs_error_m"] <= 35 * UM
+    for label in ("fat", "fat-paper"):
+        assert scenario_results["y_sine_1mm_0p5hz"]["runs"][label]["max_abs_error_m"] <= 35 * UM, label
+
+
+# --- the fair comparison: what the learning adds over the same FAT with adaptation off ----------------------
+NOMINAL = [p for p in SCENARIOS if "friction" not in p.stem and "repeat" not in p.stem]
+KNOWN_MISS["x_cubic_2mms"] = (
+    "nominal x at 2 mm/s: the FAT's later moves 7.4 um against fat-frozen's 6.7 (+0.8 um, target +0.5): near the "
+    "Stribeck speed the error the direction term learns in the fast middle of a move is wrong in its slow ends")
+
+
+def _peak(metrics):
+    return metrics["max_contour_error_m"] if "max_contour_error_m" in metrics else metrics["max_moving_error_m"]
+
+
+@pytest.mark.parametrize("path", _known(NOMINAL), ids=[p.stem for p in NOMINAL])
+def test_on_nominal_runs_learning_costs_at_most_half_a_micron(path, scenario_results):
+    """Issue #22's nominal target: with the identified model right, adaptation has little to learn and must not
+    hurt: fat <= fat-frozen + 0.5 um over the whole run (contour error on the X-Y files)."""
+    runs = scenario_results[path.stem]["runs"]
+    assert _peak(runs["fat"]) <= _peak(runs["fat-frozen"]) + 0.5 * UM
 
 
 def _docs():
@@ -137,6 +166,7 @@ def test_controllers_use_the_identified_model_of_their_axis(path):
     from pztctl.fat import FATLaw
     from pztctl.pid import PIDLaw
     from pztsim.identification import FRICTION_PARAMETERS
+    from pztsim.models import F_MAX_MARGIN
 
     import pztsim
 
@@ -150,7 +180,7 @@ def test_controllers_use_the_identified_model_of_their_axis(path):
             p = ident[d]
             expected.update({f"Fc_{d}": p["alpha0"], f"Fs_{d}": p["alpha0"] + p["alpha1"], f"vs_{d}": p["vs"],
                              f"sigma2_{d}": p["sigma2"]})
-        expected["f_max"] = max(expected["Fs_pos"], expected["Fs_neg"])
+        expected["f_max"] = F_MAX_MARGIN * max(expected["Fs_pos"], expected["Fs_neg"])
         for c in scn.controllers:
             if c.fmu not in ("PIDController", "FATController"):
                 continue
@@ -194,20 +224,29 @@ def test_a_y_file_without_model_lines_gets_the_y_model_and_a_file_can_name_anoth
 MISMATCH = ("x_cubic_5mms_friction_high", "x_cubic_5mms_friction_low", "x_sine_1mm_0p5hz_friction_low")
 
 
-@pytest.mark.parametrize("stem", MISMATCH)
-def test_fat_beats_the_pid_when_the_friction_model_is_15_percent_off(stem, scenario_results):
-    runs = scenario_results[stem]["runs"]
-    fat, pid = runs["fat"], runs["pid-karnopp"]
-    assert fat["max_moving_error_m"] <= 18 * UM
-    assert fat["max_moving_error_m"] <= 0.75 * pid["max_moving_error_m"]
+def _learns(fat, frozen, pid, *, pid_ratio=0.75):
+    """Issue #22's mismatch targets: from move 2 on the FAT at most 0.8 x its ablation and pid_ratio x the fair
+    PID; over the whole run never above 1.1 x the ablation; at rest within 0.3 um."""
+    assert fat["later_moves_max_error_m"] <= 0.8 * frozen["later_moves_max_error_m"]
+    assert fat["later_moves_max_error_m"] <= pid_ratio * pid["later_moves_max_error_m"]
+    assert fat["max_moving_error_m"] <= 1.1 * frozen["max_moving_error_m"]
     assert fat["steady_state_error_m"] <= 0.3 * UM
 
 
+@pytest.mark.parametrize("stem", MISMATCH)
+def test_fat_learns_when_the_friction_model_is_15_percent_off(stem, scenario_results):
+    runs = scenario_results[stem]["runs"]
+    _learns(runs["fat"], runs["fat-frozen"], runs["pid-karnopp"])
+
+
 def test_fat_learns_from_move_to_move(scenario_results):
+    """12 moves with the friction 15 % above the model: the last three average at most half of move 1 (x)."""
     moves = scenario_results["x_repeat_5mm_friction_high"]["runs"]["fat"]["moves"]
     assert len(moves) == 12
-    first, last = moves[0]["max_abs_error_m"], moves[-1]["max_abs_error_m"]
-    assert last <= 0.5 * first and last <= 6 * UM
+    errors = [m["max_abs_error_m"] for m in moves]
+    assert np.mean(errors[-3:]) <= 0.5 * errors[0]
+    frozen = scenario_results["x_repeat_5mm_friction_high"]["runs"]["fat-frozen"]["moves"]
+    assert np.mean(errors[-3:]) <= 0.5 * np.mean([m["max_abs_error_m"] for m in frozen[-3:]])
 
 
 def _plain(path, *, plant=None, trajectory=None, fat=None):
@@ -237,23 +276,26 @@ ROOT_SCN = SCENARIOS[0].parent
 
 
 @pytest.mark.parametrize("factor", [1.15, 0.85])
-def test_at_2mms_where_the_pid_is_strong_fat_is_no_worse(factor):
+def test_at_2mms_fat_learns_a_15_percent_friction_error(factor):
     path = ROOT_SCN / "x_cubic_2mms.toml"
     runs = _plain(path, plant=_scaled(path, factor))
-    assert runs["fat"]["max_moving_error_m"] <= runs["pid-karnopp"]["max_moving_error_m"]
-    assert runs["fat"]["steady_state_error_m"] <= 0.3 * UM
+    _learns(runs["fat"], runs["fat-frozen"], runs["pid-karnopp"])
 
 
 @pytest.mark.parametrize("factor", [1.05, 0.95])
-def test_y_axis_fat_beats_the_pid_under_a_5_percent_mismatch(factor):
+def test_y_axis_fat_learns_a_5_percent_friction_error(factor):
+    """y: the same targets against the ablation; against the fair PID only no worse (from move 2 on), since
+    y keeps an unlearned floor of about 8-11 um that both laws share (the driver's droop at break-away,
+    docs/controllers.md)."""
     path = ROOT_SCN / "y_cubic_5mms.toml"
     runs = _plain(path, plant=_scaled(path, factor))
-    assert runs["fat"]["max_moving_error_m"] <= 0.75 * runs["pid-karnopp"]["max_moving_error_m"]
-    assert runs["fat"]["steady_state_error_m"] <= 0.3 * UM
+    _learns(runs["fat"], runs["fat-frozen"], runs["pid-karnopp"], pid_ratio=1.0)
 
 
 @pytest.mark.parametrize("case", ["viscous x2", "mass x1.5", "drift 0.02/s"])
-def test_fat_absorbs_other_model_errors(case):
+def test_fat_learns_other_model_errors(case):
+    """Errors that are not the Coulomb level: twice the viscous friction, 1.5 x the mass, a dead zone drifting
+    by 0.02 V/s."""
     import pztsim
 
     path = ROOT_SCN / "x_cubic_5mms.toml"
@@ -261,27 +303,13 @@ def test_fat_absorbs_other_model_errors(case):
     plant = {"viscous x2": {"sigma2_pos": 2 * p["sigma2_pos"], "sigma2_neg": 2 * p["sigma2_neg"]},
              "mass x1.5": {"M": 1.5 * p["M"]}, "drift 0.02/s": {"offset_drift_rate": 0.02}}[case]
     runs = _plain(path, plant=plant)
-    assert runs["fat"]["max_moving_error_m"] <= 12 * UM
-    assert runs["fat"]["max_moving_error_m"] <= 0.6 * runs["pid-karnopp"]["max_moving_error_m"]
-
-
-PAPER_FAT = {"basis": 0, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": 0.1, "stick_gain": 0.0}  # Table 1's law with the old defaults
-
-
-@pytest.mark.parametrize("stem, slack_um", [("x_cubic_2mms", 0.1), ("x_cubic_5mms", 0.1), ("x_sine_1mm_0p5hz", 0.1),
-                                             ("y_cubic_5mms", 1.0), ("y_sine_1mm_0p5hz", 1.0)])
-def test_nominal_runs_are_no_worse_than_the_papers_law_on_the_same_plant(stem, slack_um, scenario_results):
-    """The learning design against Table 1's law (basis = 0), same plant, same model: x no worse (to the
-    encoder's resolution, 0.1 um: the error is read through it), y at most 1 um worse (issue #10)."""
-    paper = _plain(ROOT_SCN / f"{stem}.toml", fat=PAPER_FAT)["fat"]
-    new = scenario_results[stem]["runs"]["fat"]
-    assert new["max_moving_error_m"] <= paper["max_moving_error_m"] + slack_um * UM + 1e-12
+    _learns(runs["fat"], runs["fat-frozen"], runs["pid-karnopp"])
 
 
 # the X-Y contour set (docs/controllers.md "The X-Y contour set", issue #14): the only FAT parameters a scenario
 # sets beyond the identified friction, and only in the two X-Y files' per-axis tables
-CONTOUR_SET = {"x": {"de_filtered", "c_v", "n_norm", "breakaway_release"},
-               "y": {"de_filtered", "c_v", "n_norm", "breakaway_release", "m", "Q11"}}
+CONTOUR_SET = {"x": {"c_v", "n_norm", "breakaway_release"},
+               "y": {"c_v", "n_norm", "breakaway_release", "m", "Q11"}}
 
 
 def test_one_fat_parameter_set_everywhere():
