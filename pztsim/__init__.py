@@ -23,6 +23,7 @@ from .errors import BuildError, FmuError, ScenarioError, UserError
 from .results import RunData, ScenarioResult
 from .runner import run
 from .scenario import Scenario, load_scenario
+from .score import Scorecard, load_suite, score
 from .ssp_export import export_ssp
 from .ssp_run import run_ssp
 from .sweep import load_spec, sweep
@@ -45,4 +46,5 @@ def identify(scenario, **kwargs):
 
 
 __all__ = ["BuildError", "FmuError", "RunData", "Scenario", "ScenarioError", "ScenarioResult", "UserError",
-           "build", "export_ssp", "identify", "load_scenario", "load_spec", "run", "run_ssp", "sweep", "validate"]
+           "Scorecard", "build", "export_ssp", "identify", "load_scenario", "load_spec", "load_suite", "run", "run_ssp",
+           "score", "sweep", "validate"]

@@ -1,10 +1,11 @@
 """`pztsim report`: the paper's reported results beside this project's, from results/*/summary.json.
 
-    pztsim report [--results DIR] [--update FILE]
+    pztsim report [--results DIR] [--paper] [--update FILE]
 
-prints a Markdown table; with --update it also rewrites the block between the markers
-``<!-- results:begin -->`` and ``<!-- results:end -->`` of FILE (the README), so the README's table is
-produced by a command and never typed.
+prints a Markdown table, move 1 apart from moves 2+ (what the model gives, what learning adds); ``--paper``:
+only the paper's runs and the paper's laws (pid-lugre, pid-paper, fat-paper), the reproduction table.  With
+--update it also rewrites the block between the markers ``<!-- results:begin -->`` and ``<!-- results:end -->``
+of FILE (the README), so the README's table is produced by a command and never typed.
 """
 
 from __future__ import annotations
@@ -12,8 +13,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .paper_results import PAPER_RESULTS
-
+from .paper_results import PAPER_LAWS, PAPER_RESULTS
 from .atomic import atomic_file
 from .errors import UserError
 from .units import UM
@@ -25,14 +25,15 @@ def _um(v, digits=1):
     return "-" if v is None else f"{v / UM:.{digits}f}"
 
 
-def table(results_dir: Path) -> str:
+def table(results_dir: Path, paper: bool = False) -> str:
     """The Markdown results table of every ``*/summary.json`` under ``results_dir``: the single-axis runs
-    beside the paper's results, then the two-axis contours (if any)."""
+    beside the paper's results, then the two-axis contours (if any).  ``paper``: only the rows of the paper's
+    laws on the paper's runs."""
     summaries = sorted(Path(results_dir).glob("*/summary.json"))
     if not summaries:
         raise UserError(f"{results_dir}: no */summary.json; run `pztsim run scenarios/*.toml` first")
-    lines = ["| scenario | controller | paper (real rig) | max abs e [um] | max moving e [um] | reversal peak [um] "
-             "| steady-state e [um] | TV(u) [V/s] |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| scenario | controller | paper (real rig) | max abs e [um] | move 1 [um] | moves 2+ [um] "
+             "| reversal peak [um] | steady-state e [um] | TV(u) [V/s] |", "|---|---|---|---|---|---|---|---|---|"]
     xy = ["| scenario | controller | max contour e [um] | rms contour e [um] | quadrant glitch [um] | corner e [um] "
           "| max x / y e [um] | steady x / y [um] | corner rest x / y [um] |", "|---|---|---|---|---|---|---|---|---|"]
     pair = lambda d, digits=1: "-" if d is None else f"{_um(d['x'], digits)} / {_um(d['y'], digits)}"  # noqa: E731
@@ -44,15 +45,18 @@ def table(results_dir: Path) -> str:
             raise UserError(f"{path}: not a `pztsim run` summary (no key 'runs')")
         two_axes = len(s.get("axes", ())) > 1 or any("max_contour_error_m" in m for m in s["runs"].values())
         for label, m in s["runs"].items():  # (summaries written before "axes" existed: by their keys)
+            if paper and (s["scenario"] not in PAPER_RESULTS or label not in PAPER_LAWS):
+                continue
             if two_axes:
                 xy.append(f"| {s['scenario']} | {label} | {_um(m['max_contour_error_m'])} | "
                           f"{_um(m['rms_contour_error_m'], 2)} | {_um(m['quadrant_glitch_m'])} | "
                           f"{_um(m['corner_error_m'])} | {pair(m['max_axis_error_m'])} | "
                           f"{pair(m['steady_state_error_m'], 2)} | {pair(m['corner_steady_state_m'], 2)} |")
                 continue
-            paper = PAPER_RESULTS.get(s["scenario"], {}).get(label, "")
-            lines.append(f"| {s['scenario']} | {label} | {paper} | {_um(m['max_abs_error_m'])} | "
-                         f"{_um(m['max_moving_error_m'])} | {_um(m['reversal_peak_m'])} | "
+            claim = PAPER_RESULTS.get(s["scenario"], {}).get(label, "")
+            lines.append(f"| {s['scenario']} | {label} | {claim} | {_um(m['max_abs_error_m'])} | "
+                         f"{_um(m.get('first_move_max_error_m'))} | {_um(m.get('later_moves_max_error_m'))} | "
+                         f"{_um(m['reversal_peak_m'])} | "
                          f"{_um(m['steady_state_error_m'], 2)} | {m['control_tv_V_per_s']:.1f} |")
     if len(xy) > 2:
         lines += ["", "Two axes together (X-Y contours; the paper tests each axis alone):", "", *xy]

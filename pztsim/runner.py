@@ -22,7 +22,8 @@ from .master import run_system
 from .registry import CONTROLLERS, FMUS, PLANT
 from .references import KINDS
 from .results import Runs, ScenarioResult, evaluate
-from .scenario import Scenario, check_fmu_parameters, load_scenario
+from .scenario import Scenario, load_scenario
+from .scenario_controllers import check_fmu_parameters
 from .system import compile_system, controller_diagnostics
 
 BACKENDS = ("fmu", "plain")

@@ -26,7 +26,8 @@ INSTALLED = Path(__file__).resolve().parent / "_files"
 # the helper packages bundled into FMUs: their path in the checkout -> the importable package
 PACKAGES = {"plant_src/pztstage_model": "pztstage_model", "controller_src/pztctl": "pztctl",
             "fmu_common": "fmu_common"}
-BUILDERS = ("pztsim/build.py", "pztsim/native.py", "fmu_common/native/fmi2_status_shim.c")
+BUILDERS = ("pztsim/build.py", "pztsim/model_description.py", "pztsim/native.py",
+            "fmu_common/native/fmi2_status_shim.c")
 
 
 def in_checkout() -> bool:

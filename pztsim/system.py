@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from .errors import UserError
 from .references import KINDS
 from .registry import PLANT
-from .scenario import instance_parameters
+from .scenario_controllers import instance_parameters
 
 CONTROLLER_INPUTS = ("x_meas", "x_ref", "v_ref", "a_ref")
 CONTROLLER_DIAGNOSTICS = ("F_hat", "f_hat", "e")

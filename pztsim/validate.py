@@ -122,7 +122,7 @@ def fmi_checks(fmu: Path) -> list[str]:
 def built_by_pztsim(fmu: Path) -> bool:
     """An FMU ``pztsim build`` made (it carries ``VendorAnnotations/Tool[@name="pztsim"]``): this project's
     build rules apply to it."""
-    from .build import TOOL_NAME
+    from .model_description import TOOL_NAME
 
     read = _read(fmu)
     return not isinstance(read, str) and read[1].find(f"VendorAnnotations/Tool[@name='{TOOL_NAME}']") is not None
@@ -173,7 +173,8 @@ def own_checks(fmu: Path) -> list[str]:
 
 def shim_checks(fmu: Path, root, identifier: str) -> list[str]:
     """The status shim in front of pythonfmu's binary on every platform, and the GUID it checks."""
-    from .build import GUID_RESOURCE, TOOL_NAME
+    from .build import GUID_RESOURCE
+    from .model_description import TOOL_NAME
     from .native import shim_problems
 
     problems = []

@@ -180,7 +180,7 @@ def test_directional_basis_learns_a_force_that_flips_with_the_direction():
     F0 / c_d, up to the sigma-modification's leak, and the error falls from move to move.  The paper's
     time-only basis cannot represent it (a Fourier series in t with T_basis = 100 s cannot flip sign every
     0.75 s): its error does not fall, and the sign it learned in one move is wrong in the next."""
-    F0, k0 = 0.05, 8e3
+    F0 = 0.05
     new, law = _direction_run(FATLaw(friction_model=0, sigma_f=0.001, **DIRECTIONAL))
     # the paper's law without friction compensation: its eq (8) stuck step (stick_gain) has nothing to act on
     old, _ = _direction_run(FATLaw(friction_model=0, **{k: v for k, v in PAPER_PRESET.items() if k != "stick_gain"}))

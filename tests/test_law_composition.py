@@ -152,7 +152,7 @@ def test_the_scenario_check_is_the_laws(tmp_path):
     with pytest.raises(pztsim.ScenarioError, match=rf"^{re.escape(str(bad))}: \[\[controller\]\] pid-lugre parameters: "
                        r"PIDController: parameter f_max: has no effect with friction_model = 1 \(LuGre\)"):
         pztsim.run(bad, backend="plain")
-    # a jacobi run switches the predictor on (scenario.instance_parameters): its mass is then a parameter in use
+    # a jacobi run switches the predictor on (scenario_controllers.instance_parameters): its mass is then a parameter in use
     jacobi = (ROOT / "scenarios" / "x_cubic_5mms_jacobi.toml").read_text()
     mass = jacobi.replace('label = "fat"\nfmu = "FATController"',
                           'label = "fat"\nfmu = "FATController"\n[controller.parameters]\nm_delay = 0.2', 1)

@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
-from conftest import ROOT, build_fmus, clean_env, compile_c_host
+from conftest import ROOT, clean_env, compile_c_host
 from pztsim import native
 from pztsim.build import FMUS, GUID_RESOURCE
 from pztsim.errors import FmuError

@@ -9,7 +9,6 @@ tests prove that neither pztsim nor the FMUs' helper packages are importable the
 run, they bring in their resources/.
 """
 
-import importlib.metadata
 import json
 import os
 import re

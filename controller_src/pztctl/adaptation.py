@@ -32,7 +32,7 @@ Update law (14):  W' = -Qf_inv Z b'P E - sigma_f W,    A'P + PA = -Q  (closed fo
 import math
 
 from fmu_common import paper
-from .base import Choice, positive
+from .base import Choice, NoState, positive
 from .observer import LUGRE
 from .velocity import VelocityFilter
 
@@ -230,22 +230,13 @@ GRADIENT = Choice("n_norm", {False: PlainGradient, True: NormalizedGradient}, ke
 
 
 # -- the update law's velocity error -------------------------------------------------------------------------
-class ControlVelocityError:
+class ControlVelocityError(NoState):
     """de_filtered = 0: E = [e, v_ref - v_hat], the control law's de."""
-
-    def __init__(self, p):
-        pass
 
     def __call__(self, read, x_ref, v_hat, de):
         return de
 
     def advance(self, h):
-        pass
-
-    def get_state(self):
-        return None
-
-    def set_state(self, s):
         pass
 
 

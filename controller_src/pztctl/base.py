@@ -129,6 +129,20 @@ def unused_parameters(choices, p):
     return out
 
 
+class NoState:
+    """A part that keeps nothing between samples (the choice that switches a behaviour off): built from the
+    law's parameters like every part, and its snapshot for FMI's get/setFMUstate is None."""
+
+    def __init__(self, *args):
+        pass
+
+    def get_state(self):
+        return None
+
+    def set_state(self, s):
+        pass
+
+
 def refuse_unused(unused, table, p, owner):
     """Raise naming the first parameter of ``unused`` whose value is not its default (a default is harmless:
     every FMU parameter always has a value)."""

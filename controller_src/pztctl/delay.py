@@ -22,7 +22,7 @@ observer's bristle damping would feed the force error back with a gain above one
 never committed.
 """
 
-from .base import Choice, Param
+from .base import Choice, NoState, Param
 from .observer import LUGRE
 
 DELAY_PARAMS = {
@@ -35,15 +35,12 @@ DELAY_PARAMS = {
 }
 
 
-class DirectFeedthrough:
+class DirectFeedthrough(NoState):
     """delay_compensation = 0: u is this sample's command."""
 
     NAME = "direct feedthrough"
     USES = ()
     LATE = 1
-
-    def __init__(self, p):
-        pass
 
     def output(self, sample):
         return sample()
@@ -52,12 +49,6 @@ class DirectFeedthrough:
         return u
 
     def advance(self, s, h, evaluate):
-        pass
-
-    def get_state(self):
-        return None
-
-    def set_state(self, state):
         pass
 
 

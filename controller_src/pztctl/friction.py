@@ -31,7 +31,7 @@ after a break-away at rest".
 
 from typing import NamedTuple
 
-from .base import Choice, positive
+from .base import Choice, NoState, positive
 from .observer import KARNOPP_PARAMS, LUGRE, OBSERVER_PARAMS, LuGreObserver, karnopp
 
 NONE, LUGRE_MODEL, KARNOPP_MODEL = 0, 1, 2
@@ -161,25 +161,16 @@ class BreakawayRelease(KeepHeld):
 RELEASE = Choice("breakaway_release", {0: KeepHeld, 1: BreakawayRelease})
 
 
-class NoCompensation:
+class NoCompensation(NoState):
     """friction_model = 0: no friction compensation."""
 
     NAME = "none"
     USES = ()
 
-    def __init__(self, p, late):
-        pass
-
     def compensate(self, e, v_hat, v_ref, u_fb, f_hat, u_act):
         return Compensation(0.0, u_fb, LUGRE, 0.0, 0, False)
 
     def commit(self, s, h):
-        pass
-
-    def get_state(self):
-        return None
-
-    def set_state(self, s):
         pass
 
 

@@ -27,7 +27,7 @@ for the one-step predictor's sample at a predicted position (delay.py).
 
 import math
 
-from .base import Choice, positive
+from .base import Choice, NoState, positive
 
 TWO_PI = 2.0 * math.pi
 
@@ -97,22 +97,13 @@ class VelocityFilter:
             setattr(self, k, s[k])
 
 
-class SharedDamping:
+class SharedDamping(NoState):
     """f_vd = 0: the damping term's velocity error is the shared one, de = v_ref - v_hat."""
-
-    def __init__(self, p):
-        pass
 
     def error(self, read, x_meas, v_ref, de):
         return de
 
     def advance(self, h):
-        pass
-
-    def get_state(self):
-        return None
-
-    def set_state(self, s):
         pass
 
 

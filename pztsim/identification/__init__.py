@@ -23,8 +23,8 @@ from pathlib import Path
 from .experiment import BreakAway, IdentificationError, Point, run_experiment
 from .fit import Creep, check_fit, fit_constrained, fit_creep, fit_direction, static_friction, stribeck_curve
 from .plan import DEFAULT_SPEEDS, DIRECTIONS, Job, Plan, load_job, make_plan
-from .report import (DEAD_ZONE_COLUMNS, FRICTION_PARAMETERS, POINT_COLUMNS, controller_model, format_summary, summarize,
-                     write_results)
+from ..models import FRICTION_PARAMETERS, controller_model
+from .report import DEAD_ZONE_COLUMNS, POINT_COLUMNS, format_summary, summarize, write_results
 
 __all__ = ["identify", "check_fit", "format_summary", "IdentificationResult", "IdentificationError", "load_job", "make_plan",
            "Plan", "Job", "Point", "BreakAway", "Creep", "fit_creep", "static_friction", "fit_constrained", "fit_direction", "stribeck_curve", "DEFAULT_SPEEDS", "DIRECTIONS",

@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_folder
-from ..models import FRICTION_PARAMETERS, controller_model  # noqa: F401 (re-exported)
 from ..units import MM
 from .fit import fit_constrained, fit_direction, speed_means, static_friction, steady_speeds, stribeck_curve
 from .plan import DIRECTIONS, H, SIGN, Job

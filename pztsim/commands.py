@@ -1,0 +1,327 @@
+"""The ``pztsim`` subcommands: each maps its arguments onto one library call, prints, and returns an exit code
+(pztsim/cli.py registers them and turns the library's errors into one line and an exit code)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .errors import UserError
+
+
+def err(text):
+    print(text, file=sys.stderr)
+
+
+def _progress_bar(enabled: bool, unit: str = "step"):
+    """A ``progress(desc=, total=)`` factory for the library (tqdm on stderr, counting ``unit``s), or None."""
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return lambda desc, total: tqdm(total=total, desc=desc, unit=unit, leave=False, disable=None, mininterval=0.5,
+                                    file=sys.stderr)
+
+
+# --- the subcommands ---------------------------------------------------------------------------------------
+def cmd_build(args) -> int:
+    from .build import FMUS, build_all, build_script
+
+    if args.scripts:  # a user's own slave scripts
+        if args.fmu:
+            raise UserError("--fmu: names project FMUs; give either SCRIPT.py files or --fmu, not both")
+        for script in args.scripts:
+            if not Path(script).is_file():
+                raise UserError(f"{script}: no such slave script")
+            print(f"built {build_script(Path(script), Path(args.out))}")
+        return 0
+    names = args.fmu or list(FMUS)
+    unknown = [n for n in names if n not in FMUS]
+    if unknown:
+        raise UserError(f"--fmu {unknown[0]}: expected one of the project's FMUs {list(FMUS)}")
+    for path in build_all(Path(args.out), names, allow_missing_shim=args.allow_missing_shim):
+        print(f"built {path}")
+    return 0
+
+
+def cmd_new_controller(args) -> int:
+    from .newcontroller import new_controller
+
+    paths = new_controller(args.name, Path(args.out))
+    print(f"wrote {paths['script']} (edit the law in command() and do_step())")
+    print(f"wrote {paths['scenario']}")
+    print(f"built {paths['fmu']}")
+    print(f"run it: pztsim run {paths['scenario']}")
+    print(f"after an edit: pztsim build {paths['script']} --out {paths['script'].parent}")
+    return 0
+
+
+def _value(text: str):
+    """A --set value as TOML reads it (a number, a list, true/false, a quoted string); else the text."""
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def scenario_overrides(scn, items) -> dict:
+    """``Scenario.with_overrides`` arguments from ``--set`` items: plant.M=0.2, trajectory.speed=0.004,
+    path.radius=0.002, run.stop=2, LABEL.PARAM=VALUE (a controller), axes.y.plant.M=0.5 and
+    axes.y.LABEL.PARAM=VALUE (two axes).  UserError naming a bad item."""
+    over: dict = {}
+    labels = [c.label for c in scn.controllers]
+    for item in items or []:
+        key, eq, text = item.partition("=")
+        parts = key.split(".")
+        if not eq or len(parts) < 2 or not all(parts):
+            raise UserError(f"--set {item!r}: expected KEY=VALUE with KEY plant.<param>, trajectory.<key>, path.<key>, "
+                            f"run.<key>, <label>.<param> (labels: {', '.join(labels)}) or axes.<axis>.plant|<label>.<param>")
+        value = _value(text)
+        if parts[0] == "axes" and len(parts) == 4:
+            _, axis, what, param = parts
+            table = {"plant": {param: value}} if what == "plant" else {"controllers": {what: {param: value}}}
+            entry = over.setdefault("axes", {}).setdefault(axis, {})
+            for k, v in table.items():
+                if k == "controllers":
+                    entry.setdefault(k, {}).setdefault(what, {}).update(v[what])
+                else:
+                    entry.setdefault(k, {}).update(v)
+        elif len(parts) == 2 and parts[0] in ("plant", "trajectory", "path", "run"):
+            over.setdefault(parts[0], {})[parts[1]] = value
+        elif len(parts) == 2 and parts[0] in labels:
+            over.setdefault("controllers", {}).setdefault(parts[0], {})[parts[1]] = value
+        else:
+            raise UserError(f"--set {item!r}: {parts[0]!r} is not plant, trajectory, path, run, axes or a controller "
+                            f"label of {scn.name} ({', '.join(labels)})")
+    return over
+
+
+def cmd_run(args) -> int:
+    from .runner import prepare, run_prepared, writable_dir
+    from .scenario import load_scenario
+
+    scenarios = []
+    for path in args.scenario:
+        scn = load_scenario(Path(path))
+        if args.only:
+            scn = scn.only(*args.only)
+        if args.set:
+            scn = scn.with_overrides(**scenario_overrides(scn, args.set))
+        scenarios.append(scn)
+    preps = prepare(scenarios, Path(args.fmu_dir), log=lambda m: err(f"pztsim: {m}"))
+    writable_dir(Path(args.out), "--out")
+    for prep in preps:
+        for line in prep.scn.warnings:
+            err(f"pztsim run: warning: {line}")
+        result = run_prepared(prep, progress=_progress_bar(not args.no_progress))
+        folder = result.write(Path(args.out), plots=not args.no_plots)
+        for label, r in result.runs.items():
+            for line in r.warnings:
+                err(f"pztsim: {prep.scn.name}/{label}: {line}")
+        print(result.table())
+        print(f"results: {folder}\n")
+        if args.show and not args.no_plots:
+            import webbrowser
+
+            for png in sorted(folder.glob("*.png")):
+                webbrowser.open(png.resolve().as_uri())
+    return 0
+
+
+def _benchmarks_on_path():
+    """Make the benchmarks/ folder of a source checkout importable (it is not installed with pztsim)."""
+    from .build import ROOT
+
+    if not ((ROOT / "pyproject.toml").is_file() and (ROOT / "benchmarks" / "plant_step.py").is_file()):
+        raise UserError("needs a source checkout of pztsim: the benchmarks/ folder is not installed "
+                        f"(looked in {ROOT})")
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+
+
+def cmd_bench(args) -> int:
+    _benchmarks_on_path()
+    fmu_dir = Path(args.fmu_dir)
+    if args.sweep:
+        from benchmarks.sweep_throughput import bench_sweep, format_sweep
+
+        print(format_sweep(bench_sweep(fmu_dir, repeat=args.repeat)))
+        return 0
+    from benchmarks import closed_loop, fmi_calls, plant_step, two_axes
+
+    print(plant_step.format_plant(plant_step.bench_plant(fmu_dir, args.steps)))
+    print()
+    print(closed_loop.format_closed_loop(closed_loop.bench_closed_loop(fmu_dir)))
+    print()
+    print(two_axes.format_two_axes(two_axes.bench_two_axes(fmu_dir)))
+    print()
+    print(fmi_calls.format_fmi_calls(fmi_calls.bench_fmi_calls(fmu_dir)))
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .compare import compare, format_comparison
+
+    result = compare(Path(args.before), Path(args.after))
+    print(format_comparison(result))
+    return 0 if result.identical else 1
+
+
+def cmd_identify(args) -> int:
+    from .identification import format_summary, identify, load_job
+
+    job = load_job(Path(args.scenario))
+    make_bar = _progress_bar(not args.no_progress, "run")
+    bar = make_bar(desc=f"identify {job.name}", total=job.plan.n_tasks) if make_bar else None
+    try:
+        result = identify(job, fmu_dir=Path(args.fmu_dir), out=Path(args.out), plots=not args.no_plots,
+                          progress=bar.update if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(format_summary(result))
+    print(f"results: {result.folder}")
+    return 0
+
+
+def _assignments(items, what: str) -> dict:
+    """``--set LABEL.PARAM=VALUE`` style arguments: {LABEL: {PARAM: number}} (UserError naming a bad one)."""
+    out: dict = {}
+    for item in items or []:
+        key, eq, value = item.partition("=")
+        head, dot, param = key.rpartition(".")
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+        if not (eq and dot and head and param) or number is None:
+            raise UserError(f"{what} {item!r}: expected NAME.PARAMETER=NUMBER (e.g. {what} fat.Qf_inv=20)")
+        out.setdefault(head, {})[param] = int(number) if number.is_integer() and "." not in value and "e" not in \
+            value.lower() else number
+    return out
+
+
+def cmd_score(args) -> int:
+    from .score import score
+
+    params = _assignments(args.set, "--set")
+    controllers = {}
+    for item in args.controller or []:
+        label, eq, path = item.partition("=")
+        if not (eq and label and path):
+            raise UserError(f"--controller {item!r}: expected LABEL=path/to/Your.fmu")
+        if not Path(path).is_file():
+            raise UserError(f"--controller {label}: no FMU at {path}")
+        controllers[label] = (Path(path), params.pop(label, {}))
+    if params:
+        raise UserError(f"--set {next(iter(params))}.*: expected the label of a --controller "
+                        f"({', '.join(controllers) or 'none given'})")
+    card = score(args.suite, controllers=controllers, fmu_dir=Path(args.fmu_dir), workers=args.workers,
+                 scheduler=args.scheduler, progress=_progress_bar(not args.no_progress, "case"), out=Path(args.out),
+                 plots=not args.no_plots)
+    print(card.table())
+    print(f"results: {card.folder}")
+    if args.update:
+        from .report import update_block
+
+        update_block(Path(args.update), card.markdown(compact=True), "<!-- score:begin -->", "<!-- score:end -->")
+        print(f"updated the scorecard in {args.update}")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import format_table, markdown_table, sweep
+
+    result = sweep(Path(args.spec), out=Path(args.out), scheduler=args.scheduler, workers=args.workers,
+                   plots=not args.no_plots, progress=_progress_bar(not args.no_progress, "sample"),
+                   fmu_dir=Path(args.fmu_dir))
+    print(markdown_table(result.summary) if args.markdown else format_table(result))
+    print(f"results: {result.folder}")
+    if args.update:
+        from .report import update_block
+
+        update_block(Path(args.update), markdown_table(result.summary), "<!-- sweep:begin -->", "<!-- sweep:end -->")
+        print(f"updated the sweep table in {args.update}")
+    if result.failed:
+        err(f"pztsim sweep: {result.failed} of {result.summary['samples']} samples failed (status in "
+             f"{result.folder / 'samples.csv'})")
+        return 1
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from .validate import describe, validate
+
+    results = validate(args.paths or None)
+    failed = 0
+    for fmu, problems in results.items():
+        if problems:
+            failed += 1
+            print(f"FAIL {fmu}: " + "; ".join(problems))
+        else:
+            print(f"ok   {fmu} ({describe(fmu)})")
+    print(f"{len(results) - failed} of {len(results)} FMUs pass")
+    return 1 if failed else 0
+
+
+def cmd_tables(args) -> int:
+    from .atomic import atomic_file
+    from .build import DEFAULT_OUT
+    from .report import update_block
+    from .validate import TABLES_BEGIN, TABLES_END, find_fmus, fmu_tables
+
+    fmus = find_fmus(args.paths or [DEFAULT_OUT])
+    text = fmu_tables(fmus)
+    if args.update:
+        update_block(Path(args.update), text, TABLES_BEGIN, TABLES_END)
+        print(f"updated the variable tables in {args.update} ({len(fmus)} FMUs)")
+        if not args.out:
+            return 0
+    out = Path(args.out) if args.out else None
+    if args.check:
+        if out is None:
+            raise UserError("fmu-tables --check: expected --out FILE.md to compare with")
+        current = out.read_text() if out.is_file() else None
+        if current != text:
+            err(f"{out} is out of date: run pztsim fmu-tables --out {out}")
+            return 1
+        print(f"{out} is up to date ({len(fmus)} FMUs)")
+        return 0
+    if out is None:
+        sys.stdout.write(text)
+        return 0
+    with atomic_file(out) as staged:
+        staged.write_text(text)
+    print(f"wrote {out} ({len(fmus)} FMUs)")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .report import table, update_block
+
+    text = table(Path(args.results), paper=args.paper)
+    print(text)
+    if args.update:
+        update_block(Path(args.update), text)
+    return 0
+
+
+def cmd_export_ssp(args) -> int:
+    from .ssp_export import export_ssp
+
+    print(f"wrote {export_ssp(Path(args.scenario), args.label, Path(args.out), Path(args.fmu_dir))}")
+    return 0
+
+
+def cmd_run_ssp(args) -> int:
+    from .ssp_run import run_ssp, write_observations
+
+    times, cols = run_ssp(Path(args.ssp), args.tool, args.observe, args.steps)
+    out = write_observations(Path(args.out), times, cols)
+    print(f"wrote {out} ({len(times)} samples, {args.tool})")
+    return 0
+
+
+# --- the parser ----------------------------------------------------------------------------------------------

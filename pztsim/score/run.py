@@ -1,0 +1,100 @@
+"""Running a suite: every case's scenario for the scored controllers, on this process or on Dask."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import ScenarioError
+from .suite import DEFAULT_SUITE, Suite, case_scenarios, load_suite
+from .tables import compact_markdown, format_table, markdown_table
+from .targets import targets
+
+
+@dataclass
+class Scorecard:
+    suite: Suite
+    rows: dict  # case name -> {label: the run's metrics (summary.json's dict), or the error text of a failed run}
+    labels: list  # the controllers scored, in order
+    targets: list
+    folder: Path | None = None
+
+    def summary(self) -> dict:
+        """scorecard.json's content."""
+        return {"suite": self.suite.name, "file": str(self.suite.path), "controllers": self.labels,
+                "roles": {"adaptive": self.suite.adaptive, "ablation": self.suite.ablation,
+                          "baseline": self.suite.baseline},
+                "cases": {c.name: {"kind": c.kind, "scenario": str(c.scenario.path), "runs": self.rows[c.name]}
+                          for c in self.suite.cases},
+                "targets": [t.__dict__ for t in self.targets]}
+
+    def table(self) -> str:
+        return format_table(self)
+
+    def markdown(self, compact: bool = False) -> str:
+        """Markdown: a row per case and controller, or (``compact``) a row per case."""
+        return compact_markdown(self) if compact else markdown_table(self)
+
+    def write(self, out, plots: bool = True) -> Path:
+        """``out/<suite name>/``: scorecard.json, scorecard.md and, with ``plots``, scorecard.png (atomically)."""
+        from ..atomic import atomic_folder
+
+        with atomic_folder(Path(out), f"score_{self.suite.name}") as tmp:
+            (tmp / "scorecard.json").write_text(json.dumps(self.summary(), indent=2) + "\n")
+            (tmp / "scorecard.md").write_text(self.markdown() + "\n")
+            if plots:
+                from ..plots.score import plot_scorecard
+
+                plot_scorecard(self, tmp / "scorecard.png")
+        self.folder = Path(out) / f"score_{self.suite.name}"
+        return self.folder
+
+
+def _one_line(exc) -> str:
+    return " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
+
+
+def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="fmu", workers=None, scheduler=None,
+          progress=None, out=None, plots=True) -> Scorecard:
+    """Run a suite (a path or a Suite) for its controllers and the caller's ``controllers`` ({label: (path of
+    an .fmu, {parameter: value})}) and return the scorecard; ``out``: also write it there.  ``workers`` > 1
+    or ``scheduler``: the runs go to Dask as the sweep's samples do (docs/sweep.md).  A run that fails is
+    recorded with its error (its row shows it); mistakes in the suite raise ScenarioError before anything runs."""
+    from ..runner import prepare, run_prepared
+
+    suite = suite if isinstance(suite, Suite) else load_suite(suite)
+    extra = dict(controllers or {})
+    clash = [lb for lb in extra if lb in suite.controllers]
+    if clash:
+        raise ScenarioError(f"--controller {clash[0]}: the label of one of the suite's controllers; choose another")
+    cases = case_scenarios(suite, extra)
+    labels = [*suite.controllers, *extra]
+    preps = prepare([scn for _, scn in cases], fmu_dir, backend=backend)
+    rows: dict = {}
+    if (workers and workers > 1) or scheduler:
+        from ..sweep import run_scenarios
+
+        results = run_scenarios([scn for _, scn in cases], fmu_dir=fmu_dir, workers=workers, scheduler=scheduler,
+                                progress=progress)
+        for (case, _), res in zip(cases, results):
+            rows[case.name] = res
+    else:
+        bar = progress(desc=f"score {suite.name}", total=len(cases)) if progress else None
+        try:
+            for (case, scn), prep in zip(cases, preps):
+                try:
+                    rows[case.name] = {lb: r.metrics for lb, r in run_prepared(prep).runs.items()}
+                except Exception as exc:  # noqa: BLE001 - one failed case is a row, not the end of the scorecard
+                    if isinstance(exc, ScenarioError):
+                        raise
+                    rows[case.name] = {ct.label: _one_line(exc) for ct in scn.controllers}
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+    card = Scorecard(suite, rows, labels, targets(suite, rows))
+    if out is not None:
+        card.write(out, plots=plots)
+    return card

@@ -1,0 +1,121 @@
+"""A suite file: its controllers and roles, and each case's scenario with the case's overrides."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..checks import Checker, load_toml
+from ..errors import ScenarioError
+from ..sources import project_file
+
+SUITES = project_file("scenarios/suites")
+DEFAULT_SUITE = SUITES / "default.toml"
+TOP_KEYS = {"name", "description", "controllers", "adaptive", "ablation", "baseline", "case"}
+CASE_KEYS = {"name", "scenario", "kind", "friction", "goal", "plant", "trajectory", "path", "run", "description"}
+KINDS = ("nominal", "mismatch", "repeat", "contour")
+FRICTION_KEYS = ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg")
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    kind: str
+    scenario: object  # a pztsim Scenario
+    goal: float | None = None
+    description: str = ""
+
+
+@dataclass
+class Suite:
+    path: Path
+    name: str
+    description: str
+    controllers: list
+    adaptive: str
+    ablation: str
+    baseline: str
+    cases: list
+
+
+def _case(c: Checker, entry: dict, n: int, base: Path) -> Case:
+    from ..scenario import load_scenario
+
+    where = f"[[case]] #{n}"
+    if not isinstance(entry, dict):
+        c.fail(where, "a table", entry)
+    c.keys(entry, CASE_KEYS, f"{where} ")
+    name = entry.get("name")
+    if not isinstance(name, str) or not name:
+        c.fail(f"{where} name", "a non-empty string", name)
+    kind = entry.get("kind", "nominal")
+    if kind not in KINDS:
+        c.fail(f"[[case]] {name} kind", f"one of {list(KINDS)}", kind)
+    sc = entry.get("scenario")
+    if not isinstance(sc, str) or not (base / sc).is_file():
+        c.fail(f"[[case]] {name} scenario", "the path of a scenario file, relative to the suite", sc)
+    scn = load_scenario(base / sc)
+    over = {k: dict(entry[k]) for k in ("plant", "trajectory", "path", "run") if k in entry}
+    if "friction" in entry:
+        f = c.number(entry["friction"], f"[[case]] {name} friction", positive=True)
+        if scn.two_axes:
+            over["axes"] = {a: {"plant": {k: ax.plant[k] * f for k in FRICTION_KEYS}} for a, ax in scn.axes.items()}
+        else:
+            over.setdefault("plant", {}).update({k: scn.plant[k] * f for k in FRICTION_KEYS})
+    goal = entry.get("goal")
+    if kind == "repeat":
+        goal = c.number(goal, f"[[case]] {name} goal", positive=True)
+    try:
+        scn = scn.with_overrides(name=_safe(name), **over) if over or _safe(name) != scn.name else scn
+    except ScenarioError as exc:
+        raise ScenarioError(f"{c.path}: [[case]] {name}: {exc}") from None
+    return Case(name, kind, scn, goal, entry.get("description", ""))
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "_-." else "_" for ch in name)
+
+
+def load_suite(path=DEFAULT_SUITE) -> Suite:
+    """Read and validate a suite file and every case's scenario; ScenarioError names the file and the key."""
+    path = Path(path)
+    doc = load_toml(path, "suite")
+    c = Checker(path)
+    c.keys(doc, TOP_KEYS, "")
+    labels = doc.get("controllers")
+    if not isinstance(labels, list) or not labels or not all(isinstance(x, str) for x in labels):
+        c.fail("controllers", "a list of controller labels", labels)
+    roles = {}
+    for role in ("adaptive", "ablation", "baseline"):
+        v = doc.get(role)
+        if v is not None and v not in labels:
+            c.fail(role, f"one of the controllers {labels}", v)
+        roles[role] = v
+    entries = doc.get("case")
+    if not isinstance(entries, list) or not entries:
+        c.fail("[[case]]", "at least one [[case]] table", entries)
+    cases = [_case(c, e, i + 1, path.parent) for i, e in enumerate(entries)]
+    names = [k.name for k in cases]
+    if len(set(names)) != len(names):
+        c.fail("[[case]] name", "names used once", sorted({n for n in names if names.count(n) > 1}))
+    return Suite(path, doc.get("name", path.stem), doc.get("description", ""), labels, roles["adaptive"],
+                 roles["ablation"], roles["baseline"], cases)
+
+
+def case_scenarios(suite: Suite, extra: dict | None = None) -> list:
+    """[(case, the case's scenario with only the scored controllers and the caller's own ones)]."""
+    from ..scenario import scenario_from_document
+
+    out = []
+    for case in suite.cases:
+        scn = case.scenario
+        have = [lb for lb in suite.controllers if lb in {ct.label for ct in scn.controllers}]
+        if extra:
+            doc = dict(scn.raw, controller=[*scn.raw["controller"], *({"label": label, "fmu": str(Path(fmu).resolve()),
+                                                                       "parameters": dict(params)}
+                                                                      for label, (fmu, params) in extra.items())])
+            scn = scenario_from_document(doc, scn.path).only(*have, *extra)
+        elif have:
+            scn = scn.only(*have)
+        out.append((case, scn))
+    return out

@@ -1,0 +1,91 @@
+"""The scorecard as text: Markdown (a row per case and controller, or a row per case) and a terminal table."""
+
+from __future__ import annotations
+
+from ..units import UM
+
+
+def _um(v, digits=1):
+    return "-" if v is None else f"{v / UM:.{digits}f}"
+
+
+def _headline(m: dict):
+    """(max |e|, move 1, moves 2+, rest) of a run: one axis, or the contour error for two."""
+    if "max_contour_error_m" in m:
+        rest = max(ax["steady_state_error_m"] for ax in m["axes"].values())
+        return m["max_contour_error_m"], None, None, rest
+    return m["max_abs_error_m"], m.get("first_move_max_error_m"), m.get("later_moves_max_error_m"), \
+        m["steady_state_error_m"]
+
+
+def _cells(card, case, label):
+    m = card.rows[case.name].get(label)
+    if m is None:
+        return None
+    if not isinstance(m, dict):
+        return ["failed", "", "", "", ""]
+    top, first, later, rest = _headline(m)
+    tv = m["control_tv_V_per_s"]
+    tv = max(tv.values()) if isinstance(tv, dict) else tv
+    return [_um(top), _um(first), _um(later), _um(rest, 2), f"{tv:.1f}"]
+
+
+def _targets_markdown(card) -> list:
+    lines = ["| target | goal | met | cases |", "|---|---|---|---|"]
+    for t in card.targets:
+        lines.append(f"| {t.name} | {t.goal} | {'yes' if t.met else '**no**'} | {t.count} |")
+    misses = [f"- {t.name}: " + "; ".join(t.misses) for t in card.targets if t.misses]
+    if misses:
+        lines += ["", "Where a target is missed:", "", *misses]
+    return lines
+
+
+def markdown_table(card) -> str:
+    """The scorecard as Markdown: one row per case and controller (µm; two-axis cases: the contour error), then
+    the targets."""
+    lines = ["| case | controller | max \\|e\\| [µm] | move 1 [µm] | moves 2+ [µm] | rest [µm] | TV(u) [V/s] |",
+             "|---|---|---|---|---|---|---|"]
+    for case in card.suite.cases:
+        for label in card.labels:
+            cells = _cells(card, case, label)
+            if cells is not None:
+                lines.append(f"| {case.name} | {label} | " + " | ".join(cells) + " |")
+    return "\n".join([*lines, "", *_targets_markdown(card)])
+
+
+def compact_markdown(card) -> str:
+    """The scorecard in one row per case (the README's block, `pztsim score --update`): each controller's
+    max |e| in move 1 / moves 2+ (µm), the contour error on the X-Y cases; then the targets."""
+    head = "| case | kind | " + " | ".join(card.labels) + " |"
+    lines = [head, "|---|---|" + "---|" * len(card.labels)]
+    for case in card.suite.cases:
+        cells = []
+        for label in card.labels:
+            m = card.rows[case.name].get(label)
+            if m is None:
+                cells.append("")
+            elif not isinstance(m, dict):
+                cells.append("failed")
+            else:
+                top, first, later, _ = _headline(m)
+                cells.append(f"{_um(top)} (contour)" if first is None else f"{_um(first)} / {_um(later)}")
+        lines.append(f"| {case.name} | {case.kind} | " + " | ".join(cells) + " |")
+    return "\n".join([*lines, "", *_targets_markdown(card)])
+
+
+def format_table(card) -> str:
+    """The scorecard for a terminal: aligned columns (µm, V/s), then the targets."""
+    from ..results import aligned
+
+    head = ["case", "controller", "max|e| µm", "move 1 µm", "moves 2+ µm", "rest µm", "TV(u) V/s"]
+    body = []
+    for case in card.suite.cases:
+        for label in card.labels:
+            cells = _cells(card, case, label)
+            if cells is not None:
+                body.append([case.name, label, *cells])
+    lines = [aligned(head, body), ""]
+    for t in card.targets:
+        lines.append(f"{'met   ' if t.met else 'MISSED'} {t.count:>9}  {t.name} ({t.goal})")
+        lines += [f"         {m}" for m in t.misses]
+    return "\n".join(lines)

@@ -1,0 +1,126 @@
+"""`pztsim score` and pztsim.score: a suite file runs for every controller, its targets are counted from the
+runs' own metrics, the card is written whole, and a mistake in a suite names the file and the key."""
+
+import json
+
+import pytest
+
+import pztsim
+from conftest import ROOT
+from pztsim.cli import main
+from pztsim.score import Case, Suite, compact_markdown, targets
+from pztsim.units import UM
+
+X5 = ROOT / "scenarios" / "x_cubic_5mms.toml"
+
+
+def _metrics(first, later, rest=0.0, moves=None):
+    m = {"max_abs_error_m": max(first, later) * UM, "first_move_max_error_m": first * UM,
+         "later_moves_max_error_m": later * UM, "steady_state_error_m": rest * UM, "control_tv_V_per_s": 1.0}
+    if moves is not None:
+        m["moves"] = [{"max_abs_error_m": e * UM} for e in moves]
+    return m
+
+
+def test_the_targets_count_the_cases_of_their_kind_and_name_each_miss():
+    """Issue #22's targets on hand-made rows: each target reads only its kind, counts 'ok of n' and names the
+    case, the value and the ratio it missed by."""
+    scn = pztsim.load_scenario(X5)
+    cases = [Case("m-learns", "mismatch", scn), Case("m-no", "mismatch", scn), Case("nom", "nominal", scn),
+             Case("rep", "repeat", scn, goal=0.5)]
+    suite = Suite(X5, "t", "", ["pid", "fat", "frozen"], "fat", "frozen", "pid", cases)
+    rows = {
+        "m-learns": {"fat": _metrics(10, 4), "frozen": _metrics(10, 10), "pid": _metrics(12, 8)},  # 0.4 / 0.5
+        "m-no": {"fat": _metrics(12, 9, rest=0.4), "frozen": _metrics(10, 10), "pid": _metrics(9, 9)},  # 0.9 / 1.0
+        "nom": {"fat": _metrics(3, 3.4), "frozen": _metrics(3, 3.0), "pid": _metrics(3, 3)},  # +0.4 um: within
+        "rep": {"fat": _metrics(10, 6, moves=[10, 6, 5, 5, 4]), "frozen": _metrics(10, 10), "pid": _metrics(9, 9)},
+    }
+    got = {t.name: t for t in targets(suite, rows)}
+    ablation = got["mismatch, moves 2+: fat <= 0.8 x frozen"]
+    assert (ablation.count, ablation.met) == ("1 of 2", False)
+    assert ablation.misses == ["m-no: 9.0 um = 0.90 x frozen (10.0 um)"]
+    assert got["mismatch, moves 2+: fat <= 0.75 x pid"].count == "1 of 2"
+    assert got["mismatch, whole run: fat <= 1.1 x frozen"].misses == ["m-no: 12.0 um = 1.20 x frozen (10.0 um)"]
+    assert got["nominal: fat <= frozen + 0.5 um"].count == "1 of 1" and got["nominal: fat <= frozen + 0.5 um"].met
+    repeat = got["repeat: fat's mean of the last 3 moves <= goal x move 1"]
+    assert (repeat.count, repeat.met) == ("1 of 1", True)  # (5 + 5 + 4) / 3 / 10 = 0.47
+    rest = next(t for t in got.values() if t.name.startswith("rest"))
+    assert (rest.count, rest.misses) == ("3 of 4", ["m-no: 0.40 um"])
+
+
+def _suite(tmp_path, body):
+    path = tmp_path / "suite.toml"
+    path.write_text('name = "mini"\ncontrollers = ["pid-karnopp", "fat", "fat-frozen"]\nadaptive = "fat"\n'
+                    'ablation = "fat-frozen"\nbaseline = "pid-karnopp"\n' + body)
+    return path
+
+
+MINI = f"""
+[[case]]
+name = "x5"
+scenario = "{X5}"
+
+[[case]]
+name = "x5+12%"
+scenario = "{X5}"
+kind = "mismatch"
+friction = 1.12
+"""
+
+
+def test_a_suite_runs_every_controller_and_writes_its_card(tmp_path):
+    """The plain back end (the same components without FMI): every case runs its scored rows; the card's
+    numbers are the runs' own (the mismatch case's plant has 1.12 x the friction: the ablation's error grows)."""
+    card = pztsim.score(_suite(tmp_path, MINI), backend="plain", out=tmp_path / "out")
+    assert list(card.rows) == ["x5", "x5+12%"] and set(card.rows["x5"]) == {"pid-karnopp", "fat", "fat-frozen"}
+    nominal = pztsim.run(X5, backend="plain").runs
+    for label in card.labels:
+        assert card.rows["x5"][label]["max_abs_error_m"] == nominal[label].metrics["max_abs_error_m"]
+    assert card.rows["x5+12%"]["fat-frozen"]["max_abs_error_m"] > 2 * card.rows["x5"]["fat-frozen"]["max_abs_error_m"]
+    folder = tmp_path / "out" / "score_mini"
+    assert card.folder == folder and sorted(p.name for p in folder.iterdir()) == ["scorecard.json", "scorecard.md",
+                                                                                   "scorecard.png"]
+    saved = json.loads((folder / "scorecard.json").read_text())
+    assert saved["cases"]["x5+12%"]["kind"] == "mismatch" and len(saved["targets"]) == 6
+    compact = compact_markdown(card).splitlines()
+    assert compact[0] == "| case | kind | pid-karnopp | fat | fat-frozen |"
+    first, later = (card.rows["x5"]["fat"][k] / UM for k in ("first_move_max_error_m", "later_moves_max_error_m"))
+    assert compact[2].startswith(f"| x5 | nominal | ") and f"| {first:.1f} / {later:.1f} |" in compact[2]
+
+
+@pytest.mark.parametrize("body, match", [
+    ('\n[[case]]\nname = "a"\nscenario = "nowhere.toml"\n', r"suite\.toml: \[\[case\]\] a scenario: expected the path"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nkind = "nomial"\n', r"\[\[case\]\] a kind: expected one of"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nfriction = -1\n', r"\[\[case\]\] a friction"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nkind = "repeat"\n', r"\[\[case\]\] a goal"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nfrictoin = 1.1\n', r"frictoin"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\n[case.plant]\nM = 200.0\n', r"\[\[case\]\] a: .*M"),
+])
+def test_a_mistake_in_a_suite_names_the_file_and_the_key(tmp_path, body, match, capsys):
+    path = _suite(tmp_path, body)
+    with pytest.raises(pztsim.ScenarioError, match=match):
+        pztsim.load_suite(path)
+    assert main(["score", str(path), "--no-progress", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.fmu
+def test_score_cli_scores_a_users_fmu_and_updates_the_readme_block(project_fmus, tmp_path, capsys):
+    """`--controller LABEL=FMU --set LABEL.PARAM=VALUE`: a user's FMU (here the project's FAT file, run as any
+    user FMU is: its own defaults and the --set values, no identified model) gets its own column; --update
+    rewrites only the marked block."""
+    one = _suite(tmp_path, f'\n[[case]]\nname = "x5"\nscenario = "{X5}"\n')
+    readme = tmp_path / "README.md"
+    readme.write_text("head\n<!-- score:begin -->\nold\n<!-- score:end -->\ntail\n")
+    assert main(["score", str(one), "--fmu-dir", str(project_fmus), "--no-progress", "--no-plots",
+                 "--out", str(tmp_path / "out"), "--controller", f"mine={project_fmus / 'FATController.fmu'}",
+                 "--set", "mine.Qf_inv=0", "--update", str(readme)]) == 0
+    saved = json.loads((tmp_path / "out" / "score_mini" / "scorecard.json").read_text())["cases"]["x5"]["runs"]
+    assert 0 < saved["mine"]["max_abs_error_m"] < 1e-3 and saved["mine"]["steady_state_error_m"] < 1e-3
+    text = readme.read_text()
+    assert text.startswith("head\n<!-- score:begin -->\n| case | kind | pid-karnopp | fat | fat-frozen | mine |")
+    assert text.endswith("<!-- score:end -->\ntail\n") and "old" not in text
+    assert main(["score", str(one), "--controller", "fat=x.fmu"]) == 2  # no FMU there: one line, exit 2
+    assert "--controller fat: no FMU at x.fmu" in capsys.readouterr().err
