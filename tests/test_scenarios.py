@@ -59,8 +59,14 @@ def test_scenario_runs_and_fat_settles(path, scenario_results):
     doc = tomllib.loads(path.read_text())
     assert set(runs) == {c["label"] for c in doc["controller"]}
     if "fat" in runs:
-        steady = runs["fat"]["steady_state_error_m"]  # two-axis scenarios: per axis
-        assert max(steady.values() if isinstance(steady, dict) else [steady]) <= 0.3 * UM
+        # on the true position where the encoder is noisy (its reading jitters by a count or two at rest)
+        noisy = any(a.get("plant", {}).get("encoder_noise", 0) for a in [doc, *doc.get("axes", {}).values()])
+        fat = runs["fat"]
+        steady = fat["steady_state_true_error_m"] if noisy else fat["steady_state_error_m"]
+        if "axes" in fat:  # two-axis scenarios: per axis
+            steady = max(ax["steady_state_true_error_m" if noisy else "steady_state_error_m"]
+                         for ax in fat["axes"].values())
+        assert steady <= 0.3 * UM
 
 
 # --- the paper's claims, with the paper's laws (the rows pid-paper and fat-paper: eqs 7-8 and Table 1) --------
