@@ -40,8 +40,11 @@ def _reference_panel(a, t, x_ref, sched):
     legend_right(a, [a.get_lines()[0], *style.move_handles(sched)])
 
 
-def _error_label(label, m):
-    return "\n".join([label, *style.axis_metric_lines(m)])
+BRIEF_ABOVE = 3  # a comparison of more controllers than this writes only max |e| and the moves in its legend
+
+
+def _error_label(label, m, brief=False):
+    return "\n".join([label, *style.axis_metric_lines(m, brief=brief)])
 
 
 def plot_run(run, title: str, path=None, *, reference=None):
@@ -102,7 +105,7 @@ def plot_comparison(runs: dict, title: str, path=None, *, reference=None):
         e = (r.trace.column("x_ref") - r.trace.column("x")) / UM
         for a in errors:
             lines[label], = a.plot(t, e, color=c, lw=0.7, zorder=2 + z, gid=label,
-                                   label=_error_label(label, r.metrics))
+                                   label=_error_label(label, r.metrics, brief=len(runs) > BRIEF_ABOVE))
         ax_u.plot(t, r.trace.column("u"), color=c, lw=0.8, zorder=2 + z, gid=label, label=label)
     for a in errors:
         a.axhline(0.0, color="k", lw=0.5)

@@ -175,12 +175,15 @@ def split_moves(moves: list) -> tuple:
     return first, rest
 
 
-def axis_metric_lines(m: dict, move_word: str = "move") -> list:
-    """The headline metrics of one axis (pztsim/metrics.py keys) as short lines."""
+def axis_metric_lines(m: dict, move_word: str = "move", brief: bool = False) -> list:
+    """The headline metrics of one axis (pztsim/metrics.py keys) as short lines; ``brief``: max |e| and the
+    moves only (a comparison of many controllers; each one's own figure has the rest)."""
     first, rest = split_moves(m.get("moves") or [])
     lines = [f"max |e| {um(m['max_abs_error_m'])} µm"]
     if first is not None:
         lines.append(f"  moving: {move_word} 1 {um(first)} · {plural(move_word)} 2+ {um(rest)} µm")
+    if brief:
+        return lines
     if m.get("reversal_peak_m") is not None:
         lines.append(f"reversal peak {um(m['reversal_peak_m'])} µm")
     lines.append(f"steady-state e {um(m['steady_state_error_m'])} µm")
