@@ -16,6 +16,8 @@ friction is above it is pushed by the law's feedback alone: it stops at (Fs_plan
 reference (a y sine with friction 9-12 % above the model rested 3.5 um off at 1.0 x).  The bound covers what the
 plant's static friction can be against the identified one: a 12 % model error, the 3.5 % ripple along the
 travel and the drift of a run (1.16-1.17 x), and the committed 15 % files (1.15 x 1.035 = 1.19).
+The paper's published laws (the controllers' ``preset = "paper"``) keep eq (8) as written: f_max = the larger
+identified Fs (``paper_model``).
 """
 
 from __future__ import annotations
@@ -51,6 +53,11 @@ def controller_model(summary: dict) -> dict:
                     f"vs_{d}": _digits(p["vs"]), f"sigma2_{d}": _digits(p["sigma2"])})
     out["f_max"] = _digits(F_MAX_MARGIN * max(out["Fs_pos"], out["Fs_neg"]))
     return out
+
+
+def paper_model(model: dict) -> dict:
+    """``model`` (controller_model's dict) with eq (8)'s bound as the paper has it: f_max = the larger Fs."""
+    return {**model, "f_max": _digits(max(model["Fs_pos"], model["Fs_neg"]))}
 
 
 def default_model_file(preset: str) -> Path:

@@ -15,7 +15,7 @@ from pathlib import Path
 from . import plausibility
 from .checks import Checker, is_number
 from .errors import ScenarioError
-from .models import FRICTION_PARAMETERS
+from .models import FRICTION_PARAMETERS, paper_model
 from .registry import CONTROLLERS, law_class, law_presets
 
 CONTROLLER_KEYS = {"label", "fmu", "preset", "same_as", "parameters"}
@@ -140,8 +140,10 @@ def controller_specs(doc, c: Checker, axes: dict, two_axes: bool, coupling: str)
                 c.fail(f"[axes.{axis}.controllers.{label}]", "a table of finite numbers", params)
         own[axis] = tables
     resolved: dict = {}  # label -> {axis: the parameters given (without the model)}
+    presets: dict = {}  # label -> its preset, or that of the controller it is the same as
     specs = []
     for label, fmu, preset, same_as, params in entries:
+        presets[label] = preset if preset is not None else presets.get(same_as)
         resolved[label] = {}
         for axis in axes:
             base = dict(resolved[same_as][axis]) if same_as else {}
@@ -160,7 +162,8 @@ def controller_specs(doc, c: Checker, axes: dict, two_axes: bool, coupling: str)
         for axis, spec in axes.items():
             given = dict(given_per_axis[axis])
             if fmu in CONTROLLERS:
-                given = {**{k: spec.model[k] for k in _model_keys(fmu, given) if k in spec.model}, **given}
+                model = paper_model(spec.model) if presets[label] == "paper" and spec.model else spec.model
+                given = {**{k: model[k] for k in _model_keys(fmu, given) if k in model}, **given}
                 check_project_controller(c.path, label, fmu, instance_parameters(coupling, fmu, given))
                 law = law_class(fmu)
                 where = f"[axes.{axis}.controllers.{label}] " if two_axes and label in own[axis] else \

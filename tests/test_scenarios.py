@@ -186,10 +186,13 @@ def test_controllers_use_the_identified_model_of_their_axis(path):
             p = ident[d]
             expected.update({f"Fc_{d}": p["alpha0"], f"Fs_{d}": p["alpha0"] + p["alpha1"], f"vs_{d}": p["vs"],
                              f"sigma2_{d}": p["sigma2"]})
-        expected["f_max"] = F_MAX_MARGIN * max(expected["Fs_pos"], expected["Fs_neg"])
+        fs = max(expected["Fs_pos"], expected["Fs_neg"])
+        paper = {ct["label"] for ct in scn.raw["controller"] if ct.get("preset") == "paper"}
         for c in scn.controllers:
             if c.fmu not in ("PIDController", "FATController"):
                 continue
+            # eq (8)'s bound: F_MAX_MARGIN x the larger Fs; the paper's laws as written, 1.0 x
+            expected["f_max"] = (1.0 if c.label in paper else F_MAX_MARGIN) * fs
             params = c.parameters[axis.name]
             law = {"PIDController": PIDLaw, "FATController": FATLaw}[c.fmu]
             unused = law.unused_parameters({**{n: p.default for n, p in law.PARAMS.items()}, **params})
@@ -346,3 +349,23 @@ def test_the_stuck_step_neither_hunts_nor_chatters_on_a_long_dwell(stem):
         final = d["time"] >= d["time"][-1] - 2.0
         assert np.abs(d["x_ref"] - d["x"])[final].max() <= 0.1 * UM + 1e-12, label
         assert np.abs(np.diff(d["u"][final])).max() <= 2e-3, label  # V
+
+
+@pytest.mark.parametrize("factor", [1.10, 1.12])
+def test_eq8s_bound_over_the_identified_static_friction_lets_a_stronger_plant_come_to_rest(factor):
+    """f_max = F_MAX_MARGIN x the identified Fs (pztsim/models.py): with the plant's friction 10-12 % above the
+    model, the y sine's FAT ends at rest within 0.3 um; at f_max = Fs, eq (8)'s saturated branch clips the stuck
+    force below the plant's static friction and the FAT rests a micron or more off."""
+    import pztsim
+    from pztsim.models import F_MAX_MARGIN
+
+    scn = pztsim.load_scenario(ROOT_SCN / "y_sine_1mm_0p5hz.toml").only("fat")
+    fs = max(scn.controller("fat").parameters["y"][k] for k in ("Fs_pos", "Fs_neg"))
+    assert scn.controller("fat").parameters["y"]["f_max"] == pytest.approx(F_MAX_MARGIN * fs, rel=1e-5)
+    rest = {}
+    for margin in (1.0, F_MAX_MARGIN):
+        run = scn.with_overrides(plant=_scaled(ROOT_SCN / "y_sine_1mm_0p5hz.toml", factor),
+                                 controllers={"fat": {"f_max": margin * fs}})
+        rest[margin] = pztsim.run(run, backend="plain").runs["fat"].metrics["steady_state_error_m"]
+    assert rest[F_MAX_MARGIN] <= 0.3 * UM
+    assert rest[1.0] >= 1.0 * UM
