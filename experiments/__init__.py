@@ -8,6 +8,8 @@ Not part of the installed library; run them from the repository root (each also 
     python -m experiments.loop_damping         the damping of the sampled position loop's mode (docs/controllers.md)
     python -m experiments.stuck_step_plants    eq (8)'s stick_gain over the committed plant spread (docs/controllers.md)
     python -m experiments.sweep_reading        the counts read from a sweep's samples.csv (docs/sweep.md, README)
+    python -m experiments.honest_comparisons   issue #22's held-out comparison of fat, fat-frozen and the fair PID
+                                               (a package; docs/controllers.md, docs/results.md, docs/changelog.md)
 
 Each module states what it measures and where it is quoted; each has ``main(argv) -> int`` and ``--help``.
 """

@@ -73,3 +73,41 @@ def test_sweep_reading_counts_a_samples_csv(tmp_path, capsys):
     assert "FAT's max |e| smaller than the PID's: 2" in out
     assert "FAT above 20 um: 1, plant.sigma2_pos at most 2.00 N s/m" in out
     assert "more than 1 um from rest at the end: FAT 0, PID 1" in out
+
+
+def test_honest_comparisons_draws_the_stored_cases_and_runs_a_tiny_set(tmp_path, capsys):
+    """experiments/honest_comparisons (a package): its generator draws the cases stored with the results the docs
+    quote (the same seeds, the same cases), a run of two of them reproduces the stored records, and the
+    commands print their headings."""
+    import json
+    from dataclasses import asdict
+
+    from experiments.honest_comparisons import __main__ as hc, cases
+
+    doc = ast.get_docstring(ast.parse((ROOT / "experiments" / "honest_comparisons" / "__init__.py").read_text()))
+    assert "Quoted in" in doc and "docs/" in doc
+    stored = json.loads((ROOT / "experiments" / "honest_comparisons" / "results" / "heldout2_final.json").read_text())
+    drawn = [json.loads(json.dumps(asdict(c))) for c in cases.generate("heldout2")]
+    assert len(drawn) == len(stored["cases"]) == 60
+    assert drawn[:4] == [stored["cases"][n] for n in list(stored["cases"])[:4]]
+    assert [c["name"] for c in drawn] == list(stored["cases"])
+
+    assert hc.main(["list", "--set", "heldout2"]) == 0
+    listed = capsys.readouterr().out
+    assert listed.splitlines()[0].startswith("h000 x cubic 6.1mm/s 3.1/0.0mm 0.912/0.912") and "60 cases" in listed
+
+    out = tmp_path / "heldout2_final.json"
+    assert hc.main(["run", "--set", "heldout2", "--law", "fat", "--only", "h000", "--only", "h020",
+                    "--out", str(out)]) == 0
+    run = json.loads(out.read_text())
+    assert list(run["results"]) == [n for n in stored["cases"] if n.startswith(("h000", "h020"))]
+    for name, r in run["results"].items():  # the stored records are this code's (to 1e-3 um)
+        want = stored["results"][name]["fat"]
+        assert r["fat"]["max"] == pytest.approx(want["max"], abs=1e-3)
+        assert r["fat"]["moves"] == pytest.approx(want["moves"], abs=1e-3)
+    capsys.readouterr()
+    assert hc.main(["score", str(out)]) == 0
+    scored = capsys.readouterr().out
+    assert "T2  repeat, mean(last 3) / move 1:   0/1" in scored and "T3b rest <= 0.3 um" in scored
+    assert hc.main(["tables", "--results", str(tmp_path)]) == 0
+    assert "heldout2_final.json: geometric mean over the mismatch and repeat cases" in capsys.readouterr().out
