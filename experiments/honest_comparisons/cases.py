@@ -362,6 +362,7 @@ VARIANTS = {
     "fv0": ("friction_velocity = 0 (v_hat)", DEFAULT_LAWS, *_both(friction_velocity=0)),
     "fmax1": ("f_max = 1.0 x the identified static friction", DEFAULT_LAWS, *_both(f_max_factor=1.0)),
     "fmax1.4": ("f_max = 1.4 x", DEFAULT_LAWS, *_both(f_max_factor=1.4)),
+    "rel1": ("breakaway_release = 1", DEFAULT_LAWS, *_both(breakaway_release=1)),
     "q10": ("Qf_inv = 10 (lambda 1.17 /s)", ("fat",), {"Qf_inv": 10.0}, {}),
     "q40": ("Qf_inv = 40 (lambda 4.7 /s)", ("fat",), {"Qf_inv": 40.0}, {}),
     "cd1": ("c_d = 1 (rho 0; Qf_inv 100)", ("fat",), {"c_d": 1.0, "Qf_inv": 100.0}, {}),
@@ -374,7 +375,7 @@ VARIANTS = {
     "sig0": ("sigma_f = 0", ("fat",), {"sigma_f": 0.0}, {}),
     "sig01": ("sigma_f = 0.01 /s", ("fat",), {"sigma_f": 0.01}, {}),
 }
-SHARED_VARIANTS = ("fvd75", "fvd300", "fvd0", "sg025", "sg1", "sg0", "fv0", "fmax1", "fmax1.4")
+SHARED_VARIANTS = ("fvd75", "fvd300", "fvd0", "sg025", "sg1", "sg0", "fv0", "fmax1", "fmax1.4", "rel1")
 ADAPT_VARIANTS = ("q10", "q40", "cd2", "cd5", "cd1", "def0", "basis1", "vdir1", "vdir4", "sig0", "sig01")
 
 

@@ -44,10 +44,13 @@ def rest_misses(doc, law) -> int:
                and (doc["results"][name][law]["steady_true" if c["noise"] else "steady"]) > 0.3 + 1e-9)
 
 
-def compare(ref, other, law, metric="max"):
-    """(geometric mean of other/ref, cases > 5 % better, > 5 % worse, worst ratio, n) of one law."""
+def compare(ref, other, law, metric="max", kinds=None):
+    """(geometric mean of other/ref, cases > 5 % better, > 5 % worse, worst ratio, n) of one law; ``metric``
+    "after1" is the max from move 2 on; ``kinds`` the case kinds compared (default: all)."""
     ratios = []
-    for case in ref["cases"]:
+    for case, c in ref["cases"].items():
+        if kinds and c["kind"] not in kinds:
+            continue
         a, b = ref["results"][case].get(law), other["results"].get(case, {}).get(law)
         if _ok(a) and _ok(b):
             ratios.append((after1(b) / after1(a)) if metric == "after1" else b[metric] / a[metric])
@@ -98,8 +101,10 @@ def summary_by_law(doc, name, laws=SUMMARY_LAWS) -> list:
 
 def shared_table(final, set_name, results) -> list:
     out = [f"\n{set_name}: the shared parts on both laws, one change at a time: whole run's max |e| against "
-           f"{set_name}_final.json, geometric mean (cases > 5 % better / worse, worst ratio); rest errors > 0.3 um\n",
-           "| variant | fat | fat-frozen | pid-fair | T1a | T1b | T1c |", "|---|---|---|---|---|---|---|"]
+           f"{set_name}_final.json, geometric mean (cases > 5 % better / worse, worst ratio); rest errors > 0.3 um; "
+           "then the max from move 2 on over the mismatch and repeat cases, geometric mean (worst)\n",
+           "| variant | fat | fat-frozen | pid-fair | moves 2+: fat / frozen / pid | T1a | T1b | T1c |",
+           "|---|---|---|---|---|---|---|---|"]
     rows = [("final (the defaults)", final)] + [(VARIANTS[t][0], load(results / f"{set_name}_{t}.json"))
                                                  for t in SHARED_VARIANTS]
     for label, doc in rows:
@@ -109,6 +114,8 @@ def shared_table(final, set_name, results) -> list:
         for law in ("fat", "fat-frozen", "pid-fair"):
             r = compare(final, doc, law)
             cells.append(f"{r[0]:.3f} ({r[1]}/{r[2]}, {r[3]:.2f}); rest {rest_misses(doc, law)}" if r else "-")
+        later = [compare(final, doc, law, "after1", ("mismatch", "repeat")) for law in ("fat", "fat-frozen", "pid-fair")]
+        cells.append(" / ".join(f"{r[0]:.3f} ({r[3]:.2f})" if r else "-" for r in later))
         o = score(doc)
         counts = [f"{o[k][0]}/{o[k][1]}" if k in o else "-" for k in ("T1a", "T1b", "T1c")]
         out.append(f"| {label} | " + " | ".join(cells + counts) + " |")
