@@ -37,6 +37,7 @@ import numpy as np
 
 import pztsim
 from pztctl.trajectory import CubicTrajectory, SineTrajectory
+from pztsim.registry import law_presets
 from pztsim.scenario import load_toml, scenario_from_document
 from pztstage_model.presets import PRESETS
 
@@ -46,7 +47,7 @@ UM = 1e-6
 STEP = 0.0025
 DRIFT = 0.002  # the committed scenarios' friction drift (1/s)
 FRICTION = ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg")
-PAPER_FAT = {"basis": 0, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": 0.1, "stick_gain": 0.0}  # the paper's preset with the old defaults
+PAPER_FAT = law_presets("FATController")["paper"]  # Table 1's law, the preset of the rows fat-paper
 
 
 def _axis_models():

@@ -7,7 +7,7 @@ Draws the plants of scenarios/sweeps/x_cubic_5mms_plants.toml (the same seed and
 runs each controller of the x cubic 5 mm/s scenario on the master's plain back end with eq (8)'s
 ``stick_gain`` overridden, and prints, per controller and gain, in how many plants the final 0.25 s are
 more than 1 um from the target and the 95th percentile of that steady-state error (docs/controllers.md,
-"The stuck step": why the PID keeps eq (8) as published).  Quoted in docs/controllers.md there.
+"The stuck step of eq (8)": the gain both laws share).  Quoted in docs/controllers.md there.
 ``--jobs 1`` runs in this process, more in a multiprocessing pool.
 """
 

@@ -32,10 +32,10 @@ def table(results_dir: Path, paper: bool = False) -> str:
     summaries = sorted(Path(results_dir).glob("*/summary.json"))
     if not summaries:
         raise UserError(f"{results_dir}: no */summary.json; run `pztsim run scenarios/*.toml` first")
-    lines = ["| scenario | controller | paper (real rig) | max abs e [um] | move 1 [um] | moves 2+ [um] "
-             "| reversal peak [um] | steady-state e [um] | TV(u) [V/s] |", "|---|---|---|---|---|---|---|---|---|"]
-    xy = ["| scenario | controller | max contour e [um] | rms contour e [um] | quadrant glitch [um] | corner e [um] "
-          "| max x / y e [um] | steady x / y [um] | corner rest x / y [um] |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| scenario | controller | paper (real rig) | max abs e [µm] | move 1 [µm] | moves 2+ [µm] "
+             "| reversal peak [µm] | steady-state e [µm] | TV(u) [V/s] |", "|---|---|---|---|---|---|---|---|---|"]
+    xy = ["| scenario | controller | max contour e [µm] | rms contour e [µm] | quadrant glitch [µm] | corner e [µm] "
+          "| max x / y e [µm] | steady x / y [µm] | corner rest x / y [µm] |", "|---|---|---|---|---|---|---|---|---|"]
     pair = lambda d, digits=1: "-" if d is None else f"{_um(d['x'], digits)} / {_um(d['y'], digits)}"  # noqa: E731
     for path in summaries:
         s = json.loads(path.read_text())

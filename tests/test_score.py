@@ -38,14 +38,14 @@ def test_the_targets_count_the_cases_of_their_kind_and_name_each_miss():
     got = {t.name: t for t in targets(suite, rows)}
     ablation = got["mismatch, moves 2+: fat <= 0.8 x frozen"]
     assert (ablation.count, ablation.met) == ("1 of 2", False)
-    assert ablation.misses == ["m-no: 9.0 um = 0.90 x frozen (10.0 um)"]
+    assert ablation.misses == ["m-no: 9.0 µm = 0.90 x frozen (10.0 µm)"]
     assert got["mismatch, moves 2+: fat <= 0.75 x pid"].count == "1 of 2"
-    assert got["mismatch, whole run: fat <= 1.1 x frozen"].misses == ["m-no: 12.0 um = 1.20 x frozen (10.0 um)"]
-    assert got["nominal: fat <= frozen + 0.5 um"].count == "1 of 1" and got["nominal: fat <= frozen + 0.5 um"].met
+    assert got["mismatch, whole run: fat <= 1.1 x frozen"].misses == ["m-no: 12.0 µm = 1.20 x frozen (10.0 µm)"]
+    assert got["nominal: fat <= frozen + 0.5 µm"].count == "1 of 1" and got["nominal: fat <= frozen + 0.5 µm"].met
     repeat = got["repeat: fat's mean of the last 3 moves <= goal x move 1"]
     assert (repeat.count, repeat.met) == ("1 of 1", True)  # (5 + 5 + 4) / 3 / 10 = 0.47
     rest = next(t for t in got.values() if t.name.startswith("rest"))
-    assert (rest.count, rest.misses) == ("3 of 4", ["m-no: 0.40 um"])
+    assert (rest.count, rest.misses) == ("3 of 4", ["m-no: 0.40 µm"])
 
 
 def _suite(tmp_path, body):

@@ -9,7 +9,7 @@ keyword arguments.  Every value is SI.  ``rule`` says what ``reset()`` accepts:
     FAT's basis), "flag" (a switch), "delay" (delay_compensation)
 
 A Real parameter is also refused beyond a magnitude (issue 12: Qf_inv = 1e300 gave garbage with fmi2OK):
-|value| <= 1e6 for the adaptation gain Qf_inv (default 10: beyond, the weights' update overflows within a
+|value| <= 1e6 for the adaptation gain Qf_inv (default 20: beyond, the weights' update overflows within a
 few steps), <= 1e12 for everything else (six orders above the largest default, Q11 = 2e6).
 
 A law is a composition of parts (common.py), each chosen once by one parameter through a ``Choice``

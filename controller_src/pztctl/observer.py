@@ -79,8 +79,8 @@ KARNOPP_PARAMS = {
     "phi": Param(0.5 * paper.ENCODER_RESOLUTION, "m", "Karnopp error threshold (eq 8)", "nonneg"),
     "f_max": Param(max(_X["pos"]["alpha0"] + _X["pos"]["alpha1"], _X["neg"]["alpha0"] + _X["neg"]["alpha1"]), "N",
                    "Karnopp maximum static friction (eq 8)", "nonneg"),
-    # 0.5: the middle of the range 0.25-0.75 that settles every case of tools/fat_targets.py (docs/controllers.md);
-    # the PID keeps eq (8) as published (pid.py)
+    # 0.5: the middle of the range 0.25-0.75 that settles every case of experiments/fat_targets.py; both laws share
+    # it (docs/controllers.md, "The stuck step of eq (8)"); the paper's presets keep eq (8) as published (0)
     "stick_gain": Param(0.5, "1", "Stuck branch of eq (8): fraction of the way to the observer's presliding force "
                         "for the error e taken per sample (0 = eq (8) as published)", "nonneg"),
     # opt-in (0: off): docs/controllers.md, "Release after a break-away at rest"

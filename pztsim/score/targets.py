@@ -33,7 +33,7 @@ def _ratio_target(name, goal, share, rows, cases, num, den, key, factor):
         if va <= factor * vb + 1e-12:
             ok += 1
         else:
-            misses.append(f"{case.name}: {va / UM:.1f} um = {va / vb:.2f} x {den} ({vb / UM:.1f} um)")
+            misses.append(f"{case.name}: {va / UM:.1f} µm = {va / vb:.2f} x {den} ({vb / UM:.1f} µm)")
     return Target(name, goal, n > 0 and ok >= share * n, f"{ok} of {n}", misses)
 
 
@@ -75,8 +75,8 @@ def targets(suite: Suite, rows: dict) -> list:
             good = a["max_abs_error_m"] <= f["max_abs_error_m"] + NOMINAL_SLACK_UM * UM + 1e-12
             ok += good
             if not good:
-                misses.append(f"{case.name}: {a['max_abs_error_m'] / UM:.2f} against {f['max_abs_error_m'] / UM:.2f} um")
-        out.append(Target(f"nominal: {A} <= {F} + {NOMINAL_SLACK_UM:g} um", "every case", n > 0 and ok == n,
+                misses.append(f"{case.name}: {a['max_abs_error_m'] / UM:.2f} against {f['max_abs_error_m'] / UM:.2f} µm")
+        out.append(Target(f"nominal: {A} <= {F} + {NOMINAL_SLACK_UM:g} µm", "every case", n > 0 and ok == n,
                           f"{ok} of {n}", misses))
     if A:
         ok, misses, n = 0, [], 0
@@ -89,8 +89,8 @@ def targets(suite: Suite, rows: dict) -> list:
             n += 1
             ok += rest <= REST_UM * UM + 1e-12
             if rest > REST_UM * UM + 1e-12:
-                misses.append(f"{case.name}: {rest / UM:.2f} um" + (" (true position)" if noisy else ""))
-        out.append(Target(f"rest: {A}'s error at rest <= {REST_UM:g} um (true position with encoder noise)",
+                misses.append(f"{case.name}: {rest / UM:.2f} µm" + (" (true position)" if noisy else ""))
+        out.append(Target(f"rest: {A}'s error at rest <= {REST_UM:g} µm (true position with encoder noise)",
                           "every case", n > 0 and ok == n, f"{ok} of {n}", misses))
     return out
 

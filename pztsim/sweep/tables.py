@@ -135,9 +135,9 @@ def summarize(spec: SweepSpec, rows: list, metrics: list) -> dict:
 
 
 # --- the printed tables ------------------------------------------------------------------------------------
-TABLE_METRICS = (("max_abs_error_m", "max abs e", "um"), ("max_moving_error_m", "max moving e", "um"),
-                 ("rms_error_m", "rms e", "um"), ("steady_state_error_m", "steady-state e", "um"),
-                 ("reversal_peak_m", "reversal peak", "um"), ("control_tv_V_per_s", "TV(u)", "V/s"))
+TABLE_METRICS = (("max_abs_error_m", "max abs e", "µm"), ("max_moving_error_m", "max moving e", "µm"),
+                 ("rms_error_m", "rms e", "µm"), ("steady_state_error_m", "steady-state e", "µm"),
+                 ("reversal_peak_m", "reversal peak", "µm"), ("control_tv_V_per_s", "TV(u)", "V/s"))
 
 
 def _table_rows(summary: dict):
@@ -146,7 +146,7 @@ def _table_rows(summary: dict):
             stats = per.get(key)
             if not stats:
                 continue
-            scale = 1e6 if unit == "um" else 1.0
+            scale = 1e6 if unit == "µm" else 1.0
             yield label, f"{title} [{unit}]", [stats[k] * scale for k in ("p5", "p50", "p95", "max")]
 
 
