@@ -28,14 +28,19 @@ from pztctl.velocity import VelocityFilter
 from pztstage_model.presets import PRESETS
 
 
-def closed_loop(M, c, k0, kd, f, h):
-    """The closed-loop transition matrix over one step; state [x, v, x_pred, v_pred]."""
+def plant_zoh(M, c, h):
+    """The slide (mass M, viscous c) over one step of a held force: (Ad, Bd) on the state [x, v]."""
     A = np.array([[0.0, 1.0], [0.0, -c / M]])
     B = np.array([[0.0], [1.0 / M]])
     aug = np.zeros((3, 3))
     aug[:2, :2], aug[:2, 2:] = A, B
     E = expm(aug * h)
-    Ad, Bd = E[:2, :2], E[:2, 2:]
+    return E[:2, :2], E[:2, 2:]
+
+
+def closed_loop(M, c, k0, kd, f, h):
+    """The closed-loop transition matrix over one step; state [x, v, x_pred, v_pred]."""
+    Ad, Bd = plant_zoh(M, c, h)
     alpha, beta_h = VelocityFilter(f).gains(h)
     x_c = np.array([alpha, 0.0, 1.0 - alpha, 0.0])  # corrected position estimate, as a row on the state
     v_c = np.array([beta_h, 0.0, -beta_h, 1.0])  # corrected velocity estimate

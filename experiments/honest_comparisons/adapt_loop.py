@@ -23,25 +23,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from fmu_common import paper
 from pztctl.velocity import VelocityFilter
 from pztstage_model.presets import PRESETS
 
-from experiments.loop_damping import mode
+from experiments.loop_damping import mode, plant_zoh
 
 LAMBDAS = (0.0, 1.17, 2.34, 4.7, 9.4, 18.8)
 
 
 def closed_loop(M, c, k0, k1, m, K_I, f_v, f_vd, h):
     """Transition matrix over one step; state [x, v, xp, vp, xpd, vpd, f_hat] (x = -e, reference at rest)."""
-    A = np.array([[0.0, 1.0], [0.0, -c / M]])
-    B = np.array([[0.0], [1.0 / M]])
-    aug = np.zeros((3, 3))
-    aug[:2, :2], aug[:2, 2:] = A, B
-    E = expm(aug * h)
-    Ad, Bd = E[:2, :2], E[:2, 2:]
+    Ad, Bd = plant_zoh(M, c, h)
     n = 7
     a1, b1 = VelocityFilter(f_v).gains(h)
     a2, b2 = VelocityFilter(f_vd).gains(h)
