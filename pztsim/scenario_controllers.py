@@ -31,18 +31,25 @@ class ControllerSpec:
     parameters: dict
 
 
-def _model_keys(fmu: str, given: dict) -> list:
-    """The friction-model parameters that the law of the project controller ``fmu`` uses with the
-    parameters ``given`` (its composition decides: none without a friction estimate, f_max only for eq (8))."""
-    law = law_class(fmu)
+def _unused(fmu: str, given: dict):
+    """The parameters that have no effect in the composition the law of the project controller ``fmu`` chooses
+    with the parameters ``given`` over its defaults; None when the law refuses the values
+    (check_project_controller reports that, naming the file and the controller)."""
     from pztctl.base import ControllerParameterError
 
-    merged = {name: spec.default for name, spec in law.PARAMS.items()}
-    merged.update(given)
+    law = law_class(fmu)
     try:
-        unused = law.unused_parameters(merged)
+        return set(law.unused_parameters({**{n: p.default for n, p in law.PARAMS.items()}, **given}))
     except ControllerParameterError:
-        return []  # check_project_controller reports it, naming the file and the controller
+        return None
+
+
+def _model_keys(fmu: str, given: dict) -> list:
+    """The friction-model parameters that the law uses with the parameters ``given`` and that ``given`` does
+    not set (its composition decides: none without a friction estimate, f_max only for eq (8))."""
+    unused = _unused(fmu, given)
+    if unused is None:
+        return []
     return [k for k in FRICTION_PARAMETERS if k not in unused and k not in given]
 
 
@@ -57,14 +64,8 @@ def instance_parameters(coupling: str, fmu: str, parameters: dict) -> dict:
 
 def _idle(fmu: str, given: dict) -> set:
     """The parameters in ``given`` that have no effect in the composition they choose (empty when the law
-    refuses the values: check_project_controller reports that)."""
-    from pztctl.base import ControllerParameterError
-
-    law = law_class(fmu)
-    try:
-        return set(law.unused_parameters({**{n: p.default for n, p in law.PARAMS.items()}, **given}))
-    except ControllerParameterError:
-        return set()
+    refuses the values)."""
+    return _unused(fmu, given) or set()
 
 
 def check_project_controller(scenario_path: Path, label: str, fmu_name: str, parameters: dict):
