@@ -5,27 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pztsim.argtypes import positive_float, positive_int  # noqa: F401  (the scripts import them from here)
 from pztsim.build import DEFAULT_OUT
-
-
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = 0.0
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
 
 
 def parser(doc: str, fmu_dir: bool = True) -> argparse.ArgumentParser:

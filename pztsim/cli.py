@@ -15,19 +15,10 @@ import argparse
 import os
 import sys
 
+from .argtypes import positive_int
 from .commands import (cmd_bench, cmd_build, cmd_compare, cmd_export_ssp, cmd_identify, cmd_new_controller,
                        cmd_report, cmd_run, cmd_run_ssp, cmd_score, cmd_sweep, cmd_tables, cmd_validate, err)
 from .errors import BuildError, FmuError, UserError
-
-
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return value
 
 
 def _add(sub, name, func, help_):
@@ -79,11 +70,11 @@ def make_parser() -> argparse.ArgumentParser:
 
     p = _add(sub, "bench", cmd_bench, "Print cost figures of the plant and of the closed loop (the benchmarks/ "
                                        "of a source checkout).")
-    p.add_argument("--steps", type=_positive_int, default=4000, help="communication steps per measurement")
+    p.add_argument("--steps", type=positive_int, default=4000, help="communication steps per measurement")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR")
     p.add_argument("--sweep", action="store_true", help="sweep throughput instead: 40 samples on 2 local Dask "
                                                         "workers against the same 40 in one process")
-    p.add_argument("--repeat", type=_positive_int, default=1, metavar="N",
+    p.add_argument("--repeat", type=positive_int, default=1, metavar="N",
                    help="with --sweep: N turns of (sequential, sweep), the median turn's figures")
 
     p = _add(sub, "compare", cmd_compare, "Compare two results folders of pztsim run: every */*.csv byte for "
@@ -96,7 +87,7 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port (default: a "
                                                           "local cluster)")
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+    p.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="local worker processes (default: the CPU count)")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -115,7 +106,7 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", action="append", metavar="LABEL=FMU", help="score your own controller FMU too "
                                                                               "(repeatable)")
     p.add_argument("--set", action="append", metavar="LABEL.PARAM=VALUE", help="a parameter of a --controller")
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="N", help="run the cases on N local Dask "
+    p.add_argument("--workers", type=positive_int, default=None, metavar="N", help="run the cases on N local Dask "
                                                                                       "workers")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port")
     p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
