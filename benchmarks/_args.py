@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from pztsim.argtypes import positive_float, positive_int  # noqa: F401  (the scripts import them from here)
-from pztsim.build import DEFAULT_OUT
+from pztsim.fmu.build import DEFAULT_OUT
 
 
 def parser(doc: str, fmu_dir: bool = True) -> argparse.ArgumentParser:

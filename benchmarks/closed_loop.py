@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pztsim.build import ROOT
+from pztsim.fmu.build import ROOT
 
 from ._args import parser
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from pztsim.build import ensure_built
+from pztsim.fmu.build import ensure_built
 from pztsim.fmi import FmuInstance, FmuModel
 
 from ._args import parser, positive_int

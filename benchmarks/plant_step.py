@@ -30,7 +30,7 @@ import textwrap
 import time
 from pathlib import Path
 
-from pztsim.build import ensure_built
+from pztsim.fmu.build import ensure_built
 from pztsim.errors import BuildError
 from pztsim.fmi import FmuInstance, FmuModel
 

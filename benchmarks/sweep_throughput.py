@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from pztsim.build import ROOT
+from pztsim.fmu.build import ROOT
 
 from ._args import parser, positive_int
 
@@ -121,7 +121,7 @@ between them.  Ratios are per turn (a, b side by side), those of (c) and (d) aga
 sequential wall; the figures returned are those of the median turn."""
     import distributed  # noqa: F401  (imported before the clock: see above)
 
-    from pztsim.build import DEFAULT_OUT
+    from pztsim.fmu.build import DEFAULT_OUT
     from pztsim.runner import prepare
     from pztsim.sweep import load_spec, start_client, sweep
 

@@ -24,16 +24,16 @@ from .results import RunData, ScenarioResult
 from .runner import run
 from .scenario import Scenario, load_scenario
 from .score import Scorecard, load_suite, score
-from .ssp_export import export_ssp
-from .ssp_run import run_ssp
+from .ssp.export import export_ssp
+from .ssp.run import run_ssp
 from .sweep import load_spec, sweep
-from .validate import validate
+from .fmu.validate import validate
 
 
 def build(out=None, names=None):
     """Build the project's FMUs (all, or those named) into ``out`` (default: the per-user cache folder of the
-    current sources, pztsim/sources.py); returns their paths.  Raises BuildError when pythonfmu fails or an FMU does not validate."""
-    from .build import build_all
+    current sources, pztsim/fmu/sources.py); returns their paths.  Raises BuildError when pythonfmu fails or an FMU does not validate."""
+    from .fmu.build import build_all
 
     return build_all(out, names)
 

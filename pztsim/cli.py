@@ -28,7 +28,7 @@ def _add(sub, name, func, help_):
 
 
 def make_parser() -> argparse.ArgumentParser:
-    from .build import DEFAULT_OUT
+    from .fmu.build import DEFAULT_OUT
 
     fmus = str(DEFAULT_OUT)
     parser = argparse.ArgumentParser(

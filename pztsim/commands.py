@@ -25,7 +25,7 @@ def _progress_bar(enabled: bool, unit: str = "step"):
 
 # --- the subcommands ---------------------------------------------------------------------------------------
 def cmd_build(args) -> int:
-    from .build import FMUS, build_all, build_script
+    from .fmu.build import FMUS, build_all, build_script
 
     if args.scripts:  # a user's own slave scripts
         if args.fmu:
@@ -45,7 +45,7 @@ def cmd_build(args) -> int:
 
 
 def cmd_new_controller(args) -> int:
-    from .newcontroller import new_controller
+    from .fmu.newcontroller import new_controller
 
     paths = new_controller(args.name, Path(args.out))
     print(f"wrote {paths['script']} (edit the law in command() and do_step())")
@@ -132,7 +132,7 @@ def cmd_run(args) -> int:
 
 def _benchmarks_on_path():
     """Make the benchmarks/ folder of a source checkout importable (it is not installed with pztsim)."""
-    from .build import ROOT
+    from .fmu.build import ROOT
 
     if not ((ROOT / "pyproject.toml").is_file() and (ROOT / "benchmarks" / "plant_step.py").is_file()):
         raise UserError("needs a source checkout of pztsim: the benchmarks/ folder is not installed "
@@ -252,7 +252,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .validate import describe, validate
+    from .fmu.validate import describe, validate
 
     results = validate(args.paths or None)
     failed = 0
@@ -268,9 +268,9 @@ def cmd_validate(args) -> int:
 
 def cmd_tables(args) -> int:
     from .atomic import atomic_file
-    from .build import DEFAULT_OUT
+    from .fmu.build import DEFAULT_OUT
     from .report import update_block
-    from .validate import TABLES_BEGIN, TABLES_END, find_fmus, fmu_tables
+    from .fmu.validate import TABLES_BEGIN, TABLES_END, find_fmus, fmu_tables
 
     fmus = find_fmus(args.paths or [DEFAULT_OUT])
     text = fmu_tables(fmus)
@@ -309,14 +309,14 @@ def cmd_report(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
-    from .ssp_export import export_ssp
+    from .ssp.export import export_ssp
 
     print(f"wrote {export_ssp(Path(args.scenario), args.label, Path(args.out), Path(args.fmu_dir))}")
     return 0
 
 
 def cmd_run_ssp(args) -> int:
-    from .ssp_run import run_ssp, write_observations
+    from .ssp.run import run_ssp, write_observations
 
     times, cols = run_ssp(Path(args.ssp), args.tool, args.observe, args.steps)
     out = write_observations(Path(args.out), times, cols)

@@ -27,7 +27,7 @@ import math
 from pathlib import Path
 
 from .errors import ScenarioError
-from .sources import project_file
+from .fmu.sources import project_file
 
 DIRECTIONS = ("pos", "neg")
 FRICTION_PARAMETERS = ("Fc_pos", "Fs_pos", "vs_pos", "sigma2_pos", "Fc_neg", "Fs_neg", "vs_neg", "sigma2_neg", "f_max")

@@ -15,7 +15,7 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from .build import DEFAULT_OUT, ensure_built
+from .fmu.build import DEFAULT_OUT, ensure_built
 from .errors import ScenarioError, UserError
 from .fmi import FmuInstance, load_fmu
 from .master import run_system

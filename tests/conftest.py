@@ -46,7 +46,7 @@ def project_fmus(tmp_path_factory) -> Path:
 def pgain_fmu(tmp_path_factory) -> Path:
     """tests/fmu_src/PGainController.py built as a user's own controller FMU."""
     out = tmp_path_factory.mktemp("user_fmus")
-    code = ("import sys; from pathlib import Path; from pztsim.build import FmuSpec, build_one; "
+    code = ("import sys; from pathlib import Path; from pztsim.fmu.build import FmuSpec, build_one; "
             "print(build_one(FmuSpec('PGainController', Path(sys.argv[1]), ()), Path(sys.argv[2])))")
     subprocess.run([sys.executable, "-c", code, str(ROOT / "tests" / "fmu_src" / "PGainController.py"), str(out)],
                    check=True, capture_output=True)

@@ -115,7 +115,7 @@ def test_pztsim_bench_needs_a_source_checkout(tmp_path, monkeypatch, capsys):
     """An installed pztsim has no benchmarks/ next to it: one line, exit 2."""
     import pztsim.cli
 
-    monkeypatch.setattr(sys.modules["pztsim.build"], "ROOT", tmp_path)
+    monkeypatch.setattr(sys.modules["pztsim.fmu.build"], "ROOT", tmp_path)
     assert pztsim.cli.main(["bench"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("pztsim bench: error: needs a source checkout of pztsim") and err.count("\n") == 1, err

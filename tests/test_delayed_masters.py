@@ -90,7 +90,7 @@ def test_a_jacobi_master_with_the_compensation_keeps_the_paper_claims(jacobi_run
 @pytest.mark.fmu
 def test_libcosim_runs_the_exported_loop_as_the_jacobi_master(project_fmus, tmp_path, jacobi_runs):
     """export-ssp switches the compensation on; OSP libcosim then gives the jacobi master's samples."""
-    from pztsim.ssp_run import run_ssp
+    from pztsim.ssp.run import run_ssp
 
     archive = pztsim.export_ssp(X5, "fat", tmp_path / "x5.ssp", project_fmus)
     times, cols = run_ssp(archive, "libcosim", ["plant.x", "trajectory.x_ref"])

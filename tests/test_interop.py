@@ -19,13 +19,13 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from pztsim.build import FMUS
+from pztsim.fmu.build import FMUS
 from pztsim.cli import main
 from pztsim.references import KINDS
 from pztsim.scenario import load_scenario
-from pztsim.ssp_export import NAMESPACES
-from pztsim.ssp_run import read_ssp_info
-from pztsim.validate import own_checks
+from pztsim.ssp.export import NAMESPACES
+from pztsim.ssp.run import read_ssp_info
+from pztsim.fmu.validate import own_checks
 
 pytestmark = pytest.mark.fmu
 

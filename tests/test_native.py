@@ -1,4 +1,4 @@
-"""Issue 23: the FMUs' native part (fmu_common/native/fmi2_status_shim.c, built by pztsim/native.py) in hosts
+"""Issue 23: the FMUs' native part (fmu_common/native/fmi2_status_shim.c, built by pztsim/fmu/native.py) in hosts
 that are not Python, in other Pythons, and under misuse.
 
 - a C host in an empty environment (``env -i PATH=/usr/bin:/bin``) loads, steps and frees every FMU: the
@@ -33,8 +33,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, clean_env, compile_c_host
-from pztsim import native
-from pztsim.build import FMUS, GUID_RESOURCE
+from pztsim.fmu import native
+from pztsim.fmu.build import FMUS, GUID_RESOURCE
 from pztsim.errors import FmuError
 from pztsim.fmi import FmuInstance, FmuModel
 

@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 
 from conftest import clean_env, compile_c_host
-from pztsim.build import FMUS, content_guid
+from pztsim.fmu.build import FMUS, content_guid
 from pztsim.errors import FmuError
 from pztsim.fmi import FmuInstance, FmuModel
 
@@ -438,7 +438,7 @@ def test_model_descriptions_have_display_units_and_integer_counts(project_fmus):
 
 
 def test_validate_checks_reproducibility_and_the_new_rules(project_fmus, tmp_path):
-    from pztsim.validate import validate
+    from pztsim.fmu.validate import validate
 
     assert all(p == [] for p in validate([project_fmus]).values())
     src = project_fmus / "PZTStage.fmu"

@@ -19,7 +19,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from pztsim.build import FMUS
+from pztsim.fmu.build import FMUS
 
 pytestmark = pytest.mark.fmu
 

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from conftest import HOST_PACKAGES, clean_env as _clean_env, compile_c_host  # noqa: F401 (bare_python: conftest)
-from pztsim.build import FMUS
+from pztsim.fmu.build import FMUS
 
 # a fresh virtual environment (~20 s) and a compiled C host
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
@@ -55,7 +55,7 @@ SIMULATE = SIGNALS + textwrap.dedent("""\
     res = simulate_fmu(fmu, stop_time=t_end, step_size=h, output_interval=h, input=signal)
     np.save(out, res)
     # where the slave's Python came from: the FMU's resources/, never this environment's site-packages
-    # (the FMUs' own packages have names of their own: pztctl_<FMU>_<hash>, pztsim/build.py isolate_packages)
+    # (the FMUs' own packages have names of their own: pztctl_<FMU>_<hash>, pztsim/fmu/build.py isolate_packages)
     mods = {m: next((getattr(mod, "__file__", None) for name, mod in list(sys.modules.items())
                      if name == m or (name.startswith(m + "_") and "." not in name)), None)
             for m in ("pythonfmu", "pztstage_model", "pztctl")}

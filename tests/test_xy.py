@@ -331,7 +331,7 @@ def test_without_y_mass_y_leads_past_the_square_corner(contours, project_fmus):
 
 @pytest.mark.fmu
 def test_the_two_axis_system_exports_and_runs_in_libcosim_as_the_jacobi_master(project_fmus, tmp_path):
-    from pztsim.ssp_run import run_ssp
+    from pztsim.ssp.run import run_ssp
 
     scn = pztsim.load_scenario(CIRCLE).only("fat").with_overrides(run={"coupling": "jacobi", "stop": 1.5})
     archive = pztsim.export_ssp(scn, "fat", tmp_path / "xy.ssp", project_fmus)

@@ -60,7 +60,7 @@ def identify(scenario_or_path, *, fmu_dir=None, out=None, plots=False, progress=
     out: a results folder; None = write nothing.  plots: also draw friction_velocity.png (only with out).
     progress: None, or a callable(n) told of each n runs done (n_tasks in all: ``job.plan.n_tasks``).
     """
-    from ..build import DEFAULT_OUT, ensure_built
+    from ..fmu.build import DEFAULT_OUT, ensure_built
 
     job = scenario_or_path if isinstance(scenario_or_path, Job) else load_job(scenario_or_path)
     fmu = ensure_built(["PZTStage"], Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT)["PZTStage"]

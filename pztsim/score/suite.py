@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..checks import Checker, load_toml
 from ..errors import ScenarioError
-from ..sources import project_file
+from ..fmu.sources import project_file
 
 SUITES = project_file("scenarios/suites")
 DEFAULT_SUITE = SUITES / "default.toml"

@@ -232,7 +232,7 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
     Raises ScenarioError/UserError for mistakes in the spec (before anything runs or is written),
     BuildError, OSError for a failed write.  Failed samples do not raise: see ``result.failed``.
     """
-    from ..build import DEFAULT_OUT
+    from ..fmu.build import DEFAULT_OUT
 
     t_start = time.perf_counter()
     spec = spec_or_path if isinstance(spec_or_path, SweepSpec) else load_spec(spec_or_path)
@@ -273,7 +273,7 @@ def run_scenarios(scenarios: list, *, fmu_dir=None, workers=None, scheduler=None
     For ``pztsim score --workers N``."""
     from distributed import as_completed
 
-    from ..build import DEFAULT_OUT
+    from ..fmu.build import DEFAULT_OUT
     from ..references import KINDS
     from ..registry import FMUS, PLANT
     from ..runner import resolve_controller_fmu

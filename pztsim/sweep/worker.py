@@ -27,7 +27,7 @@ FMU_DIRS: dict = {}  # content digest -> folder with the unpacked FMUs (one per 
 
 def fmu_blobs(scn: Scenario, fmu_dir: Path) -> tuple[str, dict, dict]:
     """(digest, {file name: bytes}, {label: file name of a user FMU}) of the FMUs that ``scn`` runs."""
-    from ..build import FMUS
+    from ..fmu.build import FMUS
     from ..runner import resolve_controller_fmu
 
     files = {"PZTStage.fmu": fmu_dir / "PZTStage.fmu", "TrajectoryGenerator.fmu": fmu_dir / "TrajectoryGenerator.fmu"}

@@ -1,4 +1,4 @@
-"""The modelDescription.xml that pythonfmu writes, completed (pztsim/build.py calls these).
+"""The modelDescription.xml that pythonfmu writes, completed (pztsim/fmu/build.py calls these).
 
 pythonfmu writes no units, no InitialUnknowns and no output dependencies.  Here
   - each variable's unit is read from the "[unit]" that ends its description, and written as the ``unit``
@@ -17,7 +17,7 @@ import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from .errors import BuildError
+from ..errors import BuildError
 
 # --- units ----------------------------------------------------------------------------------------------
 _BASE = ("kg", "m", "s", "A")

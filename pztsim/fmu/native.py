@@ -32,7 +32,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import BuildError
+from ..errors import BuildError
 from .sources import project_file
 
 SHIM_SOURCE = project_file("fmu_common/native/fmi2_status_shim.c")
@@ -159,7 +159,7 @@ def _c_string(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-# cross-compiled platforms: an FMU built where their compiler is missing leaves them out (pztsim/build.py)
+# cross-compiled platforms: an FMU built where their compiler is missing leaves them out (pztsim/fmu/build.py)
 OPTIONAL_PLATFORMS = ("win64",)
 
 

@@ -21,12 +21,12 @@ import os
 import sys
 from pathlib import Path
 
-CHECKOUT = Path(__file__).resolve().parents[1]
-INSTALLED = Path(__file__).resolve().parent / "_files"
+CHECKOUT = Path(__file__).resolve().parents[2]
+INSTALLED = Path(__file__).resolve().parents[1] / "_files"
 # the helper packages bundled into FMUs: their path in the checkout -> the importable package
 PACKAGES = {"plant_src/pztstage_model": "pztstage_model", "controller_src/pztctl": "pztctl",
             "fmu_common": "fmu_common"}
-BUILDERS = ("pztsim/build.py", "pztsim/model_description.py", "pztsim/native.py",
+BUILDERS = ("pztsim/fmu/build.py", "pztsim/fmu/model_description.py", "pztsim/fmu/native.py",
             "fmu_common/native/fmi2_status_shim.c")
 
 
@@ -51,7 +51,7 @@ def project_file(rel: str) -> Path:
         if rel == prefix or rel.startswith(prefix + "/"):
             return _package_dir(package) / rel[len(prefix):].lstrip("/")
     if rel.startswith("pztsim/"):
-        return Path(__file__).resolve().parent / rel[len("pztsim/"):]
+        return Path(__file__).resolve().parents[1] / rel[len("pztsim/"):]
     return INSTALLED / rel
 
 
@@ -79,7 +79,7 @@ def fmu_digest(script: str, packages) -> str:
 
 def sources_digest() -> str:
     """The digest of every project FMU's sources and of the builder: the name of the cache folder."""
-    from .registry import FMUS
+    from ..registry import FMUS
 
     rels = sorted({r for f in FMUS.values() for r in (f.script, *f.packages)})
     return _digest([*rels, *BUILDERS])

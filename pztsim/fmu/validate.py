@@ -1,7 +1,7 @@
 """`pztsim validate [PATH...]` and `pztsim fmu-tables`: the FMUs as other FMI tools see them.
 
 ``validate`` runs fmpy's validation (schema and model-description rules) on every FMU in the given
-folders or files (default: the FMU cache, pztsim/sources.py) and the FMI rules any importing tool relies on
+folders or files (default: the FMU cache, pztsim/fmu/sources.py) and the FMI rules any importing tool relies on
 (``fmi_checks``: the model structure, the units it uses defined, a binary for this platform).  On the FMUs
 ``pztsim build`` made (the project's and your own scripts', marked ``VendorAnnotations/Tool[@name="pztsim"]``)
 it also checks this project's build rules (``build_checks``):
@@ -14,7 +14,7 @@ it also checks this project's build rules (``build_checks``):
   initial is approx/calculated plus the calculated parameters (FMI 2.0 section 2.2.8), and the
   dependencies of outputs name inputs only;
 - a binary for this platform is in the archive, and every platform's binary is the status shim built for
-  that platform (pztsim/native.py) with pythonfmu's binary next to it; an FMU built with
+  that platform (pztsim/fmu/native.py) with pythonfmu's binary next to it; an FMU built with
   ``--allow-missing-shim`` (marked ``VendorAnnotations/Tool[@name="pztsim"]/Build missingShim``) fails;
 - resources/fmu_guid.txt holds the GUID (the shim checks fmi2Instantiate's fmuGUID against it);
 - a reproducible archive: the GUID is a hash of the contents, every zip entry has the fixed date
@@ -36,7 +36,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
 
 
 def find_fmus(paths) -> list[Path]:
@@ -194,7 +194,7 @@ def shim_checks(fmu: Path, root, identifier: str) -> list[str]:
 
 
 def reproducibility_checks(fmu: Path, root) -> list[str]:
-    """A reproducible archive (pztsim build): the GUID is the hash of the contents (pztsim.build.content_guid),
+    """A reproducible archive (pztsim build): the GUID is the hash of the contents (pztsim.fmu.build.content_guid),
     every entry has the fixed zip date 1980-01-01 and mode 0644, no byte-code caches."""
     from .build import ZIP_DATE, content_guid
 
@@ -203,7 +203,7 @@ def reproducibility_checks(fmu: Path, root) -> list[str]:
         infos = [i for i in z.infolist() if not i.is_dir()]
         entries = {i.filename: z.read(i.filename) for i in infos}
     if root.get("guid") != content_guid(entries):
-        problems.append(f"GUID {root.get('guid')} is not the hash of the archive's contents (pztsim.build."
+        problems.append(f"GUID {root.get('guid')} is not the hash of the archive's contents (pztsim.fmu.build."
                         "content_guid): not a reproducible build")
     dated = sorted({i.date_time for i in infos} - {ZIP_DATE})
     if dated:

@@ -14,9 +14,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from .atomic import atomic_file
-from .errors import FmuError, UserError
-from .ssp_export import qname
+from ..atomic import atomic_file
+from ..errors import FmuError, UserError
+from .export import qname
 
 TOOLS = ("libcosim", "fmpy")
 

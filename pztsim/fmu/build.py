@@ -1,5 +1,5 @@
 """Build every FMU of the project with pythonfmu, then complete its modelDescription.xml
-(pztsim/model_description.py: units, ModelStructure, capabilities, the DefaultExperiment), isolate its
+(pztsim/fmu/model_description.py: units, ModelStructure, capabilities, the DefaultExperiment), isolate its
 packages, put the status shim in front of pythonfmu's binaries and give it a content GUID.
 Then fmpy's validation must report no problem, or the build fails.
 
@@ -19,11 +19,11 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .atomic import atomic_file
-from .errors import BuildError
+from ..atomic import atomic_file
+from ..errors import BuildError
 from .model_description import TOOL_NAME, annotate, complete_model_description, mark_missing_shim, output_dependencies
 from . import sources
-from .registry import FMUS as REGISTRY
+from ..registry import FMUS as REGISTRY
 
 ROOT = sources.CHECKOUT  # the source checkout (where benchmarks/ and experiments/ are)
 
@@ -120,7 +120,7 @@ def _keep(name: str) -> bool:
 
 def finish_archive(built: Path, md: bytes, name: str, allow_missing_shim: bool = False) -> dict:
     """The entries of the final FMU: pythonfmu's archive with our modelDescription.xml, isolated packages,
-    the status shim in front of pythonfmu's binary of every platform (pztsim/native.py), and a content GUID.
+    the status shim in front of pythonfmu's binary of every platform (pztsim/fmu/native.py), and a content GUID.
 
     The host's platform (linux64) must have its shim: without a compiler the build fails (native.ShimError);
     with ``allow_missing_shim`` it keeps pythonfmu's binary alone and the FMU is marked (a missingShim vendor

@@ -19,7 +19,7 @@ import keyword
 import re
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
 
 TEMPLATE = '''"""{name}: my position controller for the pztsim stage, an FMI 2.0 co-simulation slave (pythonfmu).
 
@@ -126,7 +126,7 @@ def new_controller(name: str, out=".", build: bool = True) -> dict:
     if not (re.fullmatch(r"[A-Z][A-Za-z0-9_]*", name or "") and not keyword.iskeyword(name)):
         raise UserError(f"new-controller {name!r}: expected a Python class name starting with a capital letter "
                         "(letters, digits, _): it names the FMU and its slave class")
-    from .registry import FMUS
+    from ..registry import FMUS
 
     if name in FMUS:
         raise UserError(f"new-controller {name}: the name of a project FMU; choose another")

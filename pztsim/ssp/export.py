@@ -16,7 +16,7 @@ trajectory generator's parameters, and the controller's ``[controller.parameters
 SSP has no feedthrough: a tool that runs the archive couples the FMUs its own way.  OSP libcosim's
 fixed-step algorithm is Jacobi-like (docs/other_tools.md says exactly how); ``pztsim run`` with
 ``[run] coupling = "jacobi"`` reproduces it.  ``[run] delay_steps`` cannot be expressed in SSP and is
-refused.  Running an archive in another master: pztsim/ssp_run.py.
+refused.  Running an archive in another master: pztsim/ssp/run.py.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .atomic import atomic_file
-from .errors import UserError
+from ..atomic import atomic_file
+from ..errors import UserError
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -70,8 +70,8 @@ def closed_loop_components(scenario, label: str, fmu_dir) -> tuple[object, list[
     (pztsim/system.py) for a Jacobi master, validated the way ``pztsim run`` validates it (and with the
     project FMUs built when missing or stale).  Connections are (start element, connector, end element,
     connector)."""
-    from .fmi import load_fmu
-    from .runner import prepare
+    from ..fmi import load_fmu
+    from ..runner import prepare
 
     prep = prepare([scenario], fmu_dir)[0]
     scn = prep.scn
