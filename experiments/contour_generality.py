@@ -107,9 +107,9 @@ def _variants(scn, pid=None):
 
 def _cell(m) -> str:
     s = f"{m['max_contour_error_m'] * 1e6:.2f}"
-    rest = m.get("corner_steady_state_m")
-    if rest:
-        s += f" (rest {max(rest.values()) * 1e6:.1f})"
+    rest = m["corner_steady_state_m"]  # the worse axis's
+    if rest is not None:
+        s += f" (rest {rest * 1e6:.1f})"
     return s
 
 

@@ -16,7 +16,7 @@ import os
 import sys
 
 from .argtypes import positive_int
-from .commands import (cmd_bench, cmd_build, cmd_compare, cmd_export_ssp, cmd_identify, cmd_new_controller,
+from .commands import (cmd_bench, cmd_scenarios, cmd_build, cmd_compare, cmd_export_ssp, cmd_identify, cmd_new_controller,
                        cmd_report, cmd_run, cmd_run_ssp, cmd_score, cmd_sweep, cmd_tables, cmd_validate, err)
 from .errors import BuildError, FmuError, UserError
 
@@ -31,6 +31,8 @@ def make_parser() -> argparse.ArgumentParser:
     from .fmu.build import DEFAULT_OUT
 
     fmus = str(DEFAULT_OUT)
+    fmu_help = ("where the project FMUs are, built there when missing or stale (default: the per-user cache, "
+                "%(default)s)")
     parser = argparse.ArgumentParser(
         prog="pztsim", description="FMI 2.0 co-simulation of a piezoelectric friction-drive stage: build the FMUs, "
         "run scenario files, identify friction, validate and export the FMUs.")
@@ -43,8 +45,9 @@ def make_parser() -> argparse.ArgumentParser:
                                        "scripts.")
     p.add_argument("scripts", nargs="*", metavar="SCRIPT.py", help="your own pythonfmu slave scripts to build "
                                                                     "(default: the project's FMUs)")
-    p.add_argument("--out", default="fmus", metavar="DIR", help="output folder, relative to the working folder "
-                   "(default: fmus/ there)")
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder, relative to the working folder "
+                   f"(default: the project's FMUs into the per-user cache, {fmus}, where run, validate, score and "
+                   "sweep look for them; your own scripts into the working folder)")
     p.add_argument("--fmu", action="append", help="build only this FMU (repeatable)")
     p.add_argument("--allow-missing-shim", action="store_true",
                    help="build even where the status shim cannot be compiled (no compiler for linux64 or win64): "
@@ -57,9 +60,10 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=".", metavar="DIR", help="where NAME/ is written (default: the working folder)")
 
     p = _add(sub, "run", cmd_run, "Run scenario files through the fmpy master; write results, metrics, plots.")
-    p.add_argument("scenario", nargs="+", help="scenario TOML file(s)")
+    p.add_argument("scenario", nargs="+", help="scenario TOML file(s), or the names of bundled scenarios "
+                                               "(`pztsim scenarios` lists them)")
     p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
-    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--only", action="append", metavar="LABEL", help="run only this controller (repeatable)")
@@ -68,10 +72,12 @@ def make_parser() -> argparse.ArgumentParser:
                         "LABEL.PARAM=VALUE, axes.y.plant.M=0.5 (repeatable; SI units)")
     p.add_argument("--show", action="store_true", help="open the figures when they are written")
 
+    _add(sub, "scenarios", cmd_scenarios, "List the bundled scenarios: `pztsim run NAME` runs one from any folder.")
+
     p = _add(sub, "bench", cmd_bench, "Print cost figures of the plant and of the closed loop (the benchmarks/ "
                                        "of a source checkout).")
     p.add_argument("--steps", type=positive_int, default=4000, help="communication steps per measurement")
-    p.add_argument("--fmu-dir", default=fmus, metavar="DIR")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
     p.add_argument("--sweep", action="store_true", help="sweep throughput instead: 40 samples on 2 local Dask "
                                                         "workers against the same 40 in one process")
     p.add_argument("--repeat", type=positive_int, default=1, metavar="N",
@@ -89,7 +95,7 @@ def make_parser() -> argparse.ArgumentParser:
                                                           "local cluster)")
     p.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="local worker processes (default: the CPU count)")
-    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip sweep.png")
     p.add_argument("--markdown", action="store_true", help="print the percentile table as Markdown (README)")
@@ -110,7 +116,7 @@ def make_parser() -> argparse.ArgumentParser:
                                                                                       "workers")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port")
     p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
-    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip scorecard.png")
     p.add_argument("--update", metavar="FILE", help="rewrite the block between <!-- score:begin --> and "
@@ -120,17 +126,17 @@ def make_parser() -> argparse.ArgumentParser:
                                               "the dead zone of the plant in SCENARIO's [plant] (Section III).")
     p.add_argument("scenario", metavar="SCENARIO", help="TOML file with [plant] and an optional [identify]")
     p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
-    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
 
     p = _add(sub, "validate", cmd_validate, "Validate FMUs with fmpy plus this project's checks (units, "
                                               "needsExecutionTool, InitialUnknowns, capability flags).")
-    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: fmus/)")
+    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: the per-user cache, where `pztsim build` writes)")
 
     p = _add(sub, "fmu-tables", cmd_tables, "Write the variable tables of the FMUs (Markdown), generated "
                                               "from their modelDescription.xml.")
-    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: fmus/)")
+    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: the per-user cache, where `pztsim build` writes)")
     p.add_argument("--out", metavar="FILE.md", help="write here (default: standard output)")
     p.add_argument("--update", metavar="FILE", help="rewrite the block between <!-- fmu-tables:begin --> and "
                                                     "<!-- fmu-tables:end --> of FILE (the README)")
@@ -148,7 +154,7 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument("--label", required=True, help="the [[controller]] label to export")
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
-    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
 
     p = _add(sub, "run-ssp", cmd_run_ssp, "Run an SSP archive in another master (OSP libcosim or fmpy.ssp) and "
                                            "write a CSV of the observed variables.")

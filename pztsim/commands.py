@@ -24,8 +24,21 @@ def _progress_bar(enabled: bool, unit: str = "step"):
 
 
 # --- the subcommands ---------------------------------------------------------------------------------------
+def cmd_scenarios(args) -> int:
+    from .scenario import bundled_scenarios
+    from .checks import load_toml
+
+    found = bundled_scenarios()
+    width = max(map(len, found), default=0)
+    for name, path in found.items():
+        description = load_toml(path, "scenario").get("description", "")
+        print(f"{name:<{width}}  {' '.join(str(description).split())[:100]}")
+    print(f"{len(found)} bundled scenarios (in {next(iter(found.values())).parent}): `pztsim run NAME` runs one")
+    return 0
+
+
 def cmd_build(args) -> int:
-    from .fmu.build import FMUS, build_all, build_script
+    from .fmu.build import DEFAULT_OUT, FMUS, build_all, build_script
 
     if args.scripts:  # a user's own slave scripts
         if args.fmu:
@@ -33,13 +46,13 @@ def cmd_build(args) -> int:
         for script in args.scripts:
             if not Path(script).is_file():
                 raise UserError(f"{script}: no such slave script")
-            print(f"built {build_script(Path(script), Path(args.out))}")
+            print(f"built {build_script(Path(script), Path(args.out or '.'))}")
         return 0
     names = args.fmu or list(FMUS)
     unknown = [n for n in names if n not in FMUS]
     if unknown:
         raise UserError(f"--fmu {unknown[0]}: expected one of the project's FMUs {list(FMUS)}")
-    for path in build_all(Path(args.out), names, allow_missing_shim=args.allow_missing_shim):
+    for path in build_all(Path(args.out or DEFAULT_OUT), names, allow_missing_shim=args.allow_missing_shim):
         print(f"built {path}")
     return 0
 
@@ -104,7 +117,7 @@ def cmd_run(args) -> int:
 
     scenarios = []
     for path in args.scenario:
-        scn = load_scenario(Path(path))
+        scn = load_scenario(path)
         if args.only:
             scn = scn.only(*args.only)
         if args.set:

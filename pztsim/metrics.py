@@ -1,6 +1,10 @@
 """Tracking metrics of a closed-loop run (the summary.json keys, exactly); docs/metrics.md defines each.
 
-Per axis, e = x_ref - x with x the encoder reading the controller sees (the paper's measured error):
+Every run's metrics have the same keys, one axis or two: the whole run's (``run_metrics``) and, under
+``"axes"``, one dict per axis ({"x": ...} for an x run, {"y": ...} for a y run, both for the X-Y table).
+
+Per axis (``axes[axis]``), e = x_ref - x with x the encoder reading the controller sees (the paper's
+measured error):
 
 max_abs_error_m       max |e| over the run
 rms_error_m           sqrt(mean(e^2)) over the run
@@ -8,27 +12,29 @@ steady_state_error_m  max |e| over the final 0.25 s (every reference ends with >
 steady_state_true_error_m  the same for the true position, x_ref - x_true (what the encoder's quantum and
                       its noise hide)
 max_moving_error_m    max |e| while the reference moves (the paper's "middle lag")
-reversal_peak_m       max |e| within 50 ms of a velocity reversal of the reference (``reversal_times``);
-                      None when the reference never reverses
+reversal_peak_m       max |e| within 50 ms of a velocity reversal of the axis's reference (``reversal_times``);
+                      None when it never reverses
 control_tv_V_per_s    total variation of u per second, sum |u_k+1 - u_k| / duration (chattering)
-moves                 per move (a cubic move, or a sine's stretch between two reversals), in order:
-                      {"start_s", "end_s", "max_abs_error_m", "rms_error_m"} over [start, end): whether
+moves                 per move (a cubic move, a sine's stretch between two reversals, a polyline side), in
+                      order: {"start_s", "end_s", "max_abs_error_m", "rms_error_m"} over [start, end): whether
                       the error falls from move to move shows whether an adaptive controller learns
 first_move_max_error_m   max |e| in move 1 (what the model gives; None without moves)
 later_moves_max_error_m  max |e| over moves 2, 3, ... (what learning gives; None with fewer than 2 moves)
-steps, wall_s         communication steps, seconds spent in the stepping loop
+corner_steady_state_m polylines: max |e| over the last 0.1 s of every corner dwell; None for other references
 
-Two axes (the X-Y table), with the contour error = the distance of the measured point (x, y) from the
-commanded path (exact for circles and polylines), not from the current reference point:
+The whole run: each of the per-axis keys above is the largest value over the axes (so on one axis it is
+that axis's value; ``max_abs_error_m`` is the largest axis error; "moves" per move the largest over the
+axes; None where every axis has None), and beside them
 
-max_contour_error_m, rms_contour_error_m
-max_axis_error_m      {"x": .., "y": ..}: max |x_ref - x| per axis
-steady_state_error_m  {"x": .., "y": ..}: max |e| per axis over the final 0.25 s (at rest)
+max_contour_error_m   two axes: max of the contour error, the distance of the measured point (x, y) from
+                      the commanded path (exact for circles and polylines), not from the current reference
+                      point; None on one axis (so are the three below)
+rms_contour_error_m   sqrt(mean(contour error^2))
 quadrant_glitch_m     the largest contour error within 50 ms of any axis reversal while moving; None when
                       no axis reverses while moving
 corner_error_m        polylines: the largest contour error within 50 ms of arriving at or leaving a corner
-corner_steady_state_m polylines: {"x": .., "y": ..}: max |e| per axis over the last 0.1 s of every corner dwell
-control_tv_V_per_s    {"x": .., "y": ..}
+steps, wall_s         communication steps, seconds spent in the stepping loop
+axes                  {axis: that axis's metrics}
 """
 
 from __future__ import annotations
@@ -117,33 +123,71 @@ def contour_error(path, x, y) -> np.ndarray:
     return np.asarray(path.distance(np.asarray(x), np.asarray(y)), dtype=float)
 
 
-def contour_metrics(t, axes: dict, contour, path, steps, wall_s) -> dict:
-    """The two-axis metrics of the module docstring.  ``axes`` {axis: (x_ref, v_ref, x, u)} per axis, in order;
-    ``contour`` the contour error of every sample; ``path`` the path object (its corners, for polylines)."""
+def contour_metrics(t, axes: dict, contour, path) -> dict:
+    """The contour keys of the module docstring (two axes).  ``axes`` {axis: (x_ref, v_ref, x, u)} per axis, in
+    order; ``contour`` the contour error of every sample; ``path`` the path object (its corners, for polylines)."""
     t = np.asarray(t)
     contour = np.asarray(contour)
-    errors = {a: np.asarray(x_ref) - np.asarray(x) for a, (x_ref, _, x, _) in axes.items()}
-    final = t >= t[-1] - FINAL_REST_S - 1e-12
     revs = [tr for (_, v_ref, _, _) in axes.values() for tr in reversal_times(t, v_ref)]
     m = {
         "max_contour_error_m": float(contour.max()),
         "rms_contour_error_m": float(np.sqrt(np.mean(contour ** 2))),
-        "max_axis_error_m": {a: float(np.abs(e).max()) for a, e in errors.items()},
-        "steady_state_error_m": {a: float(np.abs(e[final]).max()) for a, e in errors.items()},
         "quadrant_glitch_m": window_max(t, contour, revs, REVERSAL_WINDOW_S),
         "corner_error_m": None,
-        "corner_steady_state_m": None,
-        "control_tv_V_per_s": {a: total_variation_rate(t, u) for a, (_, _, _, u) in axes.items()},
-        "steps": int(steps),
-        "wall_s": float(wall_s),
     }
     corners = getattr(path, "corner_times", None)
     if corners:
         ends = corners + [ts for ts, *_ in path.segments[1:]]
         m["corner_error_m"] = window_max(t, contour, ends, REVERSAL_WINDOW_S)
-        rest = np.zeros(t.shape, dtype=bool)
-        for tc in corners:
-            end = tc + path.dwell
-            rest |= (t >= end - CORNER_REST_S - 1e-12) & (t < end)
-        m["corner_steady_state_m"] = {a: float(np.abs(e[rest]).max()) for a, e in errors.items()}
     return m
+
+
+def corner_rest_error(t, x_ref, x, path):
+    """max |x_ref - x| over the last 0.1 s of every corner dwell of a polyline ``path``; None for a reference
+    without corners."""
+    corners = getattr(path, "corner_times", None)
+    if not corners:
+        return None
+    t = np.asarray(t)
+    rest = np.zeros(t.shape, dtype=bool)
+    for tc in corners:
+        end = tc + path.dwell
+        rest |= (t >= end - CORNER_REST_S - 1e-12) & (t < end)
+    return float(np.abs(np.asarray(x_ref) - np.asarray(x))[rest].max())
+
+
+AXIS_KEYS = ("max_abs_error_m", "rms_error_m", "steady_state_error_m", "steady_state_true_error_m",
+             "max_moving_error_m", "reversal_peak_m", "control_tv_V_per_s", "first_move_max_error_m",
+             "later_moves_max_error_m", "corner_steady_state_m")
+CONTOUR_KEYS = ("max_contour_error_m", "rms_contour_error_m", "quadrant_glitch_m", "corner_error_m")
+
+
+def axis_metrics(t, x_ref, v_ref, x, u, moving, moves, x_true=None, path=None) -> dict:
+    """One axis's metrics (``AXIS_KEYS`` and "moves"): ``moves`` [(start, end)] of the reference, ``path``
+    the reference object (its corners, for polylines)."""
+    m = compute_metrics(t, x_ref, v_ref, x, u, moving, 0, 0.0, x_true)
+    del m["steps"], m["wall_s"]
+    m["moves"] = move_metrics(t, x_ref, x, moves)
+    m.update(move_summary(m["moves"]))
+    m["corner_steady_state_m"] = corner_rest_error(t, x_ref, x, path)
+    return m
+
+
+def _largest(values):
+    values = [v for v in values if v is not None]
+    return max(values) if values else None
+
+
+def run_metrics(axes: dict, contour: dict | None, steps, wall_s) -> dict:
+    """The whole run's metrics (the module docstring), the same keys for one axis or two: each per-axis key
+    the largest over ``axes`` {axis: axis_metrics}, the contour keys (None without ``contour``), steps,
+    wall_s and "axes"."""
+    out = {k: _largest(a.get(k) for a in axes.values()) for k in AXIS_KEYS}
+    per_axis = [a.get("moves") or [] for a in axes.values()]
+    out["moves"] = [{"start_s": ms[0]["start_s"], "end_s": ms[0]["end_s"],
+                     "max_abs_error_m": max(m["max_abs_error_m"] for m in ms),
+                     "rms_error_m": max(m["rms_error_m"] for m in ms)}
+                    for ms in zip(*per_axis)] if per_axis else []
+    out.update(contour if contour is not None else dict.fromkeys(CONTOUR_KEYS))
+    out.update(steps=int(steps), wall_s=float(wall_s), axes=axes)
+    return out

@@ -36,26 +36,28 @@ def table(results_dir: Path, paper: bool = False) -> str:
              "| reversal peak [µm] | steady-state e [µm] | TV(u) [V/s] |", "|---|---|---|---|---|---|---|---|---|"]
     xy = ["| scenario | controller | max contour e [µm] | rms contour e [µm] | quadrant glitch [µm] | corner e [µm] "
           "| max x / y e [µm] | steady x / y [µm] | corner rest x / y [µm] |", "|---|---|---|---|---|---|---|---|---|"]
-    pair = lambda d, digits=1: "-" if d is None else f"{_um(d['x'], digits)} / {_um(d['y'], digits)}"  # noqa: E731
     for path in summaries:
         s = json.loads(path.read_text())
         if "sweep" in s:  # a `pztsim sweep` study in the same folder: its own block (`sweep --update`)
             continue
         if "runs" not in s:
             raise UserError(f"{path}: not a `pztsim run` summary (no key 'runs')")
-        two_axes = len(s.get("axes", ())) > 1 or any("max_contour_error_m" in m for m in s["runs"].values())
-        for label, m in s["runs"].items():  # (summaries written before "axes" existed: by their keys)
+        for label, m in s["runs"].items():
             if paper and (s["scenario"] not in PAPER_RESULTS or label not in PAPER_LAWS):
                 continue
-            if two_axes:
+            if not isinstance(m.get("axes"), dict) or "max_contour_error_m" not in m:
+                raise UserError(f"{path}: runs.{label}: a summary of an older pztsim (no 'axes' metrics); "
+                                "expected one written by this version: run `pztsim run` again")
+            if m["max_contour_error_m"] is not None:  # the contour's own table: its metrics are the contour's
+                per = lambda key, digits=1: " / ".join(_um(ax[key], digits) for ax in m["axes"].values())  # noqa: E731
                 xy.append(f"| {s['scenario']} | {label} | {_um(m['max_contour_error_m'])} | "
                           f"{_um(m['rms_contour_error_m'], 2)} | {_um(m['quadrant_glitch_m'])} | "
-                          f"{_um(m['corner_error_m'])} | {pair(m['max_axis_error_m'])} | "
-                          f"{pair(m['steady_state_error_m'], 2)} | {pair(m['corner_steady_state_m'], 2)} |")
+                          f"{_um(m['corner_error_m'])} | {per('max_abs_error_m')} | "
+                          f"{per('steady_state_error_m', 2)} | {per('corner_steady_state_m', 2)} |")
                 continue
             claim = PAPER_RESULTS.get(s["scenario"], {}).get(label, "")
             lines.append(f"| {s['scenario']} | {label} | {claim} | {_um(m['max_abs_error_m'])} | "
-                         f"{_um(m.get('first_move_max_error_m'))} | {_um(m.get('later_moves_max_error_m'))} | "
+                         f"{_um(m['first_move_max_error_m'])} | {_um(m['later_moves_max_error_m'])} | "
                          f"{_um(m['reversal_peak_m'])} | "
                          f"{_um(m['steady_state_error_m'], 2)} | {m['control_tv_V_per_s']:.1f} |")
     if len(xy) > 2:

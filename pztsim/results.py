@@ -8,20 +8,25 @@ repeated moves, ``learning.png``), assembled in a hidden sibling and renamed int
 (pztsim/atomic.py): a failed write leaves no partial files, an older complete result stays untouched.
 
 summary.json: {"scenario", "description", "file", "step", "stop", "coupling", "delay_steps", "axes": [...],
-"runs": {label: metrics}}; a one-axis run's metrics are the keys of pztsim/metrics.py (SI units) with its
-"moves"; a two-axis run's are the contour metrics with "axes": {axis: that axis's metrics}.
+"runs": {label: metrics}}; every run's metrics have the same keys, one axis or two (pztsim/metrics.py,
+SI units): the whole run's, with "axes": {axis: that axis's metrics}.
+
+This module is the one place that knows how many axes a run has: ``evaluate`` builds the metrics, and the
+figures are chosen here (the contours for two axes); every other reader takes the keys as they are.
 """
 
 from __future__ import annotations
 
 import json
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .atomic import atomic_folder
-from .metrics import compute_metrics, contour_error, contour_metrics, move_metrics, move_summary
+from .metrics import axis_metrics, contour_error, contour_metrics, run_metrics
+from .system import column_name
 from .units import UM
 
 
@@ -30,43 +35,55 @@ class RunData:
     """One controller's run of a scenario.
 
     label      the controller's label in the scenario file
-    axes       {axis: metrics of that axis} (pztsim/metrics.py keys, SI units, with "moves")
-    contour    two axes: the contour metrics; None for one axis
+    metrics    summary.json's dict of the run (pztsim/metrics.py: the whole run's keys, "axes" per axis; SI)
     trace      the samples (pztsim/trace.py): ``trace.column(name)``, ``trace.columns``
     warnings   the instances' log lines that are not plain "ok" messages
     """
 
     label: str
-    axes: dict
-    contour: dict | None
+    metrics: dict
     trace: object
     warnings: list
 
     @property
-    def metrics(self) -> dict:
-        """The summary.json dict of the run: one axis's metrics, or the contour metrics with "axes"."""
-        if self.contour is None:
-            return next(iter(self.axes.values()))
-        return {**self.contour, "axes": self.axes}
+    def axes(self) -> list:
+        """The axes of the run, in order: ["x"], ["y"] or ["x", "y"]."""
+        return list(self.metrics["axes"])
 
     @property
     def data(self) -> np.ndarray:
-        """The samples as a numpy structured array, one field per CSV column (time [s], x_ref [m], ...)."""
+        """The samples as a numpy structured array, one field per CSV column (time [s], x_ref [m], x [m],
+        x_u [V], ...: pztsim/system.py's naming rule)."""
         return self.trace.structured()
 
-    def plot(self, title=None, path=None):
-        """The run's figure (error, reference, command, friction; moves from the metrics); saved to ``path``
-        when given.  (Two-axis runs: ``ScenarioResult.plot``, which has the path.)"""
+    def column(self, axis: str, quantity: str) -> np.ndarray:
+        """One axis's samples of ``quantity`` by its single-axis name (x_ref, v_ref, x, x_true, u, F_hat, ...)."""
+        return self.trace.column(column_name(axis, quantity))
+
+    def to_pandas(self):
+        """The samples as a pandas DataFrame, one column per CSV column ("time" first), as python-control's
+        TimeResponseData.to_pandas gives it.  Needs pandas (``pip install "pztsim[pandas]"``)."""
+        try:
+            import pandas
+        except ImportError:
+            raise ImportError("RunData.to_pandas needs pandas; expected it installed "
+                              "(pip install \"pztsim[pandas]\")") from None
+        return pandas.DataFrame({c: self.trace.column(c) for c in self.trace.columns})
+
+    def plot(self, title=None, path=None, reference=None):
+        """The run's figure (error, reference, command, friction per axis; moves from the metrics); saved to
+        ``path`` when given.  (The X-Y contours of a two-axis run: ``ScenarioResult.plot``, which has the path.)"""
         from .plots import plot_run
 
-        if self.contour is not None:
+        if len(self.axes) > 1:
             raise ValueError(f"run {self.label!r} is a two-axis run: its figure needs the path; expected "
                              "ScenarioResult.plot(), got RunData.plot()")
-        return plot_run(self, title or self.label, path)
+        return plot_run(self, title or self.label, path, reference=reference)
 
 
 def evaluate(scenario, system, label: str, trace, stepped) -> RunData:
-    """The metrics of one run of ``system`` (compiled from ``scenario`` for ``label``)."""
+    """The metrics of one run of ``system`` (compiled from ``scenario`` for ``label``).  The one place that
+    builds results: one axis or two give the same keys (pztsim/metrics.py)."""
     ref = scenario.make_reference()
     t = trace.column("time")
     moving = np.fromiter((ref.moving(tk) for tk in t), dtype=bool, count=len(t))
@@ -75,18 +92,16 @@ def evaluate(scenario, system, label: str, trace, stepped) -> RunData:
     for axis in system.axes:
         cols = system.axis_columns(axis)
         x_ref, v_ref, x, u, x_true = (trace.column(cols[n]) for n in ("x_ref", "v_ref", "x", "u", "x_true"))
-        m = compute_metrics(t, x_ref, v_ref, x, u, moving, stepped.steps, stepped.wall_s, x_true)
-        m["moves"] = move_metrics(t, x_ref, x, moves)
-        m.update(move_summary(m["moves"]))
-        axes[axis], series[axis] = m, (x_ref, v_ref, x, u)
+        axes[axis] = axis_metrics(t, x_ref, v_ref, x, u, moving, moves, x_true, ref)
+        series[axis] = (x_ref, v_ref, x, u)
     contour = None
     if scenario.two_axes:
         e = contour_error(ref, series["x"][2], series["y"][2])
         trace.add_column("contour_error", e)
-        contour = contour_metrics(t, series, e, ref, stepped.steps, stepped.wall_s)
+        contour = contour_metrics(t, series, e, ref)
     warnings = [f"{name}: {line}" for name, lines in stepped.logs.items()
                 if system.component(name).role != "reference" for line in lines if not line.startswith("[ok]")]
-    return RunData(label, axes, contour, trace, warnings)
+    return RunData(label, run_metrics(axes, contour, stepped.steps, stepped.wall_s), trace, warnings)
 
 
 class Runs(dict):
@@ -123,7 +138,8 @@ class ScenarioResult:
 
     def table(self) -> str:
         """The terminal table of the runs (um, V/s, s)."""
-        return format_table(self.scenario.name, self.runs)
+        quanta = {a.plant.get("encoder_resolution") for a in self.scenario.axes.values()}
+        return format_table(self.scenario.name, self.runs, quanta.pop() if len(quanta) == 1 else None)
 
     def write(self, out, plots: bool = True) -> Path:
         """Write ``out/<scenario name>/`` atomically (the module docstring's files); return the folder."""
@@ -149,7 +165,7 @@ class ScenarioResult:
         self.plot(folder / "comparison.png")
         if scn.two_axes:
             return
-        moves = {k: r.metrics.get("moves", []) for k, r in self.runs.items()}
+        moves = {k: r.metrics["moves"] for k, r in self.runs.items()}
         if max(len(m) for m in moves.values()) > 2:
             plot_learning(moves, f"{scn.name}: error per move", folder / "learning.png", kind=scn.reference_kind)
 
@@ -169,30 +185,24 @@ def aligned(head: list, rows: list) -> str:
     return "\n".join([line(head), "-" * len(line(head)), *map(line, rows)])
 
 
-def format_table(name: str, runs: dict) -> str:
-    """The terminal table of one scenario's runs ({label: RunData}; µm, V/s, s)."""
-    if any(r.contour is not None for r in runs.values()):
-        return _format_xy_table(name, runs)
-    head = ["scenario", "controller", "max|e| µm", "move 1 µm", "moves 2+ µm", "rms µm", "steady µm", "moving µm",
-            "reversal µm", "TV(u) V/s", "wall s"]
+TABLE_LEGEND = ("max|e|: the largest axis error |x_ref - x| (x the encoder reading) over the run; move 1, "
+                "moves 2+: the same within move 1 and over the later moves; rms: root mean square of e; at rest: "
+                "max|e| over the final 0.25 s at rest, in encoder counts of {quantum} (so {quantum} is one count); "
+                "reversal: max|e| within 50 ms of a velocity reversal; contour: the largest distance of (x, y) from "
+                "the path (two axes); -: does not apply to this run")
+
+
+def format_table(name: str, runs: dict, quantum: float | None = None) -> str:
+    """The terminal table of one scenario's runs ({label: RunData}; µm, V/s, s), the same columns for one axis
+    or two, and a legend line below (``quantum`` the encoder step [m], written into it)."""
+    head = ["scenario", "controller", "max|e| µm", "move 1 µm", "moves 2+ µm", "rms µm", "at rest µm",
+            "reversal µm", "contour µm", "TV(u) V/s", "wall s"]
     rows = []
     for label, r in runs.items():
         m = r.metrics
-        rows.append([name, label, _um(m["max_abs_error_m"]), _um(m.get("first_move_max_error_m")),
-                     _um(m.get("later_moves_max_error_m")), _um(m["rms_error_m"]), _um(m["steady_state_error_m"], 3),
-                     _um(m["max_moving_error_m"]), _um(m["reversal_peak_m"]), f"{m['control_tv_V_per_s']:.2f}",
+        rows.append([name, label, _um(m["max_abs_error_m"]), _um(m["first_move_max_error_m"]),
+                     _um(m["later_moves_max_error_m"]), _um(m["rms_error_m"]), _um(m["steady_state_error_m"], 3),
+                     _um(m["reversal_peak_m"]), _um(m["max_contour_error_m"]), f"{m['control_tv_V_per_s']:.2f}",
                      f"{m['wall_s']:.2f}"])
-    return aligned(head, rows)
-
-
-def _format_xy_table(name: str, runs: dict) -> str:
-    head = ["scenario", "controller", "contour max µm", "rms µm", "glitch µm", "corner µm", "x max µm", "y max µm",
-            "steady x/y µm", "wall s"]
-    rows = []
-    for label, r in runs.items():
-        m = r.contour
-        steady = f"{_um(m['steady_state_error_m']['x'])}/{_um(m['steady_state_error_m']['y'])}"
-        rows.append([name, label, _um(m["max_contour_error_m"]), _um(m["rms_contour_error_m"]),
-                     _um(m["quadrant_glitch_m"]), _um(m["corner_error_m"]), _um(m["max_axis_error_m"]["x"]),
-                     _um(m["max_axis_error_m"]["y"]), steady, f"{m['wall_s']:.2f}"])
-    return aligned(head, rows)
+    q = "the encoder's step" if not quantum else f"{quantum / UM:g} µm"
+    return aligned(head, rows) + "\n" + textwrap.fill(TABLE_LEGEND.format(quantum=q), 110)

@@ -154,9 +154,10 @@ def run(scenario, *, fmu_dir=None, out=None, plots=False, progress=None, backend
     Parameters
     ----------
     scenario : str, Path or Scenario
-        A scenario TOML file (docs/scenarios.md) or a ``Scenario`` from ``load_scenario``.
+        A scenario TOML file (docs/scenarios.md), the name of a bundled scenario ("x_cubic_5mms") or a
+        ``Scenario`` from ``load_scenario``.
     fmu_dir : path, optional
-        Where the project FMUs are (default: the project's ``fmus/``); missing or stale ones are built
+        Where the project FMUs are (default: the per-user cache, pztsim/fmu/sources.py); missing or stale ones are built
         there first unless ``build=False``.
     out : path, optional
         A convenience: ``result.write(out, plots=plots)`` after the run (``out/<scenario name>/`` gets exactly

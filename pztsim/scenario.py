@@ -175,9 +175,31 @@ class Scenario:
 
 
 # --- reading the file ------------------------------------------------------------------------------------
+def bundled_scenarios() -> dict:
+    """{name: path} of the scenario files that ship with the package (the checkout's or the wheel's
+    scenarios/), in name order: what `pztsim scenarios` lists."""
+    from .fmu.sources import project_file
+
+    return {p.stem: p for p in sorted(project_file("scenarios").glob("*.toml"))}
+
+
+def scenario_path(name_or_path) -> Path:
+    """The file of a scenario: ``name_or_path`` itself when it is a file or looks like a path (a folder part
+    or a suffix), else the bundled scenario of that name ("x_cubic_5mms"); ScenarioError when neither."""
+    path = Path(name_or_path)
+    if path.exists() or path.suffix or len(path.parts) != 1:
+        return path
+    bundled = bundled_scenarios()
+    if str(name_or_path) in bundled:
+        return bundled[str(name_or_path)]
+    raise ScenarioError(f"{name_or_path}: no such scenario file, nor a bundled scenario; expected a path or one of "
+                        f"{list(bundled)} (`pztsim scenarios` lists them)")
+
+
 def load_scenario(path) -> Scenario:
-    """Read and validate a scenario file (one or two axes); raise ScenarioError naming the file and the key."""
-    path = Path(path)
+    """Read and validate a scenario: a file's path, or the name of a bundled scenario ("x_cubic_5mms",
+    ``bundled_scenarios``), one or two axes; raise ScenarioError naming the file and the key."""
+    path = scenario_path(path)
     return scenario_from_document(load_toml(path, "scenario"), path)
 
 

@@ -11,10 +11,13 @@ the controller and a PZTStage, wired
     controller.u                                               ->  plant.u      (delay = [run] delay_steps)
 
 Instance names: one axis ``trajectory``, ``<label>``, ``plant``; two axes ``path``, ``<label>_x``,
-``plant_x``, ``<label>_y``, ``plant_y``.  Columns: ``time``, then each axis's block::
+``plant_x``, ``<label>_y``, ``plant_y``.  Columns: ``time``, then each axis's block, one naming rule for one
+axis or two (``column_name``): every column of an axis begins with the axis's name; the position (the
+encoder reading) is the axis's name itself, its reference ``<axis>_ref``, the true position ``<axis>_true``,
+every other quantity ``<axis>_<quantity>``::
 
-    x_ref, v_ref, a_ref, x, x_true, v, F_friction, z, u, u_plant, and the controller's F_hat, f_hat, e
-    (those it has); with two axes prefixed by the axis: x_ref, x_v_ref, x_a_ref, x, x_true, x_v, ..., x_u
+    x_ref, x_v_ref, x_a_ref, x, x_true, x_v, x_F_friction, x_z, x_u, x_u_plant, and the controller's x_F_hat,
+    x_f_hat, x_e (those it has); likewise y_ref, y_v_ref, ..., y_u for the y axis (one axis or two)
 
 where ``u`` is the controller's output at t_k and ``u_plant`` the plant's input over [t_k, t_k + h].
 
@@ -95,14 +98,17 @@ class System:
         return {c.base: c.name for c in self.columns if c.axis == axis}
 
 
-def axis_column_names(prefix: str | None, diagnostics) -> list:
-    """The column names of one axis's block: the single-axis names, or with ``prefix`` "x": x_ref, x_v_ref,
-    x_a_ref, x (the encoder), x_true, x_v, x_F_friction, x_z, x_u, x_u_plant, x_F_hat, ..."""
+def column_name(axis: str, quantity: str) -> str:
+    """The column of ``quantity`` (its single-axis name: x_ref, v_ref, x, x_true, u, F_hat, ...) of ``axis``:
+    the module docstring's rule, e.g. ("y", "x") -> "y", ("y", "x_ref") -> "y_ref", ("x", "u") -> "x_u"."""
+    return {"x_ref": f"{axis}_ref", "x": axis, "x_true": f"{axis}_true"}.get(quantity, f"{axis}_{quantity}")
+
+
+def axis_column_names(axis: str | None, diagnostics) -> list:
+    """The column names of one axis's block (``axis`` None: the single-axis quantity names x_ref, v_ref,
+    ..., u, u_plant, F_hat, ...; else by ``column_name``: x_ref, x_v_ref, x_a_ref, x, x_true, x_v, ...)."""
     names = [*REFERENCE_COLUMNS, *PLANT_OUTPUTS, "u", "u_plant", *diagnostics]
-    if prefix is None:
-        return names
-    rename = {"x_ref": f"{prefix}_ref", "x": prefix, "x_true": f"{prefix}_true"}
-    return [rename.get(n, f"{prefix}_{n}") for n in names]
+    return names if axis is None else [column_name(axis, n) for n in names]
 
 
 def controller_diagnostics(outputs, where, inputs) -> list:
@@ -143,6 +149,6 @@ def compile_system(scenario, label: str, diagnostics=CONTROLLER_DIAGNOSTICS, *, 
         sources = [(ref, pos), (ref, vel), (ref, acc), *((plant, v) for v in PLANT_OUTPUTS), (ctrl, "u"),
                    (plant, "u"), *((ctrl, d) for d in diag)]
         columns += [Column(n, comp, var, axis, base) for n, base, (comp, var) in
-                    zip(axis_column_names(axis if two else None, diag), axis_column_names(None, diag), sources)]
+                    zip(axis_column_names(axis, diag), axis_column_names(None, diag), sources)]
     return System(scenario.name, tuple(components), tuple(connections), tuple(columns), scenario.step,
                   scenario.n_steps, coupling)

@@ -2,6 +2,7 @@
 the same code on its two back ends; library modules never print or exit."""
 
 import json
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +10,7 @@ import pytest
 
 import pztsim
 from pztsim.cli import main
+from pztsim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
@@ -24,7 +26,7 @@ def test_run_returns_the_data_and_writes_nothing(project_fmus, tmp_path, monkeyp
     assert res.folder is None
     assert set(res.runs) == {c.label for c in res.scenario.controllers} >= {"pid-karnopp", "fat", "fat-frozen"}
     fat = res.runs["fat"]
-    assert fat.data.dtype.names[:4] == ("time", "x_ref", "v_ref", "a_ref")
+    assert fat.data.dtype.names[:4] == ("time", "x_ref", "x_v_ref", "x_a_ref")
     assert len(fat.data) == res.scenario.n_steps + 1
     # the samples are the run's: the reference the analytic cubic of the file, on the exact time grid
     ref = res.scenario.make_reference()
@@ -188,3 +190,42 @@ def test_a_run_with_encoder_noise_is_reproducible_and_reports_the_true_rest_erro
     assert m["steady_state_error_m"] == pytest.approx(np.abs(a.data["x_ref"] - a.data["x"])[final].max())
     with pytest.raises(pztsim.ScenarioError, match=r"\[plant\] noise_seed: expected a whole number"):
         scn.with_overrides(plant={"noise_seed": 2.5})
+
+
+def _readme_example() -> str:
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## In Python\n", 1)[1].lstrip("\n").split("\n\n", 1)[0]
+    return textwrap.dedent(block)
+
+
+@pytest.mark.scenario
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_the_readme_python_example_works_on_every_committed_scenario(path, tmp_path, capsys):
+    """The README's "In Python" lines, as written, on each committed file (the plain back end: the same
+    components without FMI); the keys it reads are there for one axis and two."""
+    code = _readme_example()
+    assert 'pztsim.run("x_cubic_5mms")' in code and 'res.write("results")' in code
+    code = code.replace('pztsim.run("x_cubic_5mms")', f'pztsim.run({str(path)!r}, backend="plain")')
+    code = code.replace('res.write("results")', f'res.write({str(tmp_path)!r}, plots=False)')
+    scope = {}
+    exec(compile(code, "README.md", "exec"), scope)  # noqa: S102 - the README's own example
+    fat, df = scope["fat"], scope["df"]
+    assert (tmp_path / scope["res"].scenario.name / "summary.json").is_file()
+    axes = list(load_scenario(path).axes)
+    assert fat.axes == axes and list(fat.metrics["axes"]) == axes
+    assert fat.metrics["max_abs_error_m"] == max(fat.metrics["axes"][a]["max_abs_error_m"] for a in axes)
+    assert (fat.metrics["max_contour_error_m"] is None) == (len(axes) == 1)
+    assert list(df.columns) == list(fat.data.dtype.names) and len(df) == len(fat.data)
+    np.testing.assert_array_equal(df[f"{axes[-1]}_u"].to_numpy(), fat.data[f"{axes[-1]}_u"])
+    assert str(fat.metrics["max_abs_error_m"]) in capsys.readouterr().out
+
+
+def test_one_axis_and_two_give_the_same_metric_keys():
+    """x_cubic_5mms and xy_circle_1mm_0p5hz (issue 30's target): the same keys, the run's and each axis's."""
+    one = pztsim.run(X5, backend="plain").runs["fat"].metrics
+    two = pztsim.run(ROOT / "scenarios" / "xy_circle_1mm_0p5hz.toml", backend="plain").runs["fat"].metrics
+    assert set(one) == set(two) and "max_abs_error_m" in one
+    assert set(one["axes"]["x"]) == set(two["axes"]["x"]) == set(two["axes"]["y"])
+    assert two["max_abs_error_m"] == max(two["axes"]["x"]["max_abs_error_m"], two["axes"]["y"]["max_abs_error_m"])
+    # the distance from the path is at most the distance from the reference point, hypot(e_x, e_y)
+    assert two["max_contour_error_m"] <= np.sqrt(2.0) * two["max_abs_error_m"]

@@ -259,7 +259,7 @@ def test_path_view_does_not_magnify_a_one_count_flicker_into_a_comb():
     from types import SimpleNamespace
 
     from pztctl.path import CirclePath
-    from pztsim.metrics import contour_error, contour_metrics
+    from pztsim.metrics import axis_metrics, contour_error, contour_metrics, run_metrics
     from pztsim.trace import Trace
 
     path = CirclePath((0.0, 0.0), 1e-3, 1, frequency=0.5, dwell=0.5)
@@ -274,8 +274,9 @@ def test_path_view_does_not_magnify_a_one_count_flicker_into_a_comb():
     e = contour_error(path, x, y)
     tr.add_column("contour_error", e)
     axes = {"x": (ref[:, 0], ref[:, 1], x, 0 * t), "y": (ref[:, 3], ref[:, 4], y, 0 * t)}
-    m = contour_metrics(t, axes, e, path, 0, 0.0)
-    m["axes"] = {}
+    per = {a: axis_metrics(t, xr, vr, xm, u, np.ones_like(t, dtype=bool), [], xm, path)
+           for a, (xr, vr, xm, u) in axes.items()}
+    m = run_metrics(per, contour_metrics(t, axes, e, path), 0, 0.0)
     fig = plot_xy({"fat": SimpleNamespace(trace=tr, metrics=m)}, path, "flicker")
     ax = next(a for a in fig.axes if a.get_xlabel() == "x [mm]")
     scale = float(re.search(r"×(\d+)", ax.get_title()).group(1))

@@ -387,5 +387,5 @@ def test_libcosim_conventions_with_a_feedthrough_controller(pgain_case, pgain_fm
     np.testing.assert_allclose(theirs["time"], res.column("time"), rtol=0, atol=1e-12)
     # an input observed at sample k holds what the FMU stepped with over [t_(k-1), t_k]; the master's
     # u_plant at row k is the plant's input over [t_k, t_(k+1)]
-    np.testing.assert_allclose(theirs["plant.u"][1:], res.column("u_plant")[:-1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(theirs["plant.u"][1:], res.column("x_u_plant")[:-1], rtol=0, atol=1e-9)
     np.testing.assert_allclose(theirs["plant.x_true"], res.column("x_true"), rtol=0, atol=1 * NM)

@@ -163,11 +163,11 @@ def test_coupling_semantics_known_answer(tmp_path, project_fmus, pgain_fmu, coup
     res = pztsim.run(scn, fmu_dir=project_fmus).runs["controller"].trace
     x_exp, u_exp = double_integrator_reference(coupling, delay, Kp, M, h, n, ref)
     assert np.abs(res.column("x_true")).max() > 5e-4  # it moved
-    np.testing.assert_allclose(res.column("u_plant"), u_exp, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(res.column("x_u_plant"), u_exp, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(res.column("x_true"), x_exp, rtol=0, atol=2e-9)
     if delay:
-        np.testing.assert_array_equal(res.column("u_plant")[delay:], res.column("u")[:-delay])
-        np.testing.assert_array_equal(res.column("u_plant")[:delay], 0.0)
+        np.testing.assert_array_equal(res.column("x_u_plant")[delay:], res.column("x_u")[:-delay])
+        np.testing.assert_array_equal(res.column("x_u_plant")[:delay], 0.0)
 
 
 # --- broken files and atomic results --------------------------------------------------------------------
@@ -324,12 +324,16 @@ def test_good_run_writes_csv_summary_and_figures(tmp_path, capsys, project_fmus,
     assert sorted(p.name for p in folder.iterdir()) == ["comparison.png", "p.csv", "p.png", "summary.json"]
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["scenario"] == "ok"
-    assert set(summary["runs"]["p"]) == {"max_abs_error_m", "rms_error_m", "steady_state_error_m",
-                                         "max_moving_error_m", "reversal_peak_m", "control_tv_V_per_s", "steps",
-                                         "wall_s", "moves", "first_move_max_error_m", "later_moves_max_error_m",
-                                         "steady_state_true_error_m"}
+    from pztsim.metrics import AXIS_KEYS, CONTOUR_KEYS
+
+    assert set(summary["runs"]["p"]) == {*AXIS_KEYS, *CONTOUR_KEYS, "moves", "steps", "wall_s", "axes"}
+    assert set(AXIS_KEYS) >= {"max_abs_error_m", "rms_error_m", "steady_state_error_m", "max_moving_error_m",
+                              "reversal_peak_m", "control_tv_V_per_s", "first_move_max_error_m",
+                              "later_moves_max_error_m", "steady_state_true_error_m"}
+    assert set(summary["runs"]["p"]["axes"]["x"]) == {*AXIS_KEYS, "moves"}
+    assert all(summary["runs"]["p"][k] is None for k in CONTOUR_KEYS)  # one axis: no contour
     header = (folder / "p.csv").read_text().splitlines()[0].split(",")
-    for col in ["time", "x_ref", "v_ref", "a_ref", "x", "x_true", "v", "u", "F_friction"]:
+    for col in ["time", "x_ref", "x_v_ref", "x_a_ref", "x", "x_true", "x_v", "x_u", "x_F_friction"]:
         assert col in header
     data = np.loadtxt(folder / "p.csv", delimiter=",", skiprows=1)
     assert data.shape[0] == summary["runs"]["p"]["steps"] + 1
@@ -353,9 +357,11 @@ def test_report_skips_a_sweep_study_in_the_results_folder_and_names_a_foreign_su
     from pztsim.errors import UserError
     from pztsim.report import table
 
-    run = {"scenario": "x_cubic_5mms", "runs": {"fat": {
-        "max_abs_error_m": 8.8e-6, "max_moving_error_m": 4.0e-6, "reversal_peak_m": None,
-        "steady_state_error_m": 0.0, "control_tv_V_per_s": 2.1}}}
+    from pztsim.metrics import run_metrics
+
+    axis = {"max_abs_error_m": 8.8e-6, "max_moving_error_m": 4.0e-6, "reversal_peak_m": None,
+            "steady_state_error_m": 0.0, "control_tv_V_per_s": 2.1, "moves": []}
+    run = {"scenario": "x_cubic_5mms", "runs": {"fat": run_metrics({"x": axis}, None, 0, 0.0)}}
     for name, doc in (("x_cubic_5mms", run), ("x_cubic_5mms_plants", {"sweep": "x_cubic_5mms_plants", "samples": 2})):
         (tmp_path / name).mkdir()
         (tmp_path / name / "summary.json").write_text(json.dumps(doc))

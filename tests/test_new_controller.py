@@ -50,8 +50,8 @@ def test_u_answers_the_inputs_of_the_same_point(made, project_fmus, tmp_path):
     scn = _p_only(made, tmp_path)
     d = pztsim.run(pztsim.load_scenario(scn).only("mycontroller"), fmu_dir=project_fmus).runs["mycontroller"].data
     expected = np.clip(2000.0 * (d["x_ref"] - d["x"]), -10.0, 10.0)
-    np.testing.assert_allclose(d["u"], expected, rtol=0, atol=1e-12)
-    assert np.abs(d["u"]).max() > 0.5  # it commanded something
+    np.testing.assert_allclose(d["x_u"], expected, rtol=0, atol=1e-12)
+    assert np.abs(d["x_u"]).max() > 0.5  # it commanded something
 
 
 def test_u_computed_in_do_step_acts_one_step_late(made, project_fmus, tmp_path):
@@ -63,8 +63,8 @@ def test_u_computed_in_do_step_acts_one_step_late(made, project_fmus, tmp_path):
     scn = _p_only(made, tmp_path, late)
     d = pztsim.run(pztsim.load_scenario(scn).only("mycontroller"), fmu_dir=project_fmus).runs["mycontroller"].data
     lagged = np.clip(2000.0 * (d["x_ref"] - d["x"]), -10.0, 10.0)
-    np.testing.assert_allclose(d["u"][1:], lagged[:-1], rtol=0, atol=1e-12)  # the command of the sample before
-    assert np.abs(d["u"][1:] - lagged[1:]).max() > 1e-3
+    np.testing.assert_allclose(d["x_u"][1:], lagged[:-1], rtol=0, atol=1e-12)  # the command of the sample before
+    assert np.abs(d["x_u"][1:] - lagged[1:]).max() > 1e-3
 
 
 def test_bad_names_are_refused(tmp_path, capsys):

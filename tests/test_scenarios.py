@@ -62,10 +62,9 @@ def test_scenario_runs_and_fat_settles(path, scenario_results):
         # on the true position where the encoder is noisy (its reading jitters by a count or two at rest)
         noisy = any(a.get("plant", {}).get("encoder_noise", 0) for a in [doc, *doc.get("axes", {}).values()])
         fat = runs["fat"]
-        steady = fat["steady_state_true_error_m"] if noisy else fat["steady_state_error_m"]
-        if "axes" in fat:  # two-axis scenarios: per axis
-            steady = max(ax["steady_state_true_error_m" if noisy else "steady_state_error_m"]
-                         for ax in fat["axes"].values())
+        steady = fat["steady_state_true_error_m"] if noisy else fat["steady_state_error_m"]  # the worse axis's
+        assert steady == max(ax["steady_state_true_error_m" if noisy else "steady_state_error_m"]
+                             for ax in fat["axes"].values())
         assert steady <= 0.3 * UM
 
 
@@ -109,7 +108,7 @@ KNOWN_MISS["x_cubic_2mms"] = (
 
 
 def _peak(metrics):
-    return metrics["max_contour_error_m"] if "max_contour_error_m" in metrics else metrics["max_moving_error_m"]
+    return metrics["max_contour_error_m"] if metrics["max_contour_error_m"] is not None else metrics["max_moving_error_m"]
 
 
 @pytest.mark.parametrize("path", _known(NOMINAL), ids=[p.stem for p in NOMINAL])
@@ -345,10 +344,10 @@ def test_the_stuck_step_neither_hunts_nor_chatters_on_a_long_dwell(stem):
 
     scn = pztsim.load_scenario(ROOT_SCN / f"{stem}.toml").with_overrides(trajectory={"dwell": 2.5})
     for label, run in pztsim.run(scn, backend="plain").runs.items():
-        d = run.data
-        final = d["time"] >= d["time"][-1] - 2.0
-        assert np.abs(d["x_ref"] - d["x"])[final].max() <= 0.1 * UM + 1e-12, label
-        assert np.abs(np.diff(d["u"][final])).max() <= 2e-3, label  # V
+        t, (axis,) = run.data["time"], run.axes
+        final = t >= t[-1] - 2.0
+        assert np.abs(run.column(axis, "x_ref") - run.column(axis, "x"))[final].max() <= 0.1 * UM + 1e-12, label
+        assert np.abs(np.diff(run.column(axis, "u")[final])).max() <= 2e-3, label  # V
 
 
 @pytest.mark.parametrize("factor", [1.10, 1.12])

@@ -12,7 +12,7 @@ import pztsim
 from pztsim.references import KINDS
 from pztctl.path import CirclePath, PolylinePath
 from pztctl.trajectory import TrajectoryError
-from pztsim.metrics import contour_error, contour_metrics, reversal_times
+from pztsim.metrics import contour_error, contour_metrics, corner_rest_error, reversal_times
 
 ROOT = Path(__file__).resolve().parents[1]
 CIRCLE = ROOT / "scenarios" / "xy_circle_1mm_0p5hz.toml"
@@ -56,7 +56,7 @@ def _contour(t, ref, x, y, path):
     """(the two-axis metrics, the contour error) of measured (x, y) against the reference samples ``ref``."""
     e = contour_error(path, x, y)
     axes = {"x": (ref[:, 0], ref[:, 1], x, 0 * t), "y": (ref[:, 3], ref[:, 4], y, 0 * t)}
-    return contour_metrics(t, axes, e, path, len(t) - 1, 0.0), e
+    return contour_metrics(t, axes, e, path), e
 
 
 def test_contour_metrics_of_a_known_offset_path():
@@ -70,7 +70,7 @@ def test_contour_metrics_of_a_known_offset_path():
     m, contour = _contour(t, ref, x, y, path)
     assert m["max_contour_error_m"] == pytest.approx(d, rel=1e-9)
     assert m["rms_contour_error_m"] == pytest.approx(d, rel=1e-9)
-    assert m["max_axis_error_m"]["x"] == pytest.approx(d, rel=1e-6)
+    assert np.abs(ref[:, 0] - x).max() == pytest.approx(d, rel=1e-6)
     assert m["quadrant_glitch_m"] == pytest.approx(d, rel=1e-9)
     assert m["corner_error_m"] is None
     np.testing.assert_allclose(contour, d, rtol=1e-9)
@@ -113,8 +113,9 @@ def test_corner_metrics_of_the_square():
     m, _ = _contour(t, ref, x, y, path)
     assert m["corner_error_m"] == pytest.approx(1e-6, rel=1e-9)
     assert m["max_contour_error_m"] == pytest.approx(1e-6, rel=1e-9)
-    assert m["corner_steady_state_m"]["x"] == pytest.approx(1e-6, rel=1e-9)
-    assert m["corner_steady_state_m"]["y"] == 0.0
+    assert corner_rest_error(t, ref[:, 0], x, path) == pytest.approx(1e-6, rel=1e-9)
+    assert corner_rest_error(t, ref[:, 3], y, path) == 0.0
+    assert corner_rest_error(t, ref[:, 0], x, CirclePath((0.0, 0.0), 1e-3, 1, frequency=0.5)) is None
     assert m["quadrant_glitch_m"] is None  # no axis reverses while moving
 
 
@@ -291,7 +292,7 @@ def test_the_release_removes_the_slip_after_a_break_away_at_a_corner(points, wit
     # the slip, measured here as without_um; a stick-slip event, so bounded well below it, not to the count
     assert off["max_contour_error_m"] > 0.6 * without_um * UM
     assert on["max_contour_error_m"] <= 0.3 * off["max_contour_error_m"]
-    assert max(on["corner_steady_state_m"].values()) <= 0.3 * UM
+    assert on["corner_steady_state_m"] <= 0.3 * UM  # the worse axis's
 
 
 def test_the_contour_generality_tool_runs_its_columns():

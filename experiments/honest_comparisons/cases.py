@@ -279,16 +279,14 @@ def scenario(case: Case, name: str, fat_over=None, pid_over=None):
 
 
 def _record(m: dict, two_axes: bool) -> dict:
-    if two_axes:
-        axes = m["axes"]
-        return {"max": m["max_contour_error_m"] / UM, "moves": [0.0, 0.0],
-                "steady": max(m["steady_state_error_m"].values()) / UM,
-                "steady_true": max(ax["steady_state_true_error_m"] for ax in axes.values()) / UM,
-                "moving": max(m["max_axis_error_m"].values()) / UM,
-                "corner_rest": max(m["corner_steady_state_m"].values()) / UM if m["corner_steady_state_m"] else None}
-    return {"max": m["max_abs_error_m"] / UM, "moves": [mv["max_abs_error_m"] / UM for mv in m["moves"]],
+    """The record of one run (µm): the whole-run metrics are the largest axis's (pztsim/metrics.py); the
+    headline of a two-axis run is its contour error."""
+    return {"max": (m["max_contour_error_m"] if two_axes else m["max_abs_error_m"]) / UM,
+            "moves": [mv["max_abs_error_m"] / UM for mv in m["moves"]] if not two_axes else [0.0, 0.0],
             "steady": m["steady_state_error_m"] / UM, "steady_true": m["steady_state_true_error_m"] / UM,
-            "moving": m["max_moving_error_m"] / UM}
+            "moving": m["max_moving_error_m"] / UM if not two_axes else m["max_abs_error_m"] / UM,
+            **({"corner_rest": m["corner_steady_state_m"] / UM if m["corner_steady_state_m"] is not None else None}
+               if two_axes else {})}
 
 
 def run_one(case: Case, name: str, fat_over=None, pid_over=None) -> dict:

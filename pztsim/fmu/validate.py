@@ -242,8 +242,8 @@ def describe(fmu: Path) -> str:
 
 
 def validate(paths=None) -> dict:
-    """Validate FMUs: ``{fmu path: [problems]}`` for every .fmu in ``paths`` (folders or files; default the
-    project's fmus/); an empty list means that FMU passes.  Raises UserError when a path holds no FMU."""
+    """Validate FMUs: ``{fmu path: [problems]}`` for every .fmu in ``paths`` (folders or files; default
+    the per-user FMU cache, pztsim/fmu/sources.py); an empty list means that FMU passes.  Raises UserError when a path holds no FMU."""
     from .build import DEFAULT_OUT
 
     return {fmu: validate_fmu(fmu) for fmu in find_fmus(paths or [DEFAULT_OUT])}

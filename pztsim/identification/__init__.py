@@ -56,7 +56,7 @@ def identify(scenario_or_path, *, fmu_dir=None, out=None, plots=False, progress=
     """Identify the plant in FILE's [plant] with the plan in its [identify].
 
     scenario_or_path: a path to the TOML file, or a ``Job`` already loaded with ``load_job``.
-    fmu_dir: where the project's PZTStage.fmu is (built there on the way when missing or stale); None = fmus/.
+    fmu_dir: where the project's PZTStage.fmu is (built there on the way when missing or stale); None = the per-user FMU cache, pztsim/fmu/sources.py.
     out: a results folder; None = write nothing.  plots: also draw friction_velocity.png (only with out).
     progress: None, or a callable(n) told of each n runs done (n_tasks in all: ``job.plan.n_tasks``).
     """

@@ -1,8 +1,8 @@
 """One-axis figures: a controller's run (<label>.png), the controllers compared (comparison.png) and the
 error per move (learning.png).
 
-A run is anything with ``.trace`` (pztsim/trace.py) and ``.metrics`` (pztsim/metrics.py keys with "moves"),
-i.e. a ``RunData``.  The tracking error e = x_ref - x (x the encoder) comes first, in µm; the position
+A run is anything with ``.trace`` (pztsim/trace.py) and ``.metrics`` (pztsim/metrics.py keys with "moves"
+and "axes", one axis here), i.e. a ``RunData``; its columns are named by pztsim/system.py's rule.  The tracking error e = x_ref - x (x the encoder) comes first, in µm; the position
 panel shows the reference in mm (the measured x differs from it by e: at mm scale the two lines would
 cover each other); the moves, the rests, the reversal windows and the final rest are marked
 (style.Schedule), move 1 apart from the moves 2+; each run's headline metrics are written in its legend.
@@ -15,13 +15,19 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from matplotlib.ticker import FixedLocator
 
+from ..system import column_name
 from ..units import MM, UM
 from . import style
 from .style import controller_color, grid, legend_right
 
 
-def _schedule(trace, reference, metrics):
-    return style.schedule(trace.column("time"), {None: trace.column("v_ref")}, style.moves_of(reference, metrics))
+def _col(run, quantity):
+    """One column of a one-axis run by its quantity's single-axis name (x_ref, x, u, ...)."""
+    return run.trace.column(column_name(next(iter(run.metrics["axes"])), quantity))
+
+
+def _schedule(run, reference):
+    return style.schedule(run.trace.column("time"), {None: _col(run, "v_ref")}, style.moves_of(reference, run.metrics))
 
 
 def _time_panels(ax, sched, *, windows_on=0):
@@ -53,26 +59,26 @@ def plot_run(run, title: str, path=None, *, reference=None):
     t = tr.column("time")
     label = run.label
     c = controller_color(label)
-    sched = _schedule(tr, reference, m)
+    sched = _schedule(run, reference)
     fig = Figure(figsize=(11, 10), layout="constrained")
     ax = fig.subplots(4, 1, sharex=True, gridspec_kw={"height_ratios": (2.4, 1.0, 1.3, 1.3)})
-    e = tr.column("x_ref") - tr.column("x")
+    e = _col(run, "x_ref") - _col(run, "x")
     ax[0].plot(t, e / UM, color=c, lw=0.7, gid=label, label=_error_label(label, m))
     ax[0].axhline(0.0, color="k", lw=0.5)
     ax[0].set_ylabel("tracking error e = x_ref - x [µm]")
     legend_right(ax[0], [ax[0].get_lines()[0], *style.window_handles(sched)], labelspacing=0.9)
-    _reference_panel(ax[1], t, tr.column("x_ref"), sched)
-    u, u_plant = tr.column("u"), tr.column("u_plant")
+    _reference_panel(ax[1], t, _col(run, "x_ref"), sched)
+    u, u_plant = _col(run, "u"), _col(run, "u_plant")
     ax[2].plot(t, u, color=c, lw=0.8, gid=label, label="controller command u")
     if np.any(u_plant != u):
         ax[2].plot(t, u_plant, color="0.35", lw=0.8, ls="--", label="plant input (delayed)")
     ax[2].set_ylabel("command [V]")
     legend_right(ax[2])
-    ax[3].plot(t, tr.column("F_friction"), color="k", lw=0.9, label="plant friction F (truth)")
+    ax[3].plot(t, _col(run, "F_friction"), color="k", lw=0.9, label="plant friction F (truth)")
     names = {"F_hat": ("friction estimate F_hat", "-"), "f_hat": ("learned term f_hat", ":")}
     for name, (text, ls) in names.items():
-        if name in tr.columns:
-            ax[3].plot(t, tr.column(name), color=c, lw=0.9, ls=ls, gid=label, label=f"controller {text}")
+        if column_name(next(iter(m["axes"])), name) in tr.columns:
+            ax[3].plot(t, _col(run, name), color=c, lw=0.9, ls=ls, gid=label, label=f"controller {text}")
     ax[3].set_ylabel("force [N]")
     legend_right(ax[3])
     _time_panels(ax, sched)
@@ -90,7 +96,7 @@ def plot_comparison(runs: dict, title: str, path=None, *, reference=None):
     are ZOOM_RATIO times larger, the reference [mm], the commands [V]."""
     first = next(iter(runs.values()))
     t = first.trace.column("time")
-    sched = _schedule(first.trace, reference, first.metrics)
+    sched = _schedule(first, reference)
     peaks = {k: r.metrics["max_abs_error_m"] for k, r in runs.items()}
     zoom = min(peaks.values()) if max(peaks.values()) > ZOOM_RATIO * min(peaks.values()) > 0.0 else None
     ratios = (2.4, 1.5, 0.9, 1.3) if zoom else (2.6, 1.0, 1.5)
@@ -102,11 +108,11 @@ def plot_comparison(runs: dict, title: str, path=None, *, reference=None):
     for z, label in enumerate(sorted(runs, key=lambda k: -peaks[k])):
         r = runs[label]
         c = controller_color(label)
-        e = (r.trace.column("x_ref") - r.trace.column("x")) / UM
+        e = (_col(r, "x_ref") - _col(r, "x")) / UM
         for a in errors:
             lines[label], = a.plot(t, e, color=c, lw=0.7, zorder=2 + z, gid=label,
                                    label=_error_label(label, r.metrics, brief=len(runs) > BRIEF_ABOVE))
-        ax_u.plot(t, r.trace.column("u"), color=c, lw=0.8, zorder=2 + z, gid=label, label=label)
+        ax_u.plot(t, _col(r, "u"), color=c, lw=0.8, zorder=2 + z, gid=label, label=label)
     for a in errors:
         a.axhline(0.0, color="k", lw=0.5)
     ax[0].set_ylabel("tracking error e = x_ref - x [µm]")
@@ -118,7 +124,7 @@ def plot_comparison(runs: dict, title: str, path=None, *, reference=None):
         legend_right(ax[1], [lines[best]], labels=[f"zoomed to ±1.15 x max |e|\nof {best}"], handlelength=0,
                      handletextpad=0)
         style.mark_windows(ax[1], sched)
-    _reference_panel(ax_ref, t, first.trace.column("x_ref"), sched)
+    _reference_panel(ax_ref, t, _col(first, "x_ref"), sched)
     ax_u.set_ylabel("command u [V]")
     legend_right(ax_u, [h for k in runs for h in ax_u.get_lines() if h.get_label() == k])
     _time_panels(ax, sched)

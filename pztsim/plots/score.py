@@ -27,7 +27,7 @@ def plot_scorecard(card, path: Path | None = None) -> Figure:
             if not isinstance(m, dict):
                 first.append(np.nan)
                 later.append(np.nan)
-            elif "max_contour_error_m" in m:
+            elif m["max_contour_error_m"] is not None:
                 first.append(m["max_contour_error_m"] / UM)
                 later.append(np.nan)
             else:

@@ -192,9 +192,9 @@ def axis_metric_lines(m: dict, move_word: str = "move", brief: bool = False) -> 
 
 
 def contour_metric_lines(m: dict, split=None, move_word: str = "move") -> list:
-    """The headline contour metrics (pztsim/metrics.py two-axis keys); ``split`` (move 1, moves 2+) max
+    """The headline contour metrics (pztsim/metrics.py contour keys, the axes' from "axes"); ``split`` (move 1, moves 2+) max
     contour error when known."""
-    xy = lambda d, f=um: "/".join(f(d[a]) for a in ("x", "y"))  # noqa: E731
+    xy = lambda key, f=um: "/".join(f(ax[key]) for ax in m["axes"].values())  # noqa: E731
     lines = [f"max contour {um(m['max_contour_error_m'])} µm, rms {um(m['rms_contour_error_m'])}"]
     if split is not None and split[0] is not None:
         lines.append(f"  moving: {move_word} 1 {um(split[0])} · {plural(move_word)} 2+ {um(split[1])} µm")
@@ -202,9 +202,9 @@ def contour_metric_lines(m: dict, split=None, move_word: str = "move") -> list:
         lines.append(f"quadrant glitch {um(m['quadrant_glitch_m'])} µm")
     if m.get("corner_error_m") is not None:
         lines.append(f"corner error {um(m['corner_error_m'])} µm")
-    lines.append(f"axis max |e| x/y {xy(m['max_axis_error_m'])} µm")
-    lines.append(f"steady-state x/y {xy(m['steady_state_error_m'])} µm")
-    lines.append(f"TV(u) x/y {xy(m['control_tv_V_per_s'], lambda v: f'{v:.2f}')} V/s")
+    lines.append(f"axis max |e| x/y {xy('max_abs_error_m')} µm")
+    lines.append(f"steady-state x/y {xy('steady_state_error_m')} µm")
+    lines.append(f"TV(u) x/y {xy('control_tv_V_per_s', lambda v: f'{v:.2f}')} V/s")
     return lines
 
 

@@ -10,12 +10,10 @@ def _um(v, digits=1):
 
 
 def _headline(m: dict):
-    """(max |e|, move 1, moves 2+, rest) of a run: one axis, or the contour error for two."""
-    if "max_contour_error_m" in m:
-        rest = max(ax["steady_state_error_m"] for ax in m["axes"].values())
-        return m["max_contour_error_m"], None, None, rest
-    return m["max_abs_error_m"], m.get("first_move_max_error_m"), m.get("later_moves_max_error_m"), \
-        m["steady_state_error_m"]
+    """(max |e|, move 1, moves 2+, rest, contour) of a run (pztsim/metrics.py keys: the largest axis's; the
+    contour error None on one axis)."""
+    return m["max_abs_error_m"], m["first_move_max_error_m"], m["later_moves_max_error_m"], \
+        m["steady_state_error_m"], m["max_contour_error_m"]
 
 
 def _cells(card, case, label):
@@ -23,11 +21,9 @@ def _cells(card, case, label):
     if m is None:
         return None
     if not isinstance(m, dict):
-        return ["failed", "", "", "", ""]
-    top, first, later, rest = _headline(m)
-    tv = m["control_tv_V_per_s"]
-    tv = max(tv.values()) if isinstance(tv, dict) else tv
-    return [_um(top), _um(first), _um(later), _um(rest, 2), f"{tv:.1f}"]
+        return ["failed", "", "", "", "", ""]
+    top, first, later, rest, contour = _headline(m)
+    return [_um(top), _um(first), _um(later), _um(rest, 2), _um(contour), f"{m['control_tv_V_per_s']:.1f}"]
 
 
 def _targets_markdown(card) -> list:
@@ -41,10 +37,10 @@ def _targets_markdown(card) -> list:
 
 
 def markdown_table(card) -> str:
-    """The scorecard as Markdown: one row per case and controller (µm; two-axis cases: the contour error), then
-    the targets."""
-    lines = ["| case | controller | max \\|e\\| [µm] | move 1 [µm] | moves 2+ [µm] | rest [µm] | TV(u) [V/s] |",
-             "|---|---|---|---|---|---|---|"]
+    """The scorecard as Markdown: one row per case and controller (µm; the largest axis's error, and the contour
+    error of the two-axis cases), then the targets."""
+    lines = ["| case | controller | max \\|e\\| [µm] | move 1 [µm] | moves 2+ [µm] | rest [µm] | contour [µm] "
+             "| TV(u) [V/s] |", "|---|---|---|---|---|---|---|---|"]
     for case in card.suite.cases:
         for label in card.labels:
             cells = _cells(card, case, label)
@@ -67,8 +63,8 @@ def compact_markdown(card) -> str:
             elif not isinstance(m, dict):
                 cells.append("failed")
             else:
-                top, first, later, _ = _headline(m)
-                cells.append(f"{_um(top)} (contour)" if first is None else f"{_um(first)} / {_um(later)}")
+                _, first, later, _, contour = _headline(m)
+                cells.append(f"{_um(contour)} (contour)" if contour is not None else f"{_um(first)} / {_um(later)}")
         lines.append(f"| {case.name} | {case.kind} | " + " | ".join(cells) + " |")
     return "\n".join([*lines, "", *_targets_markdown(card)])
 
@@ -77,7 +73,7 @@ def format_table(card) -> str:
     """The scorecard for a terminal: aligned columns (µm, V/s), then the targets."""
     from ..results import aligned
 
-    head = ["case", "controller", "max|e| µm", "move 1 µm", "moves 2+ µm", "rest µm", "TV(u) V/s"]
+    head = ["case", "controller", "max|e| µm", "move 1 µm", "moves 2+ µm", "rest µm", "contour µm", "TV(u) V/s"]
     body = []
     for case in card.suite.cases:
         for label in card.labels:

@@ -78,6 +78,9 @@ def targets(suite: Suite, rows: dict) -> list:
                 misses.append(f"{case.name}: {a['max_abs_error_m'] / UM:.2f} against {f['max_abs_error_m'] / UM:.2f} µm")
         out.append(Target(f"nominal: {A} <= {F} + {NOMINAL_SLACK_UM:g} µm", "every case", n > 0 and ok == n,
                           f"{ok} of {n}", misses))
+    if A and F and by_kind["contour"]:
+        out.append(_ratio_target(f"contour: {A} <= 1.1 x {F} (max contour error)", "every case", 1.0, rows,
+                                 by_kind["contour"], A, F, "max_contour_error_m", 1.1))
     if A:
         ok, misses, n = 0, [], 0
         for case in suite.cases:
@@ -96,7 +99,5 @@ def targets(suite: Suite, rows: dict) -> list:
 
 
 def _rest(m: dict, noisy: bool) -> float:
-    key = "steady_state_true_error_m" if noisy else "steady_state_error_m"
-    if "axes" in m:  # two axes: the worse axis
-        return max(ax[key] for ax in m["axes"].values())
-    return m[key]
+    """The error at rest of a run: the worse axis's (the whole-run key is the largest over the axes)."""
+    return m["steady_state_true_error_m" if noisy else "steady_state_error_m"]

@@ -212,7 +212,7 @@ def write_ssp(out: Path, name: str, comps: list[SspComponent], conns: list, step
 
 def export_ssp(scenario, label: str, out, fmu_dir=None) -> Path:
     """Write the closed loop of ``scenario`` (a path or a Scenario) with controller ``label`` as the SSP
-    archive ``out`` (a file name ending in .ssp); FMUs from ``fmu_dir`` (default: the project's fmus/,
+    archive ``out`` (a file name ending in .ssp); FMUs from ``fmu_dir`` (default: the per-user FMU cache, pztsim/fmu/sources.py,
     built when missing or stale).  Two-axis scenarios give the five-component system.  Returns the
     archive's path; raises UserError for the user's mistakes."""
     out = Path(out)

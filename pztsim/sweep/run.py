@@ -221,7 +221,7 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
     scheduler   address of an existing Dask scheduler (tcp://host:port); default: a LocalCluster
     workers     LocalCluster worker processes (default: the CPU count)
     progress    ``progress(desc=str, total=int)`` returning an object with update(n) and close() (tqdm fits)
-    fmu_dir     where the project FMUs are (default: the project's fmus/); built there when missing or
+    fmu_dir     where the project FMUs are (default: the per-user FMU cache, pztsim/fmu/sources.py); built there when missing or
                 stale unless ``build=False``
     batch_size  samples per task (default: 1 with a progress bar, which then counts samples one by one;
                 else about four tasks per worker, at most 10 samples)
