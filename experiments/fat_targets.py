@@ -186,7 +186,8 @@ def run(case: Case, label: str, params: dict):
     m = r.metrics
     out = {"moving_um": m["max_moving_error_m"] / UM, "steady_um": m["steady_state_error_m"] / UM}
     if case.traj[0] == "cubic":
-        t, e = r.data["time"], np.abs(r.data["x_ref"] - r.data["x"])
+        (axis,) = r.axes
+        t, e = r.data["time"], np.abs(r.column(axis, "x_ref") - r.column(axis, "x"))
         out["moves_um"] = [float(e[(t >= ts) & (t < ts + T)].max()) / UM for ts, T, _, _ in
                            case.trajectory().segments]
     return out

@@ -38,7 +38,8 @@ def cmd_scenarios(args) -> int:
 
 
 def cmd_build(args) -> int:
-    from .fmu.build import DEFAULT_OUT, FMUS, build_all, build_script
+    from .fmu.build import DEFAULT_OUT, build_all, build_script
+    from .registry import FMUS
 
     if args.scripts:  # a user's own slave scripts
         if args.fmu:
@@ -82,7 +83,7 @@ def _value(text: str):
 def scenario_overrides(scn, items) -> dict:
     """``Scenario.with_overrides`` arguments from ``--set`` items: plant.M=0.2, trajectory.speed=0.004,
     path.radius=0.002, run.stop=2, LABEL.PARAM=VALUE (a controller), axes.y.plant.M=0.5 and
-    axes.y.LABEL.PARAM=VALUE (two axes).  UserError naming a bad item."""
+    axes.y.LABEL.PARAM=VALUE or axes.y.controllers.LABEL.PARAM=VALUE (two axes).  UserError naming a bad item."""
     over: dict = {}
     labels = [c.label for c in scn.controllers]
     for item in items or []:
@@ -92,6 +93,8 @@ def scenario_overrides(scn, items) -> dict:
             raise UserError(f"--set {item!r}: expected KEY=VALUE with KEY plant.<param>, trajectory.<key>, path.<key>, "
                             f"run.<key>, <label>.<param> (labels: {', '.join(labels)}) or axes.<axis>.plant|<label>.<param>")
         value = _value(text)
+        if parts[0] == "axes" and len(parts) == 5 and parts[2] == "controllers":  # as a sweep key names it
+            parts = [*parts[:2], *parts[3:]]
         if parts[0] == "axes" and len(parts) == 4:
             _, axis, what, param = parts
             table = {"plant": {param: value}} if what == "plant" else {"controllers": {what: {param: value}}}

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from pztsim.fmu.build import FMUS
+from pztsim.registry import FMUS
 from pztsim.cli import main
 from pztsim.references import KINDS
 from pztsim.scenario import load_scenario

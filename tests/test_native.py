@@ -34,7 +34,8 @@ import pytest
 
 from conftest import ROOT, clean_env, compile_c_host
 from pztsim.fmu import native
-from pztsim.fmu.build import FMUS, GUID_RESOURCE
+from pztsim.fmu.build import GUID_RESOURCE
+from pztsim.registry import FMUS
 from pztsim.errors import FmuError
 from pztsim.fmi import FmuInstance, FmuModel
 

@@ -30,7 +30,8 @@ import numpy as np
 import pytest
 
 from conftest import clean_env, compile_c_host
-from pztsim.fmu.build import FMUS, content_guid
+from pztsim.fmu.build import content_guid
+from pztsim.registry import FMUS
 from pztsim.errors import FmuError
 from pztsim.fmi import FmuInstance, FmuModel
 

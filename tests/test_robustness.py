@@ -19,7 +19,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from pztsim.fmu.build import FMUS
+from pztsim.registry import FMUS
 
 pytestmark = pytest.mark.fmu
 

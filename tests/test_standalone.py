@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from conftest import HOST_PACKAGES, clean_env as _clean_env, compile_c_host  # noqa: F401 (bare_python: conftest)
-from pztsim.fmu.build import FMUS
+from pztsim.registry import FMUS
 
 # a fresh virtual environment (~20 s) and a compiled C host
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]

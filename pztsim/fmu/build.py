@@ -42,8 +42,9 @@ class FmuSpec:
     digest: str = ""  # of its sources and the builder (sources.fmu_digest); recorded in the FMU
 
 
-# every project FMU's build, from the one registry (pztsim/registry.py), its files where they are installed
-FMUS = {name: FmuSpec(name, sources.project_file(f.script), tuple(sources.project_file(p) for p in f.packages),
+# every project FMU's build (its files where they are installed, its digest), from the one registry,
+# pztsim/registry.py FMUS: the list of FMUs is written there only
+BUILDS = {name: FmuSpec(name, sources.project_file(f.script), tuple(sources.project_file(p) for p in f.packages),
                       sources.fmu_digest(f.script, f.packages)) for name, f in REGISTRY.items()}
 
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold: no build time in the archive
@@ -204,7 +205,7 @@ def build_one(spec: FmuSpec, out_dir: Path, allow_missing_shim: bool = False) ->
 
 def build_all(out_dir: Path | None = None, names=None, progress=None, allow_missing_shim: bool = False) -> list[Path]:
     out_dir = Path(out_dir) if out_dir is not None else sources.default_fmu_dir()
-    specs = [FMUS[n] for n in (names or FMUS)]
+    specs = [BUILDS[n] for n in (names or BUILDS)]
     built = []
     for spec in specs:
         built.append(build_one(spec, Path(out_dir), allow_missing_shim))
@@ -237,7 +238,7 @@ def ensure_built(names, out_dir: Path | None = None, log=None) -> dict[str, Path
     out_dir = Path(out_dir) if out_dir is not None else sources.default_fmu_dir()
     paths = {}
     for name in names:
-        spec = FMUS[name]
+        spec = BUILDS[name]
         fmu = Path(out_dir) / f"{name}.fmu"
         if is_stale(spec, fmu):
             if log:

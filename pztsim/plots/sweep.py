@@ -28,12 +28,14 @@ METRICS = (("max_abs_error_m", "max |e|"), ("max_contour_error_m", "max contour 
 def key_unit(spec, key: str) -> tuple:
     """(description, SI unit) of a varied key; the unit is None when it is not known (a user's FMU)."""
     section, *rest = key.split(".")
+    if section == "axes":  # axes.<axis>.plant.<param>, axes.<axis>.controllers.<label>.<param>
+        section, *rest = rest[1:]
     if section == "plant":
         from pztstage_model.presets import PARAMETERS
 
         unit, text = PARAMETERS.get(rest[0], (None, ""))
         return text, unit
-    if section == "trajectory":
+    if section in ("trajectory", "path"):
         return {"speed": "average speed of a move", "amplitude": "amplitude", "frequency": "frequency",
                 "offset": "offset", "dwell": "dwell", "cycles": "cycles"}.get(rest[0], rest[0]), \
             REFERENCE_UNITS.get(rest[0])

@@ -12,7 +12,8 @@ from ..fmu.sources import project_file
 SUITES = project_file("scenarios/suites")
 DEFAULT_SUITE = SUITES / "default.toml"
 TOP_KEYS = {"name", "description", "controllers", "adaptive", "ablation", "baseline", "case"}
-CASE_KEYS = {"name", "scenario", "kind", "friction", "goal", "plant", "trajectory", "path", "run", "description"}
+CASE_KEYS = {"name", "scenario", "kind", "friction", "goal", "plant", "trajectory", "path", "run", "axes",
+             "description"}
 KINDS = ("nominal", "mismatch", "repeat", "contour")
 FRICTION_KEYS = ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg")
 
@@ -56,12 +57,23 @@ def _case(c: Checker, entry: dict, n: int, base: Path) -> Case:
         c.fail(f"[[case]] {name} scenario", "the path of a scenario file, relative to the suite", sc)
     scn = load_scenario(base / sc)
     over = {k: dict(entry[k]) for k in ("plant", "trajectory", "path", "run") if k in entry}
-    if "friction" in entry:
-        f = c.number(entry["friction"], f"[[case]] {name} friction", positive=True)
-        if scn.two_axes:
-            over["axes"] = {a: {"plant": {k: ax.plant[k] * f for k in FRICTION_KEYS}} for a, ax in scn.axes.items()}
-        else:
-            over.setdefault("plant", {}).update({k: scn.plant[k] * f for k in FRICTION_KEYS})
+    if "axes" in entry:  # two axes: per-axis overrides, as Scenario.with_overrides(axes=...) takes them
+        if not isinstance(entry["axes"], dict) or not scn.two_axes:
+            c.fail(f"[[case]] {name} axes", "{axis: {plant = {...}, controllers = {...}}} of a two-axis scenario",
+                   entry["axes"])
+        over["axes"] = {a: {k: dict(v) for k, v in t.items()} for a, t in entry["axes"].items()}
+    if "friction" in entry:  # a factor on every axis's friction, or {axis: factor} (a per-axis mismatch)
+        given = entry["friction"]
+        factors = given if isinstance(given, dict) else {a: given for a in scn.axes}
+        if set(factors) - set(scn.axes) or not factors:
+            c.fail(f"[[case]] {name} friction", f"a factor, or {{axis: factor}} with axes of {list(scn.axes)}", given)
+        for a, f in factors.items():
+            f = c.number(f, f"[[case]] {name} friction" + (f".{a}" if isinstance(given, dict) else ""), positive=True)
+            plant = {k: scn.axes[a].plant[k] * f for k in FRICTION_KEYS}
+            if scn.two_axes:
+                over.setdefault("axes", {}).setdefault(a, {}).setdefault("plant", {}).update(plant)
+            else:
+                over.setdefault("plant", {}).update(plant)
     goal = entry.get("goal")
     if kind == "repeat":
         goal = c.number(goal, f"[[case]] {name} goal", positive=True)

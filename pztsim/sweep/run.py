@@ -274,27 +274,10 @@ def run_scenarios(scenarios: list, *, fmu_dir=None, workers=None, scheduler=None
     from distributed import as_completed
 
     from ..fmu.build import DEFAULT_OUT
-    from ..references import KINDS
-    from ..registry import FMUS, PLANT
-    from ..runner import resolve_controller_fmu
 
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
-    files, user = {}, {}
-    for i, scn in enumerate(scenarios):
-        for name in {PLANT, KINDS[scn.reference_kind].fmu}:
-            files[f"{name}.fmu"] = fmu_dir / f"{name}.fmu"
-        for ct in scn.controllers:
-            if ct.fmu in FMUS:
-                files[f"{ct.fmu}.fmu"] = fmu_dir / f"{ct.fmu}.fmu"
-            else:
-                path = resolve_controller_fmu(scn, ct.fmu, fmu_dir)
-                files[f"user/{ct.label}/{path.name}"] = path
-                user[ct.label] = f"user/{ct.label}/{path.name}"
-    blobs = {name: Path(p).read_bytes() for name, p in sorted(files.items())}
-    h = hashlib.sha256()
-    for name, data in blobs.items():
-        h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
-    work = _Work([], list(scenarios), h.hexdigest(), blobs, user)
+    digest, blobs, user = fmu_blobs(list(scenarios), fmu_dir)
+    work = _Work([], list(scenarios), digest, blobs, user)
     conn = start_client(scheduler, workers, client)
     results: dict = {}
     bar = progress(desc="scenarios", total=len(scenarios)) if progress else None

@@ -29,8 +29,8 @@ def relative_bases(spec: SweepSpec, fmu_dir) -> dict:
     bases = {}
     for v in spec.vary:
         if v.section == "plant":
-            base = scn.plant[v.param]
-        elif v.section == "trajectory":
+            base = scn.axes[v.axis].plant[v.param]
+        elif v.section in ("trajectory", "path"):
             base = scn.reference.get(v.param)
         else:
             ctrl = next(ct for ct in scn.controllers if ct.label == v.label)
@@ -39,7 +39,7 @@ def relative_bases(spec: SweepSpec, fmu_dir) -> dict:
             if var is None or var.causality != "parameter":
                 c.fail(f"{v.where} key", f"a parameter of {model.path.name} (one of "
                        f"{', '.join(model.names('parameter'))})", v.key)
-            base = ctrl.parameters[scn.axis.name].get(v.param, var.start)
+            base = ctrl.parameters[v.axis or next(iter(scn.axes))].get(v.param, var.start)
             if isinstance(base, str):
                 try:
                     base = float(base)

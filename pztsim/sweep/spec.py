@@ -26,8 +26,8 @@ DISTRIBUTIONS = ("uniform", "normal", "values")
 
 @dataclass(frozen=True)
 class Vary:
-    key: str  # as written: plant.Fc_pos, trajectory.speed, controller.fat.Q11
-    section: str  # plant | trajectory | controller
+    key: str  # as written: plant.Fc_pos, trajectory.speed, controller.fat.Q11, axes.y.plant.M, ...
+    section: str  # plant | trajectory | path | controller
     label: str | None  # the controller label (section controller)
     param: str
     kind: str  # uniform | normal | values
@@ -35,6 +35,7 @@ class Vary:
     relative: bool
     group: str
     where: str  # "[[vary]] #n" for messages
+    axis: str | None = None  # plant: its axis; controller: the axis (axes.<axis>.controllers...), None for every axis
 
 
 @dataclass
@@ -101,17 +102,21 @@ class SweepSpec:
     def overrides(self, values: dict) -> dict:
         """The keyword arguments of Scenario.with_overrides for one sample's values ({key: value} of some or
         all of the varied keys; a key left out keeps the scenario's value)."""
-        plant, traj, ctrls = {}, {}, {}
+        two = self.scenario.two_axes
+        plant, ref, ctrls, axes = {}, {}, {}, {}
         for v in self.vary:
             if v.key not in values:
                 continue
+            value = values[v.key]
             if v.section == "plant":
-                plant[v.param] = values[v.key]
-            elif v.section == "trajectory":
-                traj[v.param] = values[v.key]
+                (axes.setdefault(v.axis, {}).setdefault("plant", {}) if two else plant)[v.param] = value
+            elif v.section in ("trajectory", "path"):
+                ref[v.param] = value
+            elif v.axis is not None and two:
+                axes.setdefault(v.axis, {}).setdefault("controllers", {}).setdefault(v.label, {})[v.param] = value
             else:
-                ctrls.setdefault(v.label, {})[v.param] = values[v.key]
-        return {"plant": plant, "trajectory": traj, "controllers": ctrls}
+                ctrls.setdefault(v.label, {})[v.param] = value
+        return {"plant": plant, self.scenario.reference_section: ref, "controllers": ctrls, "axes": axes}
 
 
 def _number_pair(c: Checker, entry, kind, where, what):
@@ -126,20 +131,37 @@ def _vary(c: Checker, entry, n: int, scn: Scenario) -> Vary:
     if not isinstance(entry, dict):
         c.fail(where, "a table", entry)
     c.keys(entry, VARY_KEYS, f"{where} ")
+    ref = scn.reference_section  # trajectory (one axis) or path (two)
+    forms = (f"plant.<param>, {ref}.<key>, controller.<label>.<param>, axes.<axis>.plant.<param> or "
+             f"axes.<axis>.controllers.<label>.<param> (axes: {', '.join(scn.axes)})")
     key = entry.get("key")
     if not isinstance(key, str) or not key:
-        c.fail(f"{where} key", "plant.<param>, trajectory.<key> or controller.<label>.<param>", key)
+        c.fail(f"{where} key", forms, key)
     parts = key.split(".")
     labels = [ct.label for ct in scn.controllers]
+    axis = None
+    if parts[0] == "axes" and len(parts) >= 4:
+        axis, parts = parts[1], parts[2:]
+        if axis not in scn.axes:
+            c.fail(f"{where} key", f"axes.<an axis of the scenario: {', '.join(scn.axes)}>...", key)
+        if parts[0] == "controllers" and len(parts) == 3:
+            parts = ["controller", *parts[1:]]
+        elif parts[0] != "plant" or len(parts) != 2:
+            c.fail(f"{where} key", forms, key)
+    elif parts[0] == "plant" and len(parts) == 2:
+        if scn.two_axes:
+            c.fail(f"{where} key", f"axes.x.plant.{parts[1]} or axes.y.plant.{parts[1]} (a two-axis scenario has "
+                   "a plant per axis)", key)
+        axis = next(iter(scn.axes))
     if parts[0] == "plant" and len(parts) == 2:
         section, label, param = "plant", None, parts[1]
         if param not in PLANT_PARAMETERS:
             c.fail(f"{where} key", f"plant.<a PZTStage parameter: one of {', '.join(PLANT_PARAMETERS)}>", key)
-    elif parts[0] == "trajectory" and len(parts) == 2:
-        section, label, param = "trajectory", None, parts[1]
-        allowed = [k for k in KINDS[scn.reference_kind].keys if k not in ("kind", "waypoints")]
+    elif parts[0] == ref and len(parts) == 2:
+        section, label, param = ref, None, parts[1]
+        allowed = [k for k in KINDS[scn.reference_kind].keys if k not in ("kind", "waypoints", "points", "centre")]
         if param not in allowed:
-            c.fail(f"{where} key", f"trajectory.<a number of the scenario's {scn.reference_kind} trajectory: one "
+            c.fail(f"{where} key", f"{ref}.<a number of the scenario's {scn.reference_kind} {ref}: one "
                    f"of {', '.join(allowed)}>", key)
     elif parts[0] == "controller" and len(parts) == 3:
         section, label, param = "controller", parts[1], parts[2]
@@ -147,7 +169,7 @@ def _vary(c: Checker, entry, n: int, scn: Scenario) -> Vary:
             c.fail(f"{where} key", f"controller.<label>.<param> with a label of the scenario ({', '.join(labels)})",
                    key)
     else:
-        c.fail(f"{where} key", "plant.<param>, trajectory.<key> or controller.<label>.<param>", key)
+        c.fail(f"{where} key", forms, key)
     given = [k for k in DISTRIBUTIONS if k in entry]
     if len(given) != 1:
         c.fail(where, "exactly one of uniform = [lo, hi], normal = [mean, sd], values = [...]",
@@ -171,16 +193,15 @@ def _vary(c: Checker, entry, n: int, scn: Scenario) -> Vary:
     relative = entry.get("relative", False)
     if not isinstance(relative, bool):
         c.fail(f"{where} relative", "true or false", relative)
-    if relative and section == "plant" and not is_number(scn.plant.get(param)):
-        c.fail(f"{where} relative", f"a key with a number in the scenario (plant.{param})", scn.plant.get(param))
-    if relative and section == "trajectory" and not is_number(scn.reference.get(param)):
-        c.fail(f"{where} relative", f"a key with a number in the scenario (trajectory.{param})",
-               scn.reference.get(param))
+    if relative and section == "plant" and not is_number(scn.axes[axis].plant.get(param)):
+        c.fail(f"{where} relative", f"a key with a number in the scenario ({key})", scn.axes[axis].plant.get(param))
+    if relative and section == ref and not is_number(scn.reference.get(param)):
+        c.fail(f"{where} relative", f"a key with a number in the scenario ({key})", scn.reference.get(param))
     group = entry.get("group", key)
     if "group" in entry:
         c.name(group, f"{where} group", "a group name: letters, digits, '_', '-', '.'")
         group = f"group:{group}"
-    return Vary(key, section, label, param, kind, args, relative, group, where)
+    return Vary(key, section, label, param, kind, args, relative, group, where, axis)
 
 
 def load_spec(path) -> SweepSpec:

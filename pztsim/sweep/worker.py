@@ -20,25 +20,29 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ..scenario import Scenario
 
 FMU_DIRS: dict = {}  # content digest -> folder with the unpacked FMUs (one per worker process and digest)
 
 
-def fmu_blobs(scn: Scenario, fmu_dir: Path) -> tuple[str, dict, dict]:
-    """(digest, {file name: bytes}, {label: file name of a user FMU}) of the FMUs that ``scn`` runs."""
-    from ..fmu.build import FMUS
+def fmu_blobs(scenarios, fmu_dir: Path) -> tuple[str, dict, dict]:
+    """(digest, {file name: bytes}, {label: file name of a user FMU}) of the FMUs that ``scenarios`` (one
+    Scenario or a list) run: the plant, the reference generator of each one's reference kind (the registry,
+    pztsim/references.py) and the controllers."""
+    from ..references import KINDS
+    from ..registry import FMUS, PLANT
     from ..runner import resolve_controller_fmu
 
-    files = {"PZTStage.fmu": fmu_dir / "PZTStage.fmu", "TrajectoryGenerator.fmu": fmu_dir / "TrajectoryGenerator.fmu"}
-    user = {}
-    for ct in scn.controllers:
-        if ct.fmu in FMUS:
-            files[f"{ct.fmu}.fmu"] = fmu_dir / f"{ct.fmu}.fmu"
-        else:
-            name = f"user/{ct.label}/{resolve_controller_fmu(scn, ct.fmu, fmu_dir).name}"
-            files[name] = resolve_controller_fmu(scn, ct.fmu, fmu_dir)
-            user[ct.label] = name
+    files, user = {}, {}
+    for scn in scenarios if isinstance(scenarios, (list, tuple)) else [scenarios]:
+        for name in (PLANT, KINDS[scn.reference_kind].fmu):
+            files[f"{name}.fmu"] = Path(fmu_dir) / f"{name}.fmu"
+        for ct in scn.controllers:
+            if ct.fmu in FMUS:
+                files[f"{ct.fmu}.fmu"] = Path(fmu_dir) / f"{ct.fmu}.fmu"
+            else:
+                path = resolve_controller_fmu(scn, ct.fmu, fmu_dir)
+                files[f"user/{ct.label}/{path.name}"] = path
+                user[ct.label] = f"user/{ct.label}/{path.name}"
     blobs = {name: Path(p).read_bytes() for name, p in sorted(files.items())}
     h = hashlib.sha256()
     for name, data in blobs.items():
@@ -108,7 +112,7 @@ def one_line(exc: BaseException) -> str:
     return " | ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
-def run_one(scn: Scenario, label: str, fmu_dir: Path) -> dict:
+def run_one(scn, label: str, fmu_dir: Path) -> dict:
     """One run of controller ``label`` of one sample's scenario, through the FMUs in ``fmu_dir``: its
     metrics.  Raises what the run raises (``run_batch`` retries once, then records the error)."""
     from ..runner import run
