@@ -4,12 +4,15 @@ computed inside do_step shows the delay the docs warn of."""
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import pztsim
 from pztsim.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
 
 pytestmark = pytest.mark.fmu
 
@@ -33,12 +36,48 @@ def test_its_scenario_runs_with_no_edits(made, project_fmus, tmp_path):
     res = pztsim.run(made / "MyController.toml", fmu_dir=project_fmus)
     assert set(res.runs) == {"mycontroller", "pid-karnopp"}
     mine = res.runs["mycontroller"].metrics
-    assert mine["max_abs_error_m"] < 100e-6 and mine["steady_state_error_m"] < 10e-6  # it controls the stage
+    assert mine["max_abs_error_m"] < 30e-6  # it tracks the move
+    assert mine["steady_state_true_error_m"] <= 1e-6 and mine["steady_state_error_m"] <= 1e-6  # and rests
+
+
+Y_PARAMETERS = {"Fc_pos": 1.80, "Fc_neg": 1.60, "sigma2_pos": 17.0, "sigma2_neg": 30.3, "M": 0.40}  # its docstring's
+
+
+def _docstring_y_values(made):
+    """The y values the template's docstring tells the user to set (so that the test checks what it says)."""
+    import re
+
+    doc = (made / "MyController.py").read_text().split('"""')[1]
+    line = doc.split("for the\n    y axis", 1)[1].split("(data/identified/y_axis.json)", 1)[0]
+    return {k: float(v) for k, v in re.findall(r"(\w+) = ([0-9.]+)", line)}
+
+
+@pytest.mark.parametrize("stem", ["y_cubic_5mms", "xy_circle_1mm_0p5hz", "xy_square_5mm_5mms"])
+def test_the_template_rests_within_1_um_on_every_committed_axis(made, project_fmus, stem):
+    """The template law on the y axis and the X-Y table (x's values as written, y's as its docstring says):
+    every axis at rest within 1 um of its target, on the true position and on the reading."""
+    import tomllib
+
+    from pztsim.scenario import scenario_from_document
+
+    assert _docstring_y_values(made) == Y_PARAMETERS
+    path = ROOT / "scenarios" / f"{stem}.toml"
+    doc = tomllib.loads(path.read_text())
+    mine = {"label": "mine", "fmu": str(made / "MyController.fmu"), "parameters": {}}
+    doc["controller"] = [mine]
+    if "axes" in doc:
+        for axis, a in doc["axes"].items():
+            a["controllers"] = {"mine": dict(Y_PARAMETERS)} if axis == "y" else {}
+    else:
+        mine["parameters"] = dict(Y_PARAMETERS)
+    m = pztsim.run(scenario_from_document(doc, path), fmu_dir=project_fmus).runs["mine"].metrics
+    for axis, am in m["axes"].items():
+        assert am["steady_state_true_error_m"] <= 1e-6 and am["steady_state_error_m"] <= 1e-6, (axis, am)
 
 
 def _p_only(made, tmp_path, script=None):
-    """The scenario with the law reduced to u = Kp e (Kd = Kff = 0), its FMU built from ``script``."""
-    text = (made / "MyController.toml").read_text().replace("Kp = 10000.0", "Kp = 2000.0\nKd = 0.0\nKff = 0.0")
+    """The scenario with the law reduced to u = Kp e (Kd = Kff = Ki = 0), its FMU built from ``script``."""
+    text = (made / "MyController.toml").read_text().replace("Kp = 10000.0", "Kp = 2000.0\nKd = 0.0\nKff = 0.0\nKi = 0.0")
     (tmp_path / "p.toml").write_text(text.replace('fmu = "MyController.fmu"', f'fmu = "{tmp_path / "MyController.fmu"}"'))
     src = script or (made / "MyController.py").read_text()
     (tmp_path / "MyController.py").write_text(src)

@@ -2,10 +2,12 @@
 
 Writes, into ``DIR/NAME/`` (default: the working folder):
 
-    NAME.py      a pythonfmu slave script with the controller interface the master expects (inputs x_meas,
-                 x_ref, v_ref, a_ref; output u), units on every variable, the output dependencies, and a
-                 PD law with friction feedforward whose ``u`` is computed when it is read (from the inputs of
-                 this communication point: no one-step delay) while ``do_step`` only advances its state
+    NAME.py      a pythonfmu slave script with the controller interface the master expects (the inputs of
+                 pztctl/component.py's CONTROLLER_INPUTS, x_meas, x_ref, v_ref, a_ref; output u), units on every
+                 variable, the output dependencies, and a PD law with the identified friction and the inertia
+                 fed forward and an integral at rest (every committed axis rests within 1 um), whose ``u``
+                 is computed when it is read (from the inputs of this communication point: no one-step
+                 delay) while ``do_step`` only advances its state; its docstring says what to change
     NAME.toml    a scenario that runs it beside the project's fair PID on the paper's x cubic 5 mm/s move
     NAME.fmu     the FMU, built from NAME.py (``pztsim build NAME.py`` rebuilds it after you edit the script)
 
@@ -19,28 +21,52 @@ import keyword
 import re
 from pathlib import Path
 
+from pztctl.component import CONTROLLER_INPUTS
+
 from ..errors import UserError
+
+
+def _inputs() -> dict:
+    """{input: (unit, description)} of a controller: the project's controllers' own table (pztctl)."""
+    return {n: (unit, text) for n, (unit, text) in CONTROLLER_INPUTS.items()}
 
 TEMPLATE = '''"""{name}: my position controller for the pztsim stage, an FMI 2.0 co-simulation slave (pythonfmu).
 
 The interface the pztsim master expects (docs/your_controller.md):
-    inputs   x_meas [m] (the encoder), x_ref [m], v_ref [m/s], a_ref [m/s2]: the reference at this point
+    inputs   {input_list}: the encoder and the reference at this point
     output   u [V]: the command, applied by the plant over the coming step
 Timing: at each communication point t_k the master sets the inputs, reads u, then calls do_step(t_k, h).
 So u must answer the inputs *as they are now*: it is computed in its getter (below), and do_step only
-advances the controller's own state (the velocity estimate) over [t_k, t_k + h].  A u computed inside
-do_step would act one step late.  OUTPUT_DEPENDENCIES declares that u depends directly on the inputs.
+advances the controller's own state (the velocity estimate, the integral at rest) over [t_k, t_k + h].  A u
+computed inside do_step would act one step late.  OUTPUT_DEPENDENCIES declares that u depends directly on the
+inputs.
 
-The law: u = Kp e + Kd (v_ref - v_hat) + Kff sgn(v_ref) Fc / Kf, e = x_ref - x_meas, v_hat a first-order
-filtered backward difference of the encoder.  Every value is SI.
+The law (every value SI), e = x_ref - x_meas, v_hat a first-order filtered backward difference of the encoder:
+
+    u = Kp e + Kd (v_ref - v_hat) + Kff (F_ff + M a_ref) / Kf + Ki I
+    F_ff = Fc_pos + sigma2_pos v_ref while v_ref > 0,  -Fc_neg + sigma2_neg v_ref while v_ref < 0,  0 at rest
+
+the PD plus the identified friction (Coulomb level and viscous slope per direction: the LuGre fit of
+data/identified/<axis>_axis.json, alpha0 and sigma2) and the inertia fed forward; and, while the reference
+rests, I = the integral of e (beyond a dead band of 3 encoder counts, reset when e changes sign, held to the
+Coulomb level once the slide breaks away), which pushes the slide through its stuck friction to within a
+count or two of the target.
+
+What to change:
+  - the friction and the mass are the x axis's (HR2, data/identified/x_axis.json and the x preset); for the
+    y axis (HR4) set Fc_pos = 1.80, Fc_neg = 1.60, sigma2_pos = 17.0, sigma2_neg = 30.3, M = 0.40
+    (data/identified/y_axis.json), in the scenario's [controller.parameters] or [axes.y.controllers.<label>];
+  - Kp, Kd: the tracking; Kff = 0 drops the feedforward, Ki = 0 the rest action;
+  - the law itself: command() (what u is now) and do_step() (the state); then `pztsim build {name}.py --out .`.
 """
 
 import math
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
+INPUTS = {inputs!r}
 # output -> the inputs it depends on directly (read by `pztsim build`)
-OUTPUT_DEPENDENCIES = {{"u": ["x_meas", "x_ref", "v_ref"], "e": ["x_meas", "x_ref"]}}
+OUTPUT_DEPENDENCIES = {{"u": {u_deps!r}, "e": ["x_meas", "x_ref"]}}
 
 
 class {name}(Fmi2Slave):
@@ -51,45 +77,81 @@ class {name}(Fmi2Slave):
         super().__init__(**kwargs)
         # inputs, set by the master at every communication point
         self.x_meas = self.x_ref = self.v_ref = self.a_ref = 0.0
-        # parameters (SI): gains, the friction to feed forward, the command limit, the velocity filter
+        # parameters (SI): gains, the identified friction and mass to feed forward, the command limit, the filter
         self.Kp = 1.0e4        # V/m      (the paper's PID: 10 V/mm)
         self.Kd = 7.0          # V.s/m
-        self.Fc = 0.62         # N        (about the x axis's Coulomb friction)
-        self.Kf = 1.0          # N/V      (the driver's force per volt)
-        self.Kff = 1.0         # 1        (0: no friction feedforward)
+        self.Ki = 1.0e7        # V/(m.s)  at rest: 1 um of error adds 10 V/s (the break-away force within 0.1 s)
+        self.Fc_pos = 0.610    # N        Coulomb level moving +, the x axis's (alpha0)
+        self.Fc_neg = 0.630    # N        Coulomb level moving -
+        self.sigma2_pos = 10.8  # N.s/m   viscous slope moving + (sigma2)
+        self.sigma2_neg = 19.1  # N.s/m   viscous slope moving -
+        self.M = 0.1425        # kg       the slide's mass (x preset)
+        self.Kf = 1.0          # N/V      the driver's force per volt
+        self.Kff = 1.0         # 1        share of the feedforward (0: none)
         self.u_max = 10.0      # V
-        self.f_v = 20.0        # Hz       (bandwidth of the velocity estimate)
+        self.f_v = 150.0       # Hz       bandwidth of the velocity estimate
+        self.e_band = 0.3e-6   # m        no rest action within this error (3 counts of the 0.1 um encoder)
+        self.v_release = 1e-4  # m/s      at rest, a slide faster than this has broken away
         # state, advanced by do_step
         self._x_last = None
         self._v_hat = 0.0
-        for name, unit, text in (("x_meas", "m", "Measured position (encoder)"), ("x_ref", "m", "Reference position"),
-                                 ("v_ref", "m/s", "Reference velocity"), ("a_ref", "m/s2", "Reference acceleration")):
+        self._integral = 0.0
+        for name, (unit, text) in INPUTS.items():
             self.register_variable(Real(name, causality=Fmi2Causality.input, description=f"{{text}} [{{unit}}]"))
         self.register_variable(Real("u", causality=Fmi2Causality.output, description="Command voltage [V]",
                                     getter=self.command))
         self.register_variable(Real("e", causality=Fmi2Causality.output, description="Tracking error [m]",
                                     getter=lambda: self.x_ref - self.x_meas))
         for name, unit, text in (("Kp", "V/m", "Proportional gain"), ("Kd", "V.s/m", "Derivative gain"),
-                                 ("Fc", "N", "Friction fed forward"), ("Kf", "N/V", "Driver force per volt"),
-                                 ("Kff", "1", "Share of the friction fed forward"), ("u_max", "V", "Command limit"),
-                                 ("f_v", "Hz", "Bandwidth of the velocity estimate")):
+                                 ("Ki", "V/(m.s)", "Integral gain at rest"), ("Fc_pos", "N", "Coulomb level moving +"),
+                                 ("Fc_neg", "N", "Coulomb level moving -"), ("sigma2_pos", "N.s/m", "Viscous slope +"),
+                                 ("sigma2_neg", "N.s/m", "Viscous slope -"), ("M", "kg", "Mass fed forward"),
+                                 ("Kf", "N/V", "Driver force per volt"), ("Kff", "1", "Share of the feedforward"),
+                                 ("u_max", "V", "Command limit"), ("f_v", "Hz", "Bandwidth of the velocity estimate"),
+                                 ("e_band", "m", "Dead band of the rest action"),
+                                 ("v_release", "m/s", "Speed of a break-away at rest")):
             self.register_variable(Real(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                                         description=f"{{text}} [{{unit}}]"))
+
+    def friction(self, v):
+        """The identified friction at the reference velocity v [N] (0 at rest)."""
+        if v > 0.0:
+            return self.Fc_pos + self.sigma2_pos * v
+        if v < 0.0:
+            return -self.Fc_neg + self.sigma2_neg * v
+        return 0.0
 
     def command(self):
         """u for the inputs as they are now (called when the master reads u)."""
         e = self.x_ref - self.x_meas
-        feedforward = self.Kff * math.copysign(self.Fc, self.v_ref) / self.Kf if self.v_ref != 0.0 else 0.0
-        u = self.Kp * e + self.Kd * (self.v_ref - self._v_hat) + feedforward
+        feedforward = self.Kff * (self.friction(self.v_ref) + self.M * self.a_ref) / self.Kf
+        u = self.Kp * e + self.Kd * (self.v_ref - self._v_hat) + feedforward + self.Ki * self._integral
         return max(-self.u_max, min(self.u_max, u))
 
     def do_step(self, current_time, step_size):
-        """Advance the state over [t, t + h] with the inputs of t held: the velocity estimate."""
+        """Advance the state over [t, t + h] with the inputs of t held: the velocity estimate, the rest action."""
         if self._x_last is not None and step_size > 0.0:
             a = 1.0 - math.exp(-2.0 * math.pi * self.f_v * step_size)
             self._v_hat += a * ((self.x_meas - self._x_last) / step_size - self._v_hat)
+        self._rest_action(self.x_ref - self.x_meas, step_size)
         self._x_last = self.x_meas
         return True
+
+    def _rest_action(self, e, h):
+        """The integral of e while the reference rests (the module docstring); zero while it moves."""
+        if self.v_ref != 0.0 or self.Ki <= 0.0:
+            self._integral = 0.0
+            return
+        if abs(e) <= self.e_band:
+            return
+        if e * self._integral < 0.0:  # crossed the target: start again from zero
+            self._integral = 0.0
+        new = self._integral + e * h
+        if abs(self._v_hat) > self.v_release:  # broke away: no more than the Coulomb level, or it would slip on
+            level = (self.Fc_pos if new > 0.0 else self.Fc_neg) / (self.Kf * self.Ki)
+            new = max(-level, min(level, new))
+        if abs(self.command()) < self.u_max or abs(new) < abs(self._integral):  # no wind-up at the limit
+            self._integral = new
 '''
 
 SCENARIO = '''name = "{name}"
@@ -135,7 +197,8 @@ def new_controller(name: str, out=".", build: bool = True) -> dict:
         raise UserError(f"new-controller {name}: {folder} exists already; choose another name or --out")
     folder.mkdir(parents=True)
     script = folder / f"{name}.py"
-    script.write_text(TEMPLATE.format(name=name))
+    script.write_text(TEMPLATE.format(name=name, inputs=_inputs(), u_deps=list(CONTROLLER_INPUTS), input_list=", ".join(
+        f"{n} [{unit}]" for n, (unit, _) in CONTROLLER_INPUTS.items())))
     scenario = folder / f"{name}.toml"
     scenario.write_text(SCENARIO.format(name=name, label=name.lower()))
     paths = {"script": script, "scenario": scenario, "fmu": folder / f"{name}.fmu"}
