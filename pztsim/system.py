@@ -30,13 +30,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pztctl.component import CONTROLLER_INPUTS as _CONTROLLER_INPUTS, DIAGNOSTICS as _CONTROLLER_OUTPUTS
+
 from .errors import UserError
 from .references import KINDS
 from .registry import PLANT
 from .scenario_controllers import instance_parameters
 
-CONTROLLER_INPUTS = ("x_meas", "x_ref", "v_ref", "a_ref")
-CONTROLLER_DIAGNOSTICS = ("F_hat", "f_hat", "e")
+# the controllers' ports: the FMU side's table (controller_src/pztctl/component.py), which the FMUs bundle
+CONTROLLER_INPUTS = tuple(_CONTROLLER_INPUTS)
+CONTROLLER_DIAGNOSTICS = tuple(n for n in _CONTROLLER_OUTPUTS if n != "u")
 PLANT_OUTPUTS = ("x", "x_true", "v", "F_friction", "z")
 REFERENCE_COLUMNS = ("x_ref", "v_ref", "a_ref")
 

@@ -19,17 +19,19 @@ from fmu_common.component import Component, Var, inputs, outputs
 
 from .base import INTEGER_RULES
 
+# The controllers' ports, written here only: the master (pztsim/system.py) connects and records these, and
+# `pztsim new-controller` writes them into its template (pztsim/fmu/newcontroller.py).
 CONTROLLER_INPUTS = {
     "x_meas": ("m", "Measured position (encoder reading)"),
     "x_ref": ("m", "Reference position"),
     "v_ref": ("m/s", "Reference velocity"),
     "a_ref": ("m/s2", "Reference acceleration"),
 }
-DIAGNOSTICS = {
+DIAGNOSTICS = {  # the outputs: u, then the diagnostics in the order the master records them
     "u": ("V", "Command voltage, clipped to +-u_max"),
-    "e": ("m", "Tracking error x_ref - x_meas"),
     "F_hat": ("N", "Friction estimate in use (LuGre or eq (8))"),
     "f_hat": ("N", "Learned model error W'Z(t) (FAT)"),
+    "e": ("m", "Tracking error x_ref - x_meas"),
 }
 
 

@@ -25,11 +25,6 @@ from pztctl.component import CONTROLLER_INPUTS
 
 from ..errors import UserError
 
-
-def _inputs() -> dict:
-    """{input: (unit, description)} of a controller: the project's controllers' own table (pztctl)."""
-    return {n: (unit, text) for n, (unit, text) in CONTROLLER_INPUTS.items()}
-
 TEMPLATE = '''"""{name}: my position controller for the pztsim stage, an FMI 2.0 co-simulation slave (pythonfmu).
 
 The interface the pztsim master expects (docs/your_controller.md):
@@ -197,8 +192,9 @@ def new_controller(name: str, out=".", build: bool = True) -> dict:
         raise UserError(f"new-controller {name}: {folder} exists already; choose another name or --out")
     folder.mkdir(parents=True)
     script = folder / f"{name}.py"
-    script.write_text(TEMPLATE.format(name=name, inputs=_inputs(), u_deps=list(CONTROLLER_INPUTS), input_list=", ".join(
-        f"{n} [{unit}]" for n, (unit, _) in CONTROLLER_INPUTS.items())))
+    input_list = ", ".join(f"{n} [{unit}]" for n, (unit, _) in CONTROLLER_INPUTS.items())
+    script.write_text(TEMPLATE.format(name=name, inputs=dict(CONTROLLER_INPUTS), u_deps=list(CONTROLLER_INPUTS),
+                                      input_list=input_list))
     scenario = folder / f"{name}.toml"
     scenario.write_text(SCENARIO.format(name=name, label=name.lower()))
     paths = {"script": script, "scenario": scenario, "fmu": folder / f"{name}.fmu"}
