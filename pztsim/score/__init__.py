@@ -22,7 +22,7 @@ A suite is a TOML file (``scenarios/suites/default.toml``)::
 Every case runs each scored label its scenario has, and every controller the caller adds
 (``controllers={label: (fmu_path, {parameter: value})}``: ``pztsim score --controller mine=Mine.fmu``).
 
-Targets (``TARGETS``; issue #22's, checked on the cases of their kind):
+Targets (issue #22's, written once in targets.py; checked on the cases of their kind):
     mismatch   moves 2+: adaptive <= 0.8 x ablation in >= 85 % of the cases; <= 0.75 x baseline in >= 80 %;
                whole run: adaptive <= 1.1 x ablation in every case
     repeat     mean max |e| of the last 3 moves <= goal x move 1 (the adaptive law)

@@ -9,8 +9,13 @@ import numpy as np
 from ..units import UM
 from .suite import KINDS, Suite
 
-REST_UM = 0.3
-NOMINAL_SLACK_UM = 0.5
+# Issue #22's targets, written here only (experiments/honest_comparisons/score.py counts them on its results files)
+LATER_VS_ABLATION = (0.8, 0.85)   # mismatch, moves 2+: adaptive <= 0.8 x ablation in >= 85 % of the cases
+LATER_VS_BASELINE = (0.75, 0.80)  # mismatch, moves 2+: adaptive <= 0.75 x baseline in >= 80 %
+WHOLE_RUN_VS_ABLATION = 1.1       # mismatch, whole run (and contour cases): adaptive <= 1.1 x ablation, every case
+REPEAT_GOAL = {"x": 0.5, "y": 0.85}  # repeat: mean of the last 3 moves <= goal x move 1 (a suite case sets its own)
+NOMINAL_SLACK_UM = 0.5            # nominal: adaptive <= ablation + 0.5 µm (whole run)
+REST_UM = 0.3                     # every case: rest error <= 0.3 µm (the true position with encoder noise)
 
 
 @dataclass
@@ -37,20 +42,26 @@ def _ratio_target(name, goal, share, rows, cases, num, den, key, factor):
     return Target(name, goal, n > 0 and ok >= share * n, f"{ok} of {n}", misses)
 
 
+def _share(share: float) -> str:
+    return f">= {share * 100:.0f} % of the cases"
+
+
 def targets(suite: Suite, rows: dict) -> list:
     """Issue #22's targets on the suite's results (each on the cases of its kind)."""
     A, F, B = suite.adaptive, suite.ablation, suite.baseline
     by_kind = {k: [c for c in suite.cases if c.kind == k] for k in KINDS}
     out = []
     if A and F:
-        out.append(_ratio_target(f"mismatch, moves 2+: {A} <= 0.8 x {F}", ">= 85 % of the cases", 0.85, rows,
-                                 by_kind["mismatch"], A, F, "later_moves_max_error_m", 0.8))
+        factor, share = LATER_VS_ABLATION
+        out.append(_ratio_target(f"mismatch, moves 2+: {A} <= {factor:g} x {F}", _share(share), share, rows,
+                                 by_kind["mismatch"], A, F, "later_moves_max_error_m", factor))
     if A and B:
-        out.append(_ratio_target(f"mismatch, moves 2+: {A} <= 0.75 x {B}", ">= 80 % of the cases", 0.80, rows,
-                                 by_kind["mismatch"], A, B, "later_moves_max_error_m", 0.75))
+        factor, share = LATER_VS_BASELINE
+        out.append(_ratio_target(f"mismatch, moves 2+: {A} <= {factor:g} x {B}", _share(share), share, rows,
+                                 by_kind["mismatch"], A, B, "later_moves_max_error_m", factor))
     if A and F:
-        out.append(_ratio_target(f"mismatch, whole run: {A} <= 1.1 x {F}", "every case", 1.0, rows,
-                                 by_kind["mismatch"], A, F, "max_abs_error_m", 1.1))
+        out.append(_ratio_target(f"mismatch, whole run: {A} <= {WHOLE_RUN_VS_ABLATION:g} x {F}", "every case", 1.0,
+                                 rows, by_kind["mismatch"], A, F, "max_abs_error_m", WHOLE_RUN_VS_ABLATION))
     if A:
         ok, misses, n = 0, [], 0
         for case in by_kind["repeat"]:
@@ -79,8 +90,8 @@ def targets(suite: Suite, rows: dict) -> list:
         out.append(Target(f"nominal: {A} <= {F} + {NOMINAL_SLACK_UM:g} µm", "every case", n > 0 and ok == n,
                           f"{ok} of {n}", misses))
     if A and F and by_kind["contour"]:
-        out.append(_ratio_target(f"contour: {A} <= 1.1 x {F} (max contour error)", "every case", 1.0, rows,
-                                 by_kind["contour"], A, F, "max_contour_error_m", 1.1))
+        out.append(_ratio_target(f"contour: {A} <= {WHOLE_RUN_VS_ABLATION:g} x {F} (max contour error)", "every case",
+                                 1.0, rows, by_kind["contour"], A, F, "max_contour_error_m", WHOLE_RUN_VS_ABLATION))
     if A:
         ok, misses, n = 0, [], 0
         for case in suite.cases:
