@@ -14,5 +14,6 @@ def parser(doc: str, fmu_dir: bool = True) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     if fmu_dir:
         ap.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT, metavar="DIR",
-                        help="where the project FMUs are (built there when missing; default: fmus/)")
+                        help="where the project FMUs are (built there when missing; default: the per-user cache, "
+                             "%(default)s)")
     return ap

@@ -45,9 +45,10 @@ def make_parser() -> argparse.ArgumentParser:
                                        "scripts.")
     p.add_argument("scripts", nargs="*", metavar="SCRIPT.py", help="your own pythonfmu slave scripts to build "
                                                                     "(default: the project's FMUs)")
-    p.add_argument("--out", default=None, metavar="DIR", help="output folder, relative to the working folder "
-                   f"(default: the project's FMUs into the per-user cache, {fmus}, where run, validate, score and "
-                   "sweep look for them; your own scripts into the working folder)")
+    p.add_argument("--out", "--fmu-dir", dest="out", default=None, metavar="DIR", help="output folder, relative to "
+                   f"the working folder (default: the project's FMUs into the per-user cache, {fmus}, where run, "
+                   "validate, score and sweep look for them unless given --fmu-dir; your own scripts into the "
+                   "working folder)")
     p.add_argument("--fmu", action="append", help="build only this FMU (repeatable)")
     p.add_argument("--allow-missing-shim", action="store_true",
                    help="build even where the status shim cannot be compiled (no compiler for linux64 or win64): "
@@ -132,11 +133,16 @@ def make_parser() -> argparse.ArgumentParser:
 
     p = _add(sub, "validate", cmd_validate, "Validate FMUs with fmpy plus this project's checks (units, "
                                               "needsExecutionTool, InitialUnknowns, capability flags).")
-    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: the per-user cache, where `pztsim build` writes)")
+    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: --fmu-dir)")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="the FMUs to validate when no PATH is given "
+                                                                   "(default: the per-user cache, %(default)s, where "
+                                                                   "`pztsim build` writes)")
 
     p = _add(sub, "fmu-tables", cmd_tables, "Write the variable tables of the FMUs (Markdown), generated "
                                               "from their modelDescription.xml.")
-    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: the per-user cache, where `pztsim build` writes)")
+    p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: --fmu-dir)")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="the FMUs when no PATH is given (default: the "
+                                                                   "per-user cache, %(default)s)")
     p.add_argument("--out", metavar="FILE.md", help="write here (default: standard output)")
     p.add_argument("--update", metavar="FILE", help="rewrite the block between <!-- fmu-tables:begin --> and "
                                                     "<!-- fmu-tables:end --> of FILE (the README)")

@@ -270,7 +270,7 @@ def cmd_sweep(args) -> int:
 def cmd_validate(args) -> int:
     from .fmu.validate import describe, validate
 
-    results = validate(args.paths or None)
+    results = validate(args.paths or [args.fmu_dir])
     failed = 0
     for fmu, problems in results.items():
         if problems:
@@ -284,11 +284,10 @@ def cmd_validate(args) -> int:
 
 def cmd_tables(args) -> int:
     from .atomic import atomic_file
-    from .fmu.build import DEFAULT_OUT
     from .report import update_block
     from .fmu.validate import TABLES_BEGIN, TABLES_END, find_fmus, fmu_tables
 
-    fmus = find_fmus(args.paths or [DEFAULT_OUT])
+    fmus = find_fmus(args.paths or [args.fmu_dir])
     text = fmu_tables(fmus)
     if args.update:
         update_block(Path(args.update), text, TABLES_BEGIN, TABLES_END)
