@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from . import adapt_loop, cases as C, diag, score as S, tables as T
+from . import adapt_loop, cases as C, diag, score as S, tables as T, variants as V
 
 
 def _list(a):
@@ -40,9 +40,9 @@ def _run(a):
 
 def _variants(a):
     failed = 0
-    tags = a.tag or list(C.VARIANTS)
+    tags = a.tag or list(V.VARIANTS)
     for tag in tags:
-        _, laws, fat_over, pid_over = C.VARIANTS[tag]
+        _, laws, fat_over, pid_over = V.VARIANTS[tag]
         if a.set == "committed" and tag != "final":
             continue
         # the final run carries the cases as drawn; the variants only their names (the same cases)
@@ -102,9 +102,9 @@ def parser():
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--out", type=Path, required=True)
     p.set_defaults(execute=_run)
-    p = sub.add_parser("variants", help="the runs the docs quote (cases.VARIANTS) into results/<set>_<tag>.json")
+    p = sub.add_parser("variants", help="the runs the docs quote (variants.VARIANTS) into results/<set>_<tag>.json")
     p.add_argument("--set", default="heldout2", choices=sorted(C.SETS))
-    p.add_argument("--tag", action="append", default=[], choices=sorted(C.VARIANTS))
+    p.add_argument("--tag", action="append", default=[], choices=sorted(V.VARIANTS))
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--results", type=Path, default=T.RESULTS)
     p.set_defaults(execute=_variants)

@@ -1,6 +1,6 @@
 """The Markdown tables that docs/controllers.md and docs/results.md quote, from the results files.
 
-Each table names the files it reads (``results/<set>_<tag>.json``, tags of ``cases.VARIANTS``); a missing
+Each table names the files it reads (``results/<set>_<tag>.json``, tags of ``variants.VARIANTS``); a missing
 file leaves its row out.  Ratios are geometric means over the cases of a metric against the final run.
 """
 
@@ -11,8 +11,9 @@ import math
 import statistics
 from pathlib import Path
 
-from .cases import ADAPT_VARIANTS, SHARED_VARIANTS, VARIANTS, fill_cases
+from .cases import fill_cases
 from .score import after1, score
+from .variants import ADAPT_VARIANTS, SHARED_VARIANTS, VARIANTS
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SUMMARY_LAWS = ("fat", "fat-frozen", "pid-fair", "fat-old", "fat-old-frozen", "pid-old", "fat-paper", "pid-paper")
