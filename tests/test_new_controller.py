@@ -30,6 +30,8 @@ def test_it_writes_a_script_a_scenario_and_an_fmu_that_validates(made, capsys):
     assert sorted(p.name for p in made.iterdir()) == ["MyController.fmu", "MyController.py", "MyController.toml"]
     assert main(["validate", str(made / "MyController.fmu")]) == 0
     assert "1 of 1 FMUs pass" in capsys.readouterr().out
+    assert main(["validate", "--fmu-dir", str(made)]) == 0  # the folder rule of every command: --fmu-dir
+    assert "1 of 1 FMUs pass" in capsys.readouterr().out
 
 
 def test_its_scenario_runs_with_no_edits(made, project_fmus, tmp_path):
