@@ -45,12 +45,19 @@ def outputs(table, discrete=(), integer=()):
             for n, (u, d) in table.items()]
 
 
-class Clock:
-    """Communication-point time as t = base + n h from an integer n (never a sum of steps).
+GRID_TOLERANCE = 1e-4  # of a step: a running sum of N steps drifts off the grid by at most ~N^2 ulp(h)/2,
+                       # under 1e-4 h up to ~1e6 steps; a host that means another time is further off
 
-    ``advance(t, h)`` after a step over [t, t + h]: while the master keeps the step size and its own
-    times agree (t == the clock's time), n counts on; otherwise the count restarts at t.  With the
-    master's t_k = t0 + k h (pztsim's) the clock gives exactly t_k + h = t0 + (k + 1) h."""
+
+class Clock:
+    """Communication-point time on the step grid t = base + n h counted from an integer n, whatever the
+    host's rounding of its own t (issue 29).
+
+    ``advance(t, h)`` after a step over [t, t + h]: while the step size stays h, the end t + h is snapped to
+    the nearest grid point base + n h when it is within ``GRID_TOLERANCE`` h of it, so a master that forms
+    t_k = t0 + k h (pztsim's) and one that sums its steps (t += h: OMSimulator, ecospy) give the same
+    time bit for bit; a new step size, or a t off the grid (a host that means another time), starts a new
+    grid at t.  The base is the experiment's start time t0 (``reset``)."""
 
     def __init__(self, t0=0.0):
         self.reset(t0)
@@ -62,9 +69,19 @@ class Clock:
         self.time = self.base
 
     def advance(self, t, h):
-        if h != self.h or t != self.time:
-            self.base, self.h, self.n = float(t), float(h), 0
-        self.n += 1
+        t, h = float(t), float(h)
+        if not (math.isfinite(t) and math.isfinite(h) and h > 0.0):
+            self.time = t + h
+            return self.time
+        if h != self.h:  # a new step size: its grid starts at the current (grid) time
+            start = self.time if abs(t - self.time) <= GRID_TOLERANCE * h else t
+            self.base, self.h, self.n = start, h, 0
+        end = t + h
+        n = round((end - self.base) / h)
+        if n >= 1 and abs(end - (self.base + n * h)) <= GRID_TOLERANCE * h:
+            self.n = n
+        else:  # off this grid: a new one from t
+            self.base, self.n = t, 1
         self.time = self.base + self.n * self.h
         return self.time
 

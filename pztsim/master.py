@@ -5,7 +5,9 @@ set_port, step, exit_initialization, close, names, log_lines), served by two bac
 ``pztsim.fmi.FmuInstance`` (the FMUs through fmpy) and ``pztsim.plain.PlainInstance`` (the same components
 as plain Python classes, no FMI).  ``pztsim run`` uses the first; the benchmark and the tests use both.
 
-Time is integer: t_k = t0 + k h.  Life cycle: instantiate, parameters (in initialization mode),
+Time is integer: t_k = t0 + k h.  ``clock="summed"`` forms it instead as a running sum of the steps
+(t += h), as OMSimulator and ecospy do: the FMUs must give the same result either way (issue 29; the
+test is tests/test_hosts.py).  Life cycle: instantiate, parameters (in initialization mode),
 exitInitializationMode, the loop, then terminate/freeInstance in ``finally``.  Every failure is an
 FmuError naming the instance, function, time and log.
 
@@ -176,19 +178,26 @@ class _Plan:
             line.extend([0.0] * d)
 
 
-def run_system(system, instances: dict, *, trace: Trace | None = None, progress=None, t0: float = 0.0):
+CLOCKS = ("grid", "summed")
+
+
+def run_system(system, instances: dict, *, trace: Trace | None = None, progress=None, t0: float = 0.0,
+               clock: str = "grid"):
     """Step ``system`` with ``instances`` ({component name: a not yet instantiated instance}) over its
     n_steps of its step, recording every sample into ``trace`` (a new Trace of its columns when None).
 
     ``progress(n)``, when given, is called with the number of steps done since its last call.  Ctrl-C
-    raises KeyboardInterrupt between two steps (``deferred_interrupt``).  Returns (trace, Stepped)."""
+    raises KeyboardInterrupt between two steps (``deferred_interrupt``).  ``clock``: "grid" (t_k = t0 + k h)
+    or "summed" (t_(k+1) = t_k + h, another host's rounding).  Returns (trace, Stepped)."""
+    if clock not in CLOCKS:
+        raise ValueError(f"clock: expected one of {CLOCKS}, got {clock!r}")
     trace = trace if trace is not None else Trace(system.column_names)
     with deferred_interrupt() as interrupted:
-        stepped = _loop(system, instances, trace, progress, t0, interrupted)
+        stepped = _loop(system, instances, trace, progress, t0, interrupted, clock == "summed")
     return trace, stepped
 
 
-def _loop(system, instances, trace, progress, t0, interrupted):
+def _loop(system, instances, trace, progress, t0, interrupted, summed=False):
     n_steps, h = system.n_steps, system.step
     stop = t0 + n_steps * h
     order = [instances[c.name] for c in system.components]
@@ -209,8 +218,9 @@ def _loop(system, instances, trace, progress, t0, interrupted):
             inst.exit_initialization()
         every = max(1, n_steps // 200)
         begin = _time.perf_counter()
+        t = t0
         for k in range(n_steps + 1):
-            t = t0 + k * h
+            t = t + h if summed and k else t0 + k * h
             # feedthrough: the sample at t_k; jacobi: the copy after the step that ended at t_k (k = 0: the
             # one after exitInitializationMode)
             row = block[filled]

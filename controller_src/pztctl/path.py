@@ -20,7 +20,7 @@ rest before the first segment and at every corner after a segment.
 
 import math
 
-from .trajectory import MIN_FINAL_REST, TrajectoryError, cubic_coefficients
+from .trajectory import EVENT_TOLERANCE, MIN_FINAL_REST, TrajectoryError, cubic_coefficients
 
 
 def _check_positive(name, value, unit):
@@ -72,9 +72,9 @@ class CirclePath:
     def angle(self, t):
         """(theta, theta', theta'') at time t."""
         s = t - self.dwell
-        if s <= 0.0:
+        if s <= EVENT_TOLERANCE:
             return self.theta0, 0.0, 0.0
-        if s >= self.T_motion:
+        if s >= self.T_motion - EVENT_TOLERANCE:
             return self.theta0 + self.total, 0.0, 0.0
         if s < self.T_r:
             a, w, dw = self._ramp(s)
@@ -92,7 +92,7 @@ class CirclePath:
                 self.cy + R * s, R * c * w, R * (-s * w * w + c * dw))
 
     def moving(self, t):
-        return 0.0 <= t - self.dwell < self.T_motion
+        return -EVENT_TOLERANCE <= t - self.dwell < self.T_motion - EVENT_TOLERANCE
 
     def distance(self, px, py):
         """Distance of (px, py) from the circle [m] (numpy arrays welcome)."""
@@ -130,10 +130,10 @@ class PolylinePath:
     def __call__(self, t):
         pos = self.points[0]
         for ts, T, (x0, y0), (ux, uy), (a0, a1, a2, a3), end in self.segments:
-            if t < ts:
+            if t < ts - EVENT_TOLERANCE:
                 return pos[0], 0.0, 0.0, pos[1], 0.0, 0.0
-            if t < ts + T:
-                s_ = t - ts
+            if t < ts + T - EVENT_TOLERANCE:
+                s_ = max(t - ts, 0.0)
                 s = a0 + s_ * (a1 + s_ * (a2 + s_ * a3))
                 v = a1 + s_ * (2.0 * a2 + 3.0 * a3 * s_)
                 a = 2.0 * a2 + 6.0 * a3 * s_
@@ -142,7 +142,7 @@ class PolylinePath:
         return pos[0], 0.0, 0.0, pos[1], 0.0, 0.0
 
     def moving(self, t):
-        return any(ts <= t < ts + T for ts, T, *_ in self.segments)
+        return any(ts - EVENT_TOLERANCE <= t < ts + T - EVENT_TOLERANCE for ts, T, *_ in self.segments)
 
     def nearest(self, px, py):
         """The point of the polyline nearest to (px, py): the nearest of its segments' (numpy arrays welcome)."""

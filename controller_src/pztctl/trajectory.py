@@ -13,12 +13,20 @@ half cycle and A -> 0 over the last), so position, velocity and acceleration are
 both ends; ``dwell`` s at rest before and after.  The paper's figures show whole cycles of the steady
 sinusoid; the envelope only removes the velocity step that a sine started at rest would demand.
 
+Events at grid points: the generator FMUs evaluate these at the communication points of the step grid
+counted from the experiment's start (fmu_common.component.Clock), and a move starts or ends at a point
+within ``EVENT_TOLERANCE`` of its time, so the acceleration jump at a move boundary falls on the same
+point in every host (issue 29).
+
 Plain Python; used by the TrajectoryGenerator FMU and by the master (to know a run's length).
 """
 
 import math
 
 MIN_FINAL_REST = 0.25  # s
+EVENT_TOLERANCE = 1e-9  # s: a time within 1 ns of an event (a move's start or end) is at the event: libcosim's
+                        # time resolution; a communication point nominally at the event (the start of the
+                        # run's second move, 0.5 + 1 + 0.5 s) is then the event's whatever its rounding
 
 
 class TrajectoryError(ValueError):
@@ -57,16 +65,16 @@ class CubicTrajectory:
         """(x_ref, v_ref, a_ref) at time t (s from the start of the trajectory)."""
         pos = self.waypoints[0]
         for ts, T, (a0, a1, a2, a3), end in self.segments:
-            if t < ts:
+            if t < ts - EVENT_TOLERANCE:
                 return pos, 0.0, 0.0
-            if t < ts + T:  # each move is the half-open interval [ts, ts + T)
-                s = t - ts
+            if t < ts + T - EVENT_TOLERANCE:  # each move is the half-open interval [ts, ts + T)
+                s = max(t - ts, 0.0)
                 return (a0 + s * (a1 + s * (a2 + s * a3)), a1 + s * (2.0 * a2 + 3.0 * a3 * s), 2.0 * a2 + 6.0 * a3 * s)
             pos = end
         return pos, 0.0, 0.0
 
     def moving(self, t):
-        return any(ts <= t < ts + T for ts, T, _, _ in self.segments)
+        return any(ts - EVENT_TOLERANCE <= t < ts + T - EVENT_TOLERANCE for ts, T, _, _ in self.segments)
 
     def moves(self):
         """[(start, end)] of every move (s from the start of the trajectory)."""
@@ -106,7 +114,7 @@ class SineTrajectory:
 
     def __call__(self, t):
         s = t - self.dwell
-        if s <= 0.0 or s >= self.T_motion:
+        if s <= EVENT_TOLERANCE or s >= self.T_motion - EVENT_TOLERANCE:
             return self.offset, 0.0, 0.0
         w = 2.0 * math.pi * self.f
         sn, cs = math.sin(w * s), math.cos(w * s)
@@ -117,7 +125,7 @@ class SineTrajectory:
         return self.offset + x, v, a
 
     def moving(self, t):
-        return 0.0 <= t - self.dwell < self.T_motion
+        return -EVENT_TOLERANCE <= t - self.dwell < self.T_motion - EVENT_TOLERANCE
 
     def moves(self):
         """[(start, end)] of every stretch between two velocity reversals (s from the start of the
