@@ -162,10 +162,10 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
 
-    p = _add(sub, "run-ssp", cmd_run_ssp, "Run an SSP archive in another master (OSP libcosim or fmpy.ssp) and "
+    p = _add(sub, "run-ssp", cmd_run_ssp, "Run an SSP archive in another master (OSP libcosim, ecospy or fmpy.ssp) and "
                                            "write a CSV of the observed variables.")
     p.add_argument("ssp", help="an .ssp archive (e.g. from export-ssp)")
-    p.add_argument("--with", dest="tool", choices=("libcosim", "fmpy"), default="libcosim",
+    p.add_argument("--with", dest="tool", choices=("libcosim", "ecospy", "fmpy"), default="libcosim",
                    help="the master (default: libcosim, via libcosimpy)")
     p.add_argument("--observe", action="append", required=True, metavar="ELEMENT.VAR",
                    help="a variable to record, e.g. plant.x_true (repeatable)")

@@ -5,7 +5,9 @@ The archive (``FILE.ssp``, a zip):
     SystemStructure.ssd              the system: three components, the closed-loop connections,
                                      units, a DefaultExperiment with the OSP fixed-step annotation
     resources/TrajectoryGenerator.fmu, resources/<controller>.fmu, resources/PZTStage.fmu
-    resources/<element>.ssv          one parameter set per component (bound in the .ssd)
+    resources/<element>.ssv          one parameter set per component (bound in the .ssd), each named
+                                     PARAMETER_SET ("pztsim"): ecospy groups the sets of all components
+                                     by that name and applies them at init(parameter_set="pztsim")
 
 Components are named as the master names its instances: ``trajectory``, the controller's label,
 ``plant``.  Connections: trajectory.x_ref/v_ref/a_ref -> controller.x_ref/v_ref/a_ref,
@@ -38,6 +40,8 @@ OSP_ANNOTATION = "com.opensimulationplatform"
 NAMESPACES = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS}
 for _prefix, _uri in NAMESPACES.items():
     ET.register_namespace(_prefix, _uri)
+
+PARAMETER_SET = "pztsim"  # the name of every component's ssv:ParameterSet (ecospy applies sets by name)
 
 _SSC_TYPES = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
               "String": "String"}
@@ -117,7 +121,7 @@ def _typed_value(comp: SspComponent, name, value):
 
 
 def parameter_set_xml(comp: SspComponent) -> bytes:
-    root = ET.Element(qname("ssv", "ParameterSet"), {"version": "1.0", "name": comp.name})
+    root = ET.Element(qname("ssv", "ParameterSet"), {"version": "1.0", "name": PARAMETER_SET})
     params = ET.SubElement(root, qname("ssv", "Parameters"))
     for name, value in comp.parameters.items():
         kind, text = _typed_value(comp, name, value)

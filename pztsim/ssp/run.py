@@ -1,4 +1,4 @@
-"""Running an SSP archive (e.g. from `pztsim export-ssp`) in another master: OSP libcosim or fmpy.ssp.
+"""Running an SSP archive (e.g. from `pztsim export-ssp`) in another master: OSP libcosim, ecospy or fmpy.ssp.
 
 ``run_ssp(archive, tool, observe)`` returns the observed variables at every communication point;
 ``write_observations(out, times, columns)`` writes them as a CSV atomically.  These are the "second
@@ -16,9 +16,9 @@ from pathlib import Path
 
 from ..atomic import atomic_file
 from ..errors import FmuError, UserError
-from .export import qname
+from .export import PARAMETER_SET, qname
 
-TOOLS = ("libcosim", "fmpy")
+TOOLS = ("libcosim", "ecospy", "fmpy")
 
 
 # --- reading an archive back -----------------------------------------------------------------------------
@@ -139,6 +139,59 @@ def run_libcosim(ssp: Path, observe, n_steps: int | None = None) -> tuple[list, 
     return times, results
 
 
+def run_ecospy(ssp: Path, observe, n_steps: int | None = None) -> tuple[list, dict]:
+    """Run an SSP archive in ecospy (the Python package of Ecos, a fixed-step Jacobi master that forms
+    time as a running sum of its steps, t += h).
+
+    ecospy reads the archive's parameter sets but applies one only when asked by name: every set of an
+    archive from ``export-ssp`` is named ``PARAMETER_SET``, so the one line is
+    ``sim.init(0.0, parameter_set="pztsim")``.  Returns (times in s, {"element.var": [values]}), sample k
+    read after k steps (k = 0: after init), as libcosim's.
+    """
+    try:
+        from ecospy import EcosLib, EcosSimulation
+    except ImportError as exc:
+        raise UserError(f"ecospy is not installed or cannot load ({exc}); pip install ecospy (and the system "
+                        "library libtbb12)") from None
+    info = read_ssp_info(ssp)
+    wanted = _split(observe)
+    if n_steps is None:
+        n_steps = int(round((info.stop - info.start) / info.step))
+    for element, _ in wanted:
+        if element not in info.elements:
+            raise UserError(f"{ssp}: no element {element!r}; expected one of {sorted(info.elements)}")
+    EcosLib.set_log_level("warn")
+    try:
+        sim = EcosSimulation(step_size=info.step, ssp_path=str(Path(ssp).resolve()))
+    except Exception as exc:  # ecospy raises a bare Exception with its library's message
+        raise UserError(f"{ssp}: ecospy cannot load it: {exc}") from None
+    ids = [f"{e}::{v}" for e, v in wanted]
+    try:
+        if not sim.init(info.start, PARAMETER_SET):
+            raise FmuError("ecospy", "init", info.start, "error", [EcosLib.get_last_error()])
+        readers = []
+        for ident in ids:
+            try:
+                sim.get_real(ident)
+                readers.append(sim.get_real)
+            except Exception:
+                try:
+                    sim.get_integer(ident)
+                except Exception:
+                    raise UserError(f"{ssp}: ecospy has no Real or Integer variable {ident!r}") from None
+                readers.append(sim.get_integer)
+        times, rows = [], []
+        for k in range(n_steps + 1):
+            if k:
+                sim.step(1)
+            times.append(sim.get_time())
+            rows.append([read(ident) for read, ident in zip(readers, ids)])
+        sim.terminate()
+    finally:
+        sim.free()
+    return times, {f"{e}.{v}": [row[i] for row in rows] for i, (e, v) in enumerate(wanted)}
+
+
 def run_fmpy_ssp(ssp: Path, observe, n_steps: int | None = None) -> tuple[list, dict]:
     """Run an SSP archive in fmpy.ssp.simulation.simulate_ssp, with the archive's parameter bindings.
 
@@ -194,10 +247,10 @@ def _fmpy_ssp_parameter_names_fixed():
 
 
 def run_ssp(ssp, tool: str = "libcosim", observe=("plant.x_true",), n_steps: int | None = None) -> tuple[list, dict]:
-    """Run an SSP archive in ``tool`` ("libcosim" or "fmpy"); returns (times [s], {"element.var": values})."""
+    """Run an SSP archive in ``tool`` ("libcosim", "ecospy" or "fmpy"); returns (times [s], {"element.var": values})."""
     if tool not in TOOLS:
         raise UserError(f"--with {tool!r}: expected one of {TOOLS}")
-    runner = run_libcosim if tool == "libcosim" else run_fmpy_ssp
+    runner = {"libcosim": run_libcosim, "ecospy": run_ecospy, "fmpy": run_fmpy_ssp}[tool]
     return runner(Path(ssp), list(observe), n_steps)
 
 
