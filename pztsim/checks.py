@@ -1,7 +1,13 @@
 """The number and name checks shared by every input file (scenarios, identification plans, sweep specs).
 
 A ``Checker`` is bound to one file; each method returns the checked value or raises ``ScenarioError``
-with one line: ``<file>: <key>: expected <what>, got <value>``.
+with one line: ``<file>: <key>: expected <what>, got <value>`` (a value longer than ``SHOWN_CHARS`` is
+described, never echoed: "got a list of 150000 items").
+
+Hostile input (issue 29) is bounded before it costs anything: ``load_toml`` refuses a file over
+``MAX_FILE_BYTES``, arrays or inline tables nested deeper than ``MAX_DEPTH`` (a bracket scan before
+tomllib, whose parser recurses), and after parsing any table nested deeper than ``MAX_DEPTH``, any string
+or key over ``MAX_STRING_CHARS`` and any list over ``MAX_LIST_ITEMS``, each by key and bound.
 """
 
 from __future__ import annotations
@@ -14,11 +20,30 @@ from pathlib import Path
 from .errors import ScenarioError
 
 NAME_RE = re.compile(r"[A-Za-z0-9_.-]+")
+# a suite's case name: a table row and, made file-safe, a scenario name; never a path (no '/', '\\', '..')
+CASE_NAME_RE = re.compile(r"[A-Za-z0-9_.+%=-]{1,80}")
+
+MAX_FILE_BYTES = 16 * 2 ** 20  # the largest committed input file is ~4 kB; parsing 16 MB takes ~2 s
+MAX_DEPTH = 32  # committed files nest 3 deep ([[controller]] -> [controller.parameters] -> a list)
+MAX_STRING_CHARS = 4096  # a description, a path (PATH_MAX), a label; summary.json copies the description
+MAX_LIST_ITEMS = 10_000  # waypoints take 16 at most; a sweep's values list of 10k is already a huge grid
+SHOWN_CHARS = 200  # a refused value longer than this is described, not echoed
 
 
 def is_number(value) -> bool:
     """A finite int or float that is not a bool."""
     return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+
+
+def shown(value) -> str:
+    """``repr(value)``, or a description of it when that is longer than SHOWN_CHARS (an error line stays
+    one short line whatever was given)."""
+    if isinstance(value, (str, bytes, list, tuple, dict)) and len(value) > SHOWN_CHARS:
+        what = {str: "a string of {} characters", bytes: "{} bytes", list: "a list of {} items",
+                tuple: "a list of {} items", dict: "a table of {} keys"}[type(value)]
+        return what.format(len(value))
+    text = repr(value)
+    return text if len(text) <= SHOWN_CHARS else f"a {type(value).__name__} of {len(text)} characters"
 
 
 def is_safe_name(value) -> bool:
@@ -34,7 +59,7 @@ class Checker:
         self.prefix = prefix  # e.g. "[identify] ", put before every key
 
     def fail(self, key, expected, got):
-        raise ScenarioError(f"{self.path}: {self.prefix}{key}: expected {expected}, got {got!r}")
+        raise ScenarioError(f"{self.path}: {self.prefix}{key}: expected {expected}, got {shown(got)}")
 
     def table(self, doc, key):
         value = doc.get(key, {})
@@ -79,6 +104,89 @@ class Checker:
             self.fail(key, what, value)
         return value
 
+    def case_name(self, value, key):
+        if not (isinstance(value, str) and CASE_NAME_RE.fullmatch(value) and ".." not in value):
+            self.fail(key, "a case name of 1 to 80 letters, digits and '_-.+%=' (no '/' or '..')", value)
+        return value
+
+
+_INTERESTING = re.compile(r"[\[\]{}\"'#]")
+
+
+def _string_end(text: str, i: int, quote: str) -> int:
+    """The index just past the string opening at ``i`` with ``quote`` (a quote character, once or three
+    times): a literal string (single quotes) ends at the next such quote, a basic one at the next unescaped
+    one; a one-line string also ends at the end of its line (unterminated: tomllib says so)."""
+    j = i + len(quote)
+    while True:
+        k = text.find(quote, j)
+        nl = text.find("\n", j) if len(quote) == 1 else -1
+        if nl >= 0 and (k < 0 or nl < k):
+            return nl
+        if k < 0:
+            return len(text)
+        if quote[0] == "'":
+            return k + len(quote)
+        slashes = 0
+        while text[k - 1 - slashes] == "\\":
+            slashes += 1
+        if slashes % 2 == 0:
+            return k + len(quote)
+        j = k + 1
+
+
+def bracket_depth(text: str) -> tuple[int, int]:
+    """(the deepest nesting of [ ] and { } outside strings and comments, the line where it is first
+    reached): a scan of the text before any parser sees it, in constant memory."""
+    depth = deepest = at = 0
+    i, n = 0, len(text)
+    while i < n:
+        m = _INTERESTING.search(text, i)
+        if m is None:
+            break
+        i = m.start()
+        ch = text[i]
+        if ch in "[{":
+            depth += 1
+            if depth > deepest:
+                deepest, at = depth, i
+            i += 1
+        elif ch in "]}":
+            depth -= 1
+            i += 1
+        elif ch == "#":
+            nl = text.find("\n", i)
+            i = n if nl < 0 else nl + 1
+        else:
+            i = _string_end(text, i, ch * 3 if text.startswith(ch * 3, i) else ch)
+    return deepest, text.count("\n", 0, at) + 1
+
+
+def check_document(doc: dict, path: Path):
+    """Refuse (ScenarioError naming the key and the bound) a parsed document with a table nested deeper than
+    MAX_DEPTH, a key or string over MAX_STRING_CHARS or a list over MAX_LIST_ITEMS.  Iterative: a deep
+    document cannot exhaust the stack here."""
+    todo = [((), doc, 0)]
+    while todo:
+        keys, value, depth = todo.pop()
+        where = ".".join(str(k) for k in keys[:6]) + (" ..." if len(keys) > 6 else "")
+        if depth > MAX_DEPTH:
+            raise ScenarioError(f"{path}: {where}: expected at most {MAX_DEPTH} nested tables or lists")
+        if isinstance(value, dict):
+            for k, v in value.items():
+                if len(k) > MAX_STRING_CHARS:
+                    raise ScenarioError(f"{path}: {where or 'top level'}: expected keys of at most "
+                                        f"{MAX_STRING_CHARS} characters, got one of {len(k)}")
+                todo.append(((*keys, k if len(k) <= 40 else k[:40] + "..."), v, depth + 1))
+        elif isinstance(value, list):
+            if len(value) > MAX_LIST_ITEMS:
+                raise ScenarioError(f"{path}: {where}: expected a list of at most {MAX_LIST_ITEMS} items, got "
+                                    f"{len(value)}")
+            todo.extend(((*keys, i), v, depth + 1) for i, v in enumerate(value))
+        elif isinstance(value, str) and len(value) > MAX_STRING_CHARS:
+            raise ScenarioError(f"{path}: {where}: expected a string of at most {MAX_STRING_CHARS} characters, "
+                                f"got {len(value)}")
+
 
 def load_toml(path, what: str = "scenario") -> dict:
     """The parsed TOML input file ``path`` (a ``what`` file: scenario, sweep spec, suite, ...); ScenarioError
@@ -88,10 +196,24 @@ def load_toml(path, what: str = "scenario") -> dict:
         raise ScenarioError(f"{path}: expected a {what} .toml file, got a folder")
     if not path.is_file():
         raise ScenarioError(f"{path}: no such {what} file")
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ScenarioError(f"{path}: expected a {what} file of at most {MAX_FILE_BYTES // 2 ** 20} MB, got "
+                            f"{size / 2 ** 20:.1f} MB")
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+            text = f.read(MAX_FILE_BYTES + 1).decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
+    depth, line = bracket_depth(text)
+    if depth > MAX_DEPTH:
+        raise ScenarioError(f"{path}: line {line}: expected arrays and inline tables nested at most {MAX_DEPTH} "
+                            "deep, got deeper")
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {shown(str(exc))}") from None
+    except RecursionError:  # the scan above should make this unreachable
+        raise ScenarioError(f"{path}: expected TOML nested at most {MAX_DEPTH} deep, got deeper") from None
+    check_document(doc, path)
+    return doc

@@ -160,8 +160,13 @@ class FmuInstance:
     # -- life cycle -------------------------------------------------------------------------------------
     def instantiate(self, start_time: float, parameters: dict | None = None, stop_time=None):
         md = self.model.md
-        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.model.unzip_dir,
-                              modelIdentifier=self.model.identifier, instanceName=self.name)
+        try:
+            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.model.unzip_dir,
+                                  modelIdentifier=self.model.identifier, instanceName=self.name)
+        except Exception as exc:  # fmpy raises a bare Exception when the shared library does not load
+            reason = str(exc).splitlines()[-1][-300:] if str(exc) else type(exc).__name__
+            raise UserError(f"{self.model.path}: its binary for this platform does not load ({reason}); "
+                            "expected an FMU built for this machine (pztsim build)") from None
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._make_logger(self.log_lines))
         calloc, free = _c_alloc()

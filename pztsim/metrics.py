@@ -21,10 +21,15 @@ moves                 per move (a cubic move, a sine's stretch between two rever
 first_move_max_error_m   max |e| in move 1 (what the model gives; None without moves)
 later_moves_max_error_m  max |e| over moves 2, 3, ... (what learning gives; None with fewer than 2 moves)
 corner_steady_state_m polylines: max |e| over the last 0.1 s of every corner dwell; None for other references
+saturated_s           the longest stretch of consecutive samples with the command at the drive's limit,
+                      |u| >= u_max [s]
+regulates             False when the loop does not regulate: steady_state_error_m over 10 um (REST_LIMIT_M) or
+                      saturated_s over 1 s (SATURATION_LIMIT_S); ``pztsim run``'s table says so (Kp = 0 on
+                      x_cubic_5mms: 717 um, and never a word before)
 
 The whole run: each of the per-axis keys above is the largest value over the axes (so on one axis it is
 that axis's value; ``max_abs_error_m`` is the largest axis error; "moves" per move the largest over the
-axes; None where every axis has None), and beside them
+axes; None where every axis has None; ``regulates`` False when any axis does not regulate), and beside them
 
 max_contour_error_m   two axes: max of the contour error, the distance of the measured point (x, y) from
                       the commanded path (exact for circles and polylines), not from the current reference
@@ -44,6 +49,22 @@ import numpy as np
 FINAL_REST_S = 0.25
 REVERSAL_WINDOW_S = 0.050
 CORNER_REST_S = 0.1
+REST_LIMIT_M = 10e-6  # 100 encoder counts at rest: the paper's worst steady error is ~1 um
+SATURATION_LIMIT_S = 1.0  # a cubic move of the paper's runs lasts 0.4-2.5 s; a loop pinned at u_max that long
+                          # is not tracking
+
+
+def regulation(t, steady_state_error_m, u, u_max) -> dict:
+    """{"saturated_s", "regulates"} of one axis (the module docstring); ``u_max`` is the plant's limit [V]."""
+    t, sat = np.asarray(t), np.abs(np.asarray(u)) >= u_max * (1.0 - 1e-9)
+    longest = 0
+    if sat.any():  # the longest run of consecutive saturated samples
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], sat.astype(np.int8), [0]))))
+        longest = int(np.max(edges[1::2] - edges[0::2]))
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    saturated = longest * dt
+    return {"saturated_s": saturated,
+            "regulates": bool(steady_state_error_m <= REST_LIMIT_M and saturated <= SATURATION_LIMIT_S)}
 
 
 def reversal_times(t, v, *, max_gap_samples=1) -> list:
@@ -158,18 +179,21 @@ def corner_rest_error(t, x_ref, x, path):
 
 AXIS_KEYS = ("max_abs_error_m", "rms_error_m", "steady_state_error_m", "steady_state_true_error_m",
              "max_moving_error_m", "reversal_peak_m", "control_tv_V_per_s", "first_move_max_error_m",
-             "later_moves_max_error_m", "corner_steady_state_m")
+             "later_moves_max_error_m", "corner_steady_state_m", "saturated_s")
 CONTOUR_KEYS = ("max_contour_error_m", "rms_contour_error_m", "quadrant_glitch_m", "corner_error_m")
 
 
-def axis_metrics(t, x_ref, v_ref, x, u, moving, moves, x_true=None, path=None) -> dict:
-    """One axis's metrics (``AXIS_KEYS`` and "moves"): ``moves`` [(start, end)] of the reference, ``path``
-    the reference object (its corners, for polylines)."""
+def axis_metrics(t, x_ref, v_ref, x, u, moving, moves, x_true=None, path=None, u_max=None) -> dict:
+    """One axis's metrics (``AXIS_KEYS``, "moves" and "regulates"): ``moves`` [(start, end)] of the reference,
+    ``path`` the reference object (its corners, for polylines), ``u_max`` the plant's command limit [V] (None:
+    no saturated_s and regulates)."""
     m = compute_metrics(t, x_ref, v_ref, x, u, moving, 0, 0.0, x_true)
     del m["steps"], m["wall_s"]
     m["moves"] = move_metrics(t, x_ref, x, moves)
     m.update(move_summary(m["moves"]))
     m["corner_steady_state_m"] = corner_rest_error(t, x_ref, x, path)
+    if u_max is not None:
+        m.update(regulation(t, m["steady_state_error_m"], u, u_max))
     return m
 
 
@@ -188,6 +212,8 @@ def run_metrics(axes: dict, contour: dict | None, steps, wall_s) -> dict:
                      "max_abs_error_m": max(m["max_abs_error_m"] for m in ms),
                      "rms_error_m": max(m["rms_error_m"] for m in ms)}
                     for ms in zip(*per_axis)] if per_axis else []
+    regulates = [a["regulates"] for a in axes.values() if "regulates" in a]
+    out["regulates"] = all(regulates) if regulates else None
     out.update(contour if contour is not None else dict.fromkeys(CONTOUR_KEYS))
     out.update(steps=int(steps), wall_s=float(wall_s), axes=axes)
     return out

@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_folder
-from .metrics import axis_metrics, contour_error, contour_metrics, run_metrics
+from .metrics import (REST_LIMIT_M, SATURATION_LIMIT_S, axis_metrics, contour_error, contour_metrics,
+                      run_metrics)
 from .system import column_name
 from .units import UM
 
@@ -92,7 +93,8 @@ def evaluate(scenario, system, label: str, trace, stepped) -> RunData:
     for axis in system.axes:
         cols = system.axis_columns(axis)
         x_ref, v_ref, x, u, x_true = (trace.column(cols[n]) for n in ("x_ref", "v_ref", "x", "u", "x_true"))
-        axes[axis] = axis_metrics(t, x_ref, v_ref, x, u, moving, moves, x_true, ref)
+        axes[axis] = axis_metrics(t, x_ref, v_ref, x, u, moving, moves, x_true, ref,
+                                  u_max=scenario.axes[axis].plant["u_max"])
         series[axis] = (x_ref, v_ref, x, u)
     contour = None
     if scenario.two_axes:
@@ -189,20 +191,38 @@ TABLE_LEGEND = ("max|e|: the largest axis error |x_ref - x| (x the encoder readi
                 "moves 2+: the same within move 1 and over the later moves; rms: root mean square of e; at rest: "
                 "max|e| over the final 0.25 s at rest, in encoder counts of {quantum} (so {quantum} is one count); "
                 "reversal: max|e| within 50 ms of a velocity reversal; contour: the largest distance of (x, y) from "
-                "the path (two axes); -: does not apply to this run")
+                "the path (two axes); regulates: NO when the rest error is over {rest:g} µm or u stays at u_max for "
+                "over {sat:g} s (metrics.regulation); -: does not apply to this run")
 
 
 def format_table(name: str, runs: dict, quantum: float | None = None) -> str:
     """The terminal table of one scenario's runs ({label: RunData}; µm, V/s, s), the same columns for one axis
     or two, and a legend line below (``quantum`` the encoder step [m], written into it)."""
     head = ["scenario", "controller", "max|e| µm", "move 1 µm", "moves 2+ µm", "rms µm", "at rest µm",
-            "reversal µm", "contour µm", "TV(u) V/s", "wall s"]
+            "reversal µm", "contour µm", "TV(u) V/s", "wall s", "regulates"]
     rows = []
     for label, r in runs.items():
         m = r.metrics
         rows.append([name, label, _um(m["max_abs_error_m"]), _um(m["first_move_max_error_m"]),
                      _um(m["later_moves_max_error_m"]), _um(m["rms_error_m"]), _um(m["steady_state_error_m"], 3),
                      _um(m["reversal_peak_m"]), _um(m["max_contour_error_m"]), f"{m['control_tv_V_per_s']:.2f}",
-                     f"{m['wall_s']:.2f}"])
+                     f"{m['wall_s']:.2f}", _regulates(m)])
     q = "the encoder's step" if not quantum else f"{quantum / UM:g} µm"
-    return aligned(head, rows) + "\n" + textwrap.fill(TABLE_LEGEND.format(quantum=q), 110)
+    legend = TABLE_LEGEND.format(quantum=q, rest=REST_LIMIT_M / UM, sat=SATURATION_LIMIT_S)
+    return aligned(head, rows) + _not_regulating(runs) + "\n" + textwrap.fill(legend, 110)
+
+
+def _regulates(m) -> str:
+    return "-" if m.get("regulates") is None else ("yes" if m["regulates"] else "NO")
+
+
+def _not_regulating(runs: dict) -> str:
+    """The lines under the table naming each run's axis whose loop does not regulate (metrics.regulation)."""
+    out = []
+    for label, r in runs.items():
+        for axis, m in r.metrics["axes"].items():
+            if m.get("regulates") is False:
+                out.append(f"\nNOT REGULATING: {label} ({axis}): rest error {m['steady_state_error_m'] / UM:.1f} µm "
+                           f"(limit {REST_LIMIT_M / UM:g}), command at u_max for {m['saturated_s']:.2f} s "
+                           f"(limit {SATURATION_LIMIT_S:g} s)")
+    return "".join(out)

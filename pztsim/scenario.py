@@ -50,6 +50,7 @@ from .scenario_controllers import ControllerSpec, controller_specs
 COUPLINGS = ("feedthrough", "jacobi")
 AXES = ("x", "y")
 RUN_KEYS = {"step", "stop", "coupling", "delay_steps"}
+MAX_DELAY_S = 1.0  # a computation delay of 1 s is 400 samples of the 400 Hz loop: far past any stable loop
 ONE_AXIS_KEYS = {"name", "description", "model", "run", "plant", "trajectory", "controller", "identify"}
 TWO_AXIS_KEYS = {"name", "description", "run", "axes", "path", "controller"}
 AXIS_KEYS = {"plant", "controllers", "model"}
@@ -240,6 +241,9 @@ def _run_table(doc: dict, c: Checker) -> tuple[dict, float, str, int]:
     if coupling not in COUPLINGS:
         c.fail("[run] coupling", f"one of {list(COUPLINGS)}", coupling)
     delay = c.whole(run.get("delay_steps", 0), "[run] delay_steps", minimum=0)
+    if delay * step > MAX_DELAY_S:  # checked before the master allocates its delay line
+        c.fail("[run] delay_steps", f"a delay of at most {MAX_DELAY_S:g} s ({int(MAX_DELAY_S / step)} steps of {step:g} s)",
+               delay)
     return run, step, coupling, delay
 
 

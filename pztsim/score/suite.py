@@ -46,9 +46,7 @@ def _case(c: Checker, entry: dict, n: int, base: Path) -> Case:
     if not isinstance(entry, dict):
         c.fail(where, "a table", entry)
     c.keys(entry, CASE_KEYS, f"{where} ")
-    name = entry.get("name")
-    if not isinstance(name, str) or not name:
-        c.fail(f"{where} name", "a non-empty string", name)
+    name = c.case_name(entry.get("name"), f"{where} name")
     kind = entry.get("kind", "nominal")
     if kind not in KINDS:
         c.fail(f"[[case]] {name} kind", f"one of {list(KINDS)}", kind)
@@ -94,6 +92,7 @@ def load_suite(path=DEFAULT_SUITE) -> Suite:
     doc = load_toml(path, "suite")
     c = Checker(path)
     c.keys(doc, TOP_KEYS, "")
+    name = c.name(doc.get("name", path.stem), "name")  # the results folder is score_<name>
     labels = doc.get("controllers")
     if not isinstance(labels, list) or not labels or not all(isinstance(x, str) for x in labels):
         c.fail("controllers", "a list of controller labels", labels)
@@ -110,7 +109,7 @@ def load_suite(path=DEFAULT_SUITE) -> Suite:
     names = [k.name for k in cases]
     if len(set(names)) != len(names):
         c.fail("[[case]] name", "names used once", sorted({n for n in names if names.count(n) > 1}))
-    return Suite(path, doc.get("name", path.stem), doc.get("description", ""), labels, roles["adaptive"],
+    return Suite(path, name, doc.get("description", ""), labels, roles["adaptive"],
                  roles["ablation"], roles["baseline"], cases)
 
 
