@@ -56,7 +56,8 @@ class FmuModel:
         try:
             self.md = read_model_description(str(path))
         except Exception as exc:  # fmpy raises many kinds for a broken file
-            raise UserError(f"FMU {path}: cannot read modelDescription.xml ({exc})") from exc
+            raise UserError(f"FMU {path}: cannot read modelDescription.xml ({' '.join(str(exc).split())[:300]})") \
+                from None
         if self.md.coSimulation is None:
             raise UserError(f"FMU {path}: not a co-simulation FMU")
         self.path = path
@@ -73,6 +74,7 @@ class FmuModel:
                             f"{', '.join(have) or 'no platform'}")
         self.variables = {v.name: v for v in self.md.modelVariables}
         self._dir = None
+        self.loads = False  # check_loads made and freed an instance
 
     @property
     def unzip_dir(self) -> str:
@@ -106,6 +108,21 @@ def load_fmu(path: Path) -> FmuModel:
             atexit.register(release_all)
         _LOADED[key] = FmuModel(path)
     return _LOADED[key]
+
+
+def check_loads(fmu) -> None:
+    """Refuse (UserError naming the file) an FMU (a path or an FmuModel) that cannot be read, whose binary
+    does not load or that does not instantiate: one instance is made and freed, once per process and file,
+    before a run depends on it."""
+    model = fmu if isinstance(fmu, FmuModel) else load_fmu(fmu)
+    if model.loads:
+        return
+    inst = FmuInstance(model, "check")
+    try:
+        inst.instantiate(0.0)
+    finally:
+        inst.close()
+    model.loads = True
 
 
 def release_all() -> None:
@@ -178,7 +195,15 @@ class FmuInstance:
         # The callbacks live as long as the process: a binary may keep the pointers past freeInstance (and
         # after fmi2Fatal no freeInstance is made at all); a freed ctypes callback would be called then.
         _CALLBACKS_KEPT.append(self._callbacks)
-        self._call("instantiate", False, self._callbacks, True)
+        try:
+            self._call("instantiate", False, self._callbacks, True)
+        except FmuError:
+            raise
+        except Exception:  # noqa: BLE001 - fmpy raises a bare Exception when fmi2Instantiate returns NULL
+            said = next((line for line in reversed(self.log_lines) if line.strip()), "nothing logged")
+            raise UserError(f"{self.model.path}: fmi2Instantiate failed, its binary for this platform does not "
+                            f"load ({' '.join(said.split())[-300:]}); expected an FMU built for this machine "
+                            "(pztsim build)") from None
         self._alive = True
         # the raw ctypes functions (status returned, not raised) for the fast path below
         self._raw = self._fmu._functions

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .fmu.build import DEFAULT_OUT, ensure_built
 from .errors import ScenarioError, UserError
-from .fmi import FmuInstance, load_fmu
+from .fmi import FmuInstance, check_loads, load_fmu
 from .master import run_system
 from .registry import CONTROLLERS, FMUS, PLANT
 from .references import KINDS
@@ -67,6 +67,7 @@ class Prepared:
             self._diagnostics[spec.label] = controller_diagnostics(model.names("output"), model.path,
                                                                    model.names("input"))
             if spec.fmu not in FMUS:
+                check_loads(model)  # a user's FMU whose binary does not load: refused before anything runs
                 for params in spec.parameters.values():
                     check_fmu_parameters(scn, spec.label, model, params)
         if backend == "fmu":

@@ -259,8 +259,13 @@ def variable_table(fmu: Path) -> str:
     """A Markdown section for one FMU: what it is, then one row per variable (inputs, outputs, parameters)."""
     from fmpy import read_model_description
 
-    md = read_model_description(str(fmu), validate=False)
+    try:
+        md = read_model_description(str(fmu), validate=False)
+    except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds for a broken file
+        raise UserError(f"FMU {fmu}: cannot read modelDescription.xml ({' '.join(str(exc).split())[:300]})") from None
     cs = md.coSimulation
+    if cs is None:
+        raise UserError(f"FMU {fmu}: not a co-simulation FMU")
     order = {"input": 0, "output": 1, "parameter": 2, "calculatedParameter": 3, "local": 4, "independent": 5}
     rows = sorted(md.modelVariables, key=lambda v: (order.get(v.causality, 9), v.valueReference))
     step = md.defaultExperiment.stepSize if md.defaultExperiment is not None else None

@@ -6,7 +6,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import ScenarioError
+from ..errors import ScenarioError, UserError
 from .suite import DEFAULT_SUITE, Suite, case_scenarios, load_suite
 from .tables import compact_markdown, format_table, markdown_table
 from .targets import targets
@@ -60,7 +60,8 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="fmu",
     """Run a suite (a path or a Suite) for its controllers and the caller's ``controllers`` ({label: (path of
     an .fmu, {parameter: value})}) and return the scorecard; ``out``: also write it there.  ``workers`` > 1
     or ``scheduler``: the runs go to Dask as the sweep's samples do (docs/sweep.md).  A run that fails is
-    recorded with its error (its row shows it); mistakes in the suite raise ScenarioError before anything runs."""
+    recorded with its error (its row shows it); mistakes in the suite, and an FMU of ``controllers`` that does not
+    load, raise a UserError before anything runs."""
     from ..runner import prepare, run_prepared
 
     suite = suite if isinstance(suite, Suite) else load_suite(suite)
@@ -86,7 +87,7 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="fmu",
                 try:
                     rows[case.name] = {lb: r.metrics for lb, r in run_prepared(prep).runs.items()}
                 except Exception as exc:  # noqa: BLE001 - one failed case is a row, not the end of the scorecard
-                    if isinstance(exc, ScenarioError):
+                    if isinstance(exc, UserError):
                         raise
                     rows[case.name] = {ct.label: _one_line(exc) for ct in scn.controllers}
                 if bar is not None:

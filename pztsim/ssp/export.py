@@ -226,4 +226,8 @@ def export_ssp(scenario, label: str, out, fmu_dir=None) -> Path:
         raise UserError(f"--out {out}: is a directory; expected a file name ending in .ssp")
     scn, comps, conns = closed_loop_components(scenario, label, fmu_dir)
     check_step(scn.step, str(scn.path))
+    from ..fmi import check_loads
+
+    for comp in comps:  # an FMU that does not load here would fail in every host; refused before writing
+        check_loads(comp.fmu)
     return write_ssp(out, scn.name, comps, conns, scn.step, 0.0, scn.stop, f"closed loop of scenario {scn.name}, {label}")

@@ -251,7 +251,30 @@ def run_ssp(ssp, tool: str = "libcosim", observe=("plant.x_true",), n_steps: int
     if tool not in TOOLS:
         raise UserError(f"--with {tool!r}: expected one of {TOOLS}")
     runner = {"libcosim": run_libcosim, "ecospy": run_ecospy, "fmpy": run_fmpy_ssp}[tool]
+    check_archive_fmus(Path(ssp))
     return runner(Path(ssp), list(observe), n_steps)
+
+
+def check_archive_fmus(ssp: Path) -> None:
+    """Refuse (UserError naming the archive and the FMU) an archive with an FMU that cannot be read, whose
+    binary does not load or that does not instantiate, before a host sees it: fmpy.ssp raised a traceback
+    then, ecospy crashed (a junk binary) or stepped on without an instance (a junk pythonfmu binary)."""
+    import tempfile
+
+    from ..fmi import check_loads
+
+    info = read_ssp_info(ssp)
+    with tempfile.TemporaryDirectory(prefix="pztsim_ssp_") as tmp, zipfile.ZipFile(ssp) as z:
+        for element, source in info.elements.items():
+            name = (source or "").split("/")[-1]
+            if not source or source not in z.namelist() or not name.endswith(".fmu"):
+                raise UserError(f"{ssp}: element {element!r}: expected an FMU in the archive, got source {source!r}"[:400])
+            path = Path(tmp) / f"{len(list(Path(tmp).iterdir()))}_{name}"
+            path.write_bytes(z.read(source))
+            try:
+                check_loads(path)
+            except UserError as exc:
+                raise UserError(f"{ssp}: element {element!r} ({source}): {exc}") from None
 
 
 def write_observations(out, times, columns: dict) -> Path:
