@@ -22,6 +22,9 @@ from ..scenario import Scenario, load_scenario
 TOP_KEYS = {"name", "description", "scenario", "samples", "seed", "vary"}
 VARY_KEYS = {"key", "uniform", "normal", "values", "relative", "group"}
 DISTRIBUTIONS = ("uniform", "normal", "values")
+# the samples are cut into batches and samples.csv holds a row per sample and controller, so a count is
+# bounded before anything is drawn; a larger study is several sweeps with different seeds
+MAX_SAMPLES = 100_000
 
 
 @dataclass(frozen=True)
@@ -252,10 +255,15 @@ def load_spec(path) -> SweepSpec:
         if "samples" in doc:
             c.fail("samples", "no samples with values = [...] (the sweep is their full factorial)", doc["samples"])
         samples = math.prod(len(g[0].args) for g in groups.values() if g[0].kind == "values")
+        if samples > MAX_SAMPLES:
+            c.fail("[[vary]] values", f"a grid of at most {MAX_SAMPLES} points (split the study)",
+                   f"{samples:.3g} points")
     else:
         if "samples" not in doc:
             c.fail("samples", "a whole number >= 1 (Monte Carlo)", None)
         samples = c.whole(doc["samples"], "samples", minimum=1)
+        if samples > MAX_SAMPLES:
+            c.fail("samples", f"at most {MAX_SAMPLES} (a larger study: several sweeps with different seeds)", samples)
     seed = doc.get("seed")
     if random or "seed" in doc:
         if seed is None:

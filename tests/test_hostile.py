@@ -1,0 +1,318 @@
+"""Hostile input refused (issue 29): each exits 2 with one short line naming the key and the bound, never
+echoing the value, and writes nothing, in under 1 GB of memory and 60 s (a subprocess under those limits);
+an FMU that does not load is a user error in every form it can be given; a loop that does not regulate is
+flagged; and a property-based fuzz test mutates the committed scenario, suite and sweep files: a clean
+refusal or a clean run, never another exception.  The bounds: docs/usage.md, "Bounds on the input files"."""
+
+import re
+import resource
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import pztsim
+from conftest import ROOT
+from pztsim.checks import MAX_DEPTH, MAX_LIST_ITEMS, MAX_STRING_CHARS, bracket_depth
+from pztsim.cli import main
+from pztsim.errors import FmuError, UserError
+from pztsim.metrics import regulation
+from pztsim.scenario import load_scenario
+from pztsim.score.suite import load_suite
+from pztsim.sweep.spec import MAX_SAMPLES, load_spec
+
+SCN = (ROOT / "scenarios" / "x_cubic_5mms.toml").read_text()
+SUITE = (ROOT / "scenarios" / "suites" / "default.toml").read_text().replace('"../', f'"{ROOT}/scenarios/')
+SWEEP = (ROOT / "scenarios" / "sweeps" / "x_cubic_5mms_plants.toml").read_text().replace('"../', f'"{ROOT}/scenarios/')
+DEEP = 5000
+ARRAY = "[" * DEEP + "]" * DEEP
+INLINE = "{a = " * 4000 + "1" + "}" * 4000
+MEMORY_LIMIT = 2 ** 30  # bytes of address space: the issue's "under 1 GB of memory"
+TIME_LIMIT_S = 60
+
+
+def refused(capsys, argv, *words):
+    """Run the CLI in-process; assert exit 2, one line on stderr under 2 kB naming ``words``; return it."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.encode()) < 2000 and err.count("\n") == 1, err[:500]
+    for w in words:
+        assert w in err, err
+    return err
+
+
+def hostile(tmp_path, name, text):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def waypoints(n):
+    return SCN.replace("waypoints = [0.0, 0.005, 0.0]", "waypoints = [" + ", ".join(["0.001", "0.002"] * (n // 2)) + "]")
+
+
+def delay(steps):
+    return SCN.replace('coupling = "feedthrough"', f'coupling = "feedthrough"\ndelay_steps = {steps}')
+
+
+CASES = {
+    "scenario: arrays nested 5000 deep": ("run", SCN.replace("[run]", f"meta = {ARRAY}\n[run]"), [f"at most {MAX_DEPTH}"]),
+    "scenario: inline tables nested 4000 deep": ("run", f"x = {INLINE}\n{SCN}", [f"at most {MAX_DEPTH}"]),
+    "scenario: dotted keys 4500 deep": ("run", "a" + ".a" * 4500 + " = 1\n" + SCN, [f"at most {MAX_DEPTH}", "a.a.a"]),
+    "scenario: delay_steps 3e8": ("run", delay(300_000_000), ["[run] delay_steps", "at most 1 s", "400 steps"]),
+    "scenario: delay_steps 2**63 - 1": ("run", delay(2 ** 63 - 1), ["[run] delay_steps", "at most 1 s"]),
+    "scenario: 150k waypoints": ("run", waypoints(150_000), ["waypoints", f"at most {MAX_LIST_ITEMS} items", "150000"]),
+    "scenario: 1M waypoints": ("run", waypoints(1_000_000), ["waypoints", f"at most {MAX_LIST_ITEMS} items"]),
+    "scenario: 5 MB description": ("run", SCN.replace('description = """', 'description = """' + "x" * 5_000_000),
+                                   ["description", f"at most {MAX_STRING_CHARS} characters"]),
+    "suite: arrays nested 5000 deep": ("score", f"z = {ARRAY}\n{SUITE}", [f"at most {MAX_DEPTH}"]),
+    "suite: inline tables nested 4000 deep": ("score", f"z = {INLINE}\n{SUITE}", [f"at most {MAX_DEPTH}"]),
+    "suite: case ../up": ("score", SUITE.replace('name = "x_cubic_2mms"', 'name = "../up"'), ["[[case]] #1 name", "'/'"]),
+    "suite: name ../up": ("score", SUITE.replace('name = "default"', 'name = "../up"'), ["name: expected a folder-safe"]),
+    "suite: 5 MB description": ("score", SUITE.replace('description = "', 'description = "' + "x" * 5_000_000),
+                                ["description", f"at most {MAX_STRING_CHARS} characters"]),
+    "sweep: arrays nested 5000 deep": ("sweep", f"z = {ARRAY}\n{SWEEP}", [f"at most {MAX_DEPTH}"]),
+    "sweep: inline tables nested 4000 deep": ("sweep", f"z = {INLINE}\n{SWEEP}", [f"at most {MAX_DEPTH}"]),
+    "sweep: name ../up": ("sweep", SWEEP.replace('name = "x_cubic_5mms_plants"', 'name = "../up"'),
+                          ["name: expected a folder-safe"]),
+    "sweep: 1e12 samples": ("sweep", SWEEP.replace("samples = 200", "samples = 1000000000000"),
+                            ["samples", f"at most {MAX_SAMPLES}"]),
+    "sweep: 5 MB description": ("sweep", SWEEP.replace('description = "', 'description = "' + "x" * 5_000_000),
+                                ["description", f"at most {MAX_STRING_CHARS} characters"]),
+}
+
+
+def _limits():
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+    resource.setrlimit(resource.RLIMIT_CPU, (TIME_LIMIT_S, TIME_LIMIT_S))
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_hostile_input_exits_2_with_one_line_and_writes_nothing(case, tmp_path):
+    """In a subprocess limited to 1 GB of address space and 60 s: a refusal that allocated the value (the
+    6.5 GB of delay_steps = 3e8) dies of MemoryError there, with exit 1 and a traceback."""
+    command, text, words = CASES[case]
+    path = hostile(tmp_path, "hostile.toml", text)
+    out = tmp_path / "out"
+    before = sorted(tmp_path.rglob("*"))
+    proc = subprocess.run([sys.executable, "-m", "pztsim.cli", command, str(path), "--out", str(out), "--no-progress",
+                           "--fmu-dir", str(tmp_path / "fmus")], capture_output=True, text=True,
+                          timeout=TIME_LIMIT_S, preexec_fn=_limits, cwd=tmp_path)
+    err = proc.stderr
+    assert proc.returncode == 2, err[-1000:]
+    assert len(err.encode()) < 2000 and err.count("\n") == 1 and "Traceback" not in err, err[:500]
+    for w in words:
+        assert w in err, err
+    assert "0.001, 0.002" not in err and "xxxxxxxx" not in err  # the value is never echoed
+    assert sorted(tmp_path.rglob("*")) == before  # nothing written, --out and --fmu-dir not even made
+
+
+def test_a_long_value_is_described_not_echoed(tmp_path):
+    path = hostile(tmp_path, "s.toml", SCN.replace("speed = 0.005", "speed = '" + "5" * 3000 + "'"))
+    with pytest.raises(UserError) as exc:
+        load_scenario(path)
+    assert "speed" in str(exc.value) and "a string of 3000 characters" in str(exc.value) and "5555" not in str(exc.value)
+
+
+def test_the_bracket_scan_skips_strings_and_comments():
+    text = 'a = "[[[[\\"[[" # [[[[\nb = \'\'\'[[[[\'\'\'\nc = """[[\\"""[[["""\nd = [[1], {e = [2]}]\n[f]\n'
+    assert bracket_depth(text) == (3, 4)
+
+
+def junk_fmu(src: Path, dst: Path, which: str) -> Path:
+    """``src`` with junk for its linux64 binary: ``which`` = "shim" (the .so hosts load: dlopen fails) or
+    "pythonfmu" (the binary the shim loads: fmi2Instantiate returns NULL)."""
+    ends = {"shim": lambda n: n.endswith(".so") and not n.endswith(".pythonfmu.so"),
+            "pythonfmu": lambda n: n.endswith(".pythonfmu.so")}[which]
+    with zipfile.ZipFile(src) as a, zipfile.ZipFile(dst, "w") as b:
+        for n in a.namelist():
+            data = a.read(n)
+            if n.startswith("binaries/linux64/") and ends(n):
+                data = b"\x7fELF" + bytes(range(256)) * 4
+            b.writestr(n, data)
+    return dst
+
+
+def junk_archive(good: Path, junk: Path, dst: Path) -> Path:
+    """The archive ``good`` with its resources/PIDController.fmu replaced by ``junk``."""
+    with zipfile.ZipFile(good) as a, zipfile.ZipFile(dst, "w") as b:
+        for n in a.namelist():
+            b.writestr(n, junk.read_bytes() if n == "resources/PIDController.fmu" else a.read(n))
+    return dst
+
+
+FORMS = ["run", "score --controller", "sweep", "export-ssp", "run-ssp --with libcosim", "run-ssp --with fmpy",
+         "run-ssp --with ecospy"]
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("which", ["shim", "pythonfmu"])
+@pytest.mark.parametrize("form", FORMS)
+def test_an_fmu_whose_binary_does_not_load_is_a_user_error_in_every_form(form, which, project_fmus, tmp_path,
+                                                                          capsys):
+    """Before: a traceback (run with a junk pythonfmu binary, fmpy.ssp, fmu-tables), a segfault (ecospy), a
+    scorecard of failed rows with exit 0 (score), a sweep of failed samples, or an archive written."""
+    fmu = junk_fmu(project_fmus / "PIDController.fmu", tmp_path / "Junk.fmu", which)
+    scn = hostile(tmp_path, "junk.toml", SCN.split("[[controller]]")[0] + f'[[controller]]\nlabel = "junk"\nfmu = "{fmu}"\n')
+    out, fmus = tmp_path / "out", ["--fmu-dir", str(project_fmus)]
+    archive = None
+    if form.startswith("run-ssp"):
+        good = tmp_path / "good.ssp"
+        assert main(["export-ssp", str(ROOT / "scenarios" / "x_cubic_5mms.toml"), "--label", "pid-karnopp",
+                     "--out", str(good), *fmus]) == 0
+        archive = junk_archive(good, fmu, tmp_path / "junk.ssp")
+        capsys.readouterr()
+    argv = {"run": ["run", str(scn), "--out", str(out), *fmus, "--no-progress", "--no-plots"],
+            "score --controller": ["score", "--controller", f"junk={fmu}", "--out", str(out), *fmus, "--no-progress",
+                                   "--no-plots"],
+            "sweep": ["sweep", str(hostile(tmp_path, "sweep.toml", SWEEP.replace(str(ROOT / "scenarios" / "x_cubic_5mms.toml"),
+                                                                               str(scn)))),
+                      "--out", str(out), *fmus, "--no-progress", "--no-plots", "--workers", "1"],
+            "export-ssp": ["export-ssp", str(scn), "--label", "junk", "--out", str(tmp_path / "out.ssp"), *fmus],
+            }.get(form)
+    if argv is None:  # run-ssp --with TOOL: every FMU of the archive is checked before the host sees it
+        argv = ["run-ssp", str(archive), "--with", form.split()[-1], "--observe", "plant.x", "--out", str(out)]
+    refused(capsys, argv, "junk.ssp" if archive else "Junk.fmu", "does not load")
+    assert not out.exists() and not (tmp_path / "out.ssp").exists()
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("content", ["not a zip", "no modelDescription.xml"])
+@pytest.mark.parametrize("form", ["run", "score --controller", "fmu-tables"])
+def test_a_file_that_is_not_an_fmu_is_a_user_error(form, content, project_fmus, tmp_path, capsys):
+    fmu = tmp_path / "Junk.fmu"
+    if content == "not a zip":
+        fmu.write_bytes(b"\x7fELF" + bytes(range(256)))
+    else:
+        with zipfile.ZipFile(fmu, "w") as z:
+            z.writestr("binaries/linux64/Junk.so", b"\x7fELF")
+    scn = hostile(tmp_path, "junk.toml", SCN.split("[[controller]]")[0] + f'[[controller]]\nlabel = "junk"\nfmu = "{fmu}"\n')
+    out, fmus = tmp_path / "out", ["--fmu-dir", str(project_fmus)]
+    argv = {"run": ["run", str(scn), "--out", str(out), *fmus, "--no-progress", "--no-plots"],
+            "score --controller": ["score", "--controller", f"junk={fmu}", "--out", str(out), *fmus, "--no-progress"],
+            "fmu-tables": ["fmu-tables", str(fmu), "--out", str(out)]}[form]
+    refused(capsys, argv, "Junk.fmu", "cannot read modelDescription.xml")
+    assert not out.exists()
+
+
+def test_a_loop_that_does_not_regulate_is_flagged(tmp_path):
+    """Kp = 0: the PID has no position feedback; it ran to 717 um without a word.  (With the longest
+    description allowed, which summary.json copies: the file stays small.)"""
+    longest = SCN.replace('description = """', 'description = """' + "x" * (MAX_STRING_CHARS - 200))
+    text = longest.split("[[controller]]")[0] + ('[[controller]]\nlabel = "pid0"\nfmu = "PIDController"\n'
+                                             '[controller.parameters]\nKp = 0.0\n'
+                                             '[[controller]]\nlabel = "fat"\nfmu = "FATController"\n')
+    res = pztsim.run(hostile(tmp_path, "kp0.toml", text), backend="plain")
+    bad, good = res.runs["pid0"].metrics, res.runs["fat"].metrics
+    assert bad["steady_state_error_m"] > 10e-6 and bad["regulates"] is False
+    assert good["regulates"] is True and good["saturated_s"] < 1.0
+    table = res.table()
+    assert re.search(r"pid0 .* NO$", table, re.M) and re.search(r"fat .* yes$", table, re.M)
+    assert "NOT REGULATING: pid0 (x)" in table and "NOT REGULATING: fat" not in table
+    assert res.summary()["runs"]["pid0"]["regulates"] is False
+    folder = res.write(tmp_path / "out", plots=False)
+    assert (folder / "summary.json").stat().st_size < 100_000
+
+
+def test_a_command_at_its_limit_for_over_a_second_does_not_regulate():
+    t = np.arange(1200) * 0.0025
+    u = np.where((t >= 0.5) & (t < 1.7), -10.0, 1.0)  # 1.2 s at -u_max
+    m = regulation(t, 1e-6, u, 10.0)
+    assert m["saturated_s"] == pytest.approx(1.2, abs=0.0025) and m["regulates"] is False
+    m = regulation(t, 1e-6, np.where(t < 0.9, 10.0, 0.0), 10.0)  # 0.9 s
+    assert m["saturated_s"] == pytest.approx(0.9, abs=0.0025) and m["regulates"] is True
+    assert regulation(t, 11e-6, np.zeros_like(t), 10.0) == {"saturated_s": 0.0, "regulates": False}
+
+
+# --- the fuzz test -----------------------------------------------------------------------------------------
+
+NUMBER = re.compile(r"(?<![\w.\"])-?\d+(?:\.\d+)?(?:e-?\d+)?(?![\w.\"])")
+VALUES = st.sampled_from(["0", "-1", "1e308", "-1e308", "nan", "inf", "-inf", "1e-320", "300000000", "1.5",
+                          "99999999999999999999", '""', '"../up"', "[]", "{}", "true", "[1, 2]", '"x"'])
+
+
+@st.composite
+def mutated(draw, text):
+    """The committed file with one to three mutations: a number replaced, a line dropped or duplicated,
+    brackets wrapped around a value, or text inserted."""
+    for _ in range(draw(st.integers(1, 3))):
+        lines = text.splitlines()
+        kind = draw(st.sampled_from(["number", "drop", "dup", "wrap", "insert"]))
+        if kind == "number":
+            spots = list(NUMBER.finditer(text))
+            if spots:
+                m = spots[draw(st.integers(0, len(spots) - 1))]
+                text = text[:m.start()] + draw(VALUES) + text[m.end():]
+        elif kind in ("drop", "dup") and lines:
+            i = draw(st.integers(0, len(lines) - 1))
+            lines[i:i + 1] = [] if kind == "drop" else [lines[i], lines[i]]
+            text = "\n".join(lines) + "\n"
+        elif kind == "wrap":
+            spots = [m for m in re.finditer(r"= (.+)$", text, re.M)]
+            if spots:
+                m = spots[draw(st.integers(0, len(spots) - 1))]
+                n = draw(st.sampled_from([1, 2, MAX_DEPTH + 1, 3000]))
+                text = text[:m.start(1)] + "[" * n + m.group(1) + "]" * n + text[m.end(1):]
+        else:
+            at = draw(st.integers(0, len(text)))
+            text = text[:at] + draw(st.text(st.characters(codec="utf-8"), max_size=20)) + text[at:]
+    return text
+
+
+# derandomize: the same examples on every machine (CI does not turn red on a new draw); a finding is a new
+# committed case above
+FUZZ = settings(max_examples=60, deadline=None, derandomize=True, database=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+MAX_RUNS = 8  # runs of the scenarios that load (plain back end, ~0.1 s per controller): a few, not a study
+
+
+def clean(load, path, runs=None):
+    """``load(path)``: a UserError of one short line (the CLI's exit 2), or a loaded file; a loaded scenario
+    is run (the first MAX_RUNS): it gives metrics or fails as a simulation (FmuError, the CLI's exit 1)."""
+    try:
+        loaded = load(path)
+    except UserError as exc:
+        message = str(exc)
+        assert "\n" not in message and len(message) < 2000, message[:300]
+        return None
+    if runs is not None and len(runs) < MAX_RUNS and loaded.stop <= 5.0:
+        try:
+            res = pztsim.run(loaded, backend="plain")
+        except (UserError, FmuError) as exc:
+            runs.append(type(exc).__name__)
+        else:
+            assert all(r.metrics["steps"] == loaded.n_steps for r in res.runs.values())
+            runs.append(res)
+    return loaded
+
+
+RUNS = []
+
+
+@FUZZ
+@given(text=mutated(SCN))
+def test_fuzz_scenario_files(tmp_path_factory, text):
+    path = tmp_path_factory.mktemp("fuzz") / "x.toml"
+    path.write_text(text, encoding="utf-8")
+    clean(load_scenario, path, RUNS)
+
+
+@settings(FUZZ, max_examples=25)
+@given(text=mutated(SUITE))
+def test_fuzz_suite_files(tmp_path_factory, text):
+    path = tmp_path_factory.mktemp("fuzz") / "suite.toml"
+    path.write_text(text, encoding="utf-8")
+    clean(load_suite, path)
+
+
+@settings(FUZZ, max_examples=40)
+@given(text=mutated(SWEEP))
+def test_fuzz_sweep_files(tmp_path_factory, text):
+    path = tmp_path_factory.mktemp("fuzz") / "sweep.toml"
+    path.write_text(text, encoding="utf-8")
+    clean(load_spec, path)
