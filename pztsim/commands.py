@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .checks import shown
 from .errors import UserError
 
 
@@ -70,14 +71,22 @@ def cmd_new_controller(args) -> int:
     return 0
 
 
-def _value(text: str):
-    """A --set value as TOML reads it (a number, a list, true/false, a quoted string); else the text."""
+def _value(text: str, key: str):
+    """A --set value as TOML reads it (a number, a list, true/false, a quoted string); else the text.  The
+    bounds of the input files apply (pztsim/checks.py): UserError naming ``--set key`` and the bound."""
     import tomllib
 
+    from .checks import MAX_DEPTH, bracket_depth, check_document
+
+    name = key if len(key) <= 200 else shown(key)
+    if bracket_depth(text)[0] > MAX_DEPTH:
+        raise UserError(f"--set: {name}: expected a value nested at most {MAX_DEPTH} deep, got deeper")
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
-        return text
+        value = text
+    check_document({name: value}, "--set")
+    return value
 
 
 def scenario_overrides(scn, items) -> dict:
@@ -90,9 +99,9 @@ def scenario_overrides(scn, items) -> dict:
         key, eq, text = item.partition("=")
         parts = key.split(".")
         if not eq or len(parts) < 2 or not all(parts):
-            raise UserError(f"--set {item!r}: expected KEY=VALUE with KEY plant.<param>, trajectory.<key>, path.<key>, "
+            raise UserError(f"--set {shown(item)}: expected KEY=VALUE with KEY plant.<param>, trajectory.<key>, path.<key>, "
                             f"run.<key>, <label>.<param> (labels: {', '.join(labels)}) or axes.<axis>.plant|<label>.<param>")
-        value = _value(text)
+        value = _value(text, key)
         if parts[0] == "axes" and len(parts) == 5 and parts[2] == "controllers":  # as a sweep key names it
             parts = [*parts[:2], *parts[3:]]
         if parts[0] == "axes" and len(parts) == 4:
@@ -109,7 +118,7 @@ def scenario_overrides(scn, items) -> dict:
         elif len(parts) == 2 and parts[0] in labels:
             over.setdefault("controllers", {}).setdefault(parts[0], {})[parts[1]] = value
         else:
-            raise UserError(f"--set {item!r}: {parts[0]!r} is not plant, trajectory, path, run, axes or a controller "
+            raise UserError(f"--set {shown(item)}: {shown(parts[0])} is not plant, trajectory, path, run, axes or a controller "
                             f"label of {scn.name} ({', '.join(labels)})")
     return over
 
@@ -213,7 +222,7 @@ def _assignments(items, what: str) -> dict:
         except ValueError:
             number = None
         if not (eq and dot and head and param) or number is None:
-            raise UserError(f"{what} {item!r}: expected NAME.PARAMETER=NUMBER (e.g. {what} fat.Qf_inv=20)")
+            raise UserError(f"{what} {shown(item)}: expected NAME.PARAMETER=NUMBER (e.g. {what} fat.Qf_inv=20)")
         out.setdefault(head, {})[param] = int(number) if number.is_integer() and "." not in value and "e" not in \
             value.lower() else number
     return out
@@ -227,7 +236,7 @@ def cmd_score(args) -> int:
     for item in args.controller or []:
         label, eq, path = item.partition("=")
         if not (eq and label and path):
-            raise UserError(f"--controller {item!r}: expected LABEL=path/to/Your.fmu")
+            raise UserError(f"--controller {shown(item)}: expected LABEL=path/to/Your.fmu")
         if not Path(path).is_file():
             raise UserError(f"--controller {label}: no FMU at {path}")
         controllers[label] = (Path(path), params.pop(label, {}))

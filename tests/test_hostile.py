@@ -112,6 +112,19 @@ def test_hostile_input_exits_2_with_one_line_and_writes_nothing(case, tmp_path):
     assert sorted(tmp_path.rglob("*")) == before  # nothing written, --out and --fmu-dir not even made
 
 
+@pytest.mark.parametrize("value, words", [("[" * DEEP + "]" * DEEP, [f"nested at most {MAX_DEPTH} deep"]),
+                                          ("[" + ", ".join(["0.001"] * 15000) + "]", [f"at most {MAX_LIST_ITEMS} items"]),
+                                          ("'" + "x" * 100_000 + "'", [f"at most {MAX_STRING_CHARS} characters"]),
+                                          ("300000000", ["delay_steps", "at most 1 s"])])
+def test_a_hostile_set_value_is_refused_like_a_file(value, words, tmp_path, capsys):
+    """``--set run.delay_steps=...``: the value is parsed as TOML (its parser recursed into a RecursionError)."""
+    out = tmp_path / "out"
+    err = refused(capsys, ["run", str(ROOT / "scenarios" / "x_cubic_5mms.toml"), "--set", f"run.delay_steps={value}",
+                           "--out", str(out), "--no-progress"], "delay_steps", *words)
+    assert "0.001, 0.001" not in err and "xxxxxxxx" not in err
+    assert not out.exists()
+
+
 def test_a_long_value_is_described_not_echoed(tmp_path):
     path = hostile(tmp_path, "s.toml", SCN.replace("speed = 0.005", "speed = '" + "5" * 3000 + "'"))
     with pytest.raises(UserError) as exc:
