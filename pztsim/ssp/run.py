@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..atomic import atomic_file
+from ..checks import shown
 from ..errors import FmuError, UserError
 from .export import PARAMETER_SET, qname
 
@@ -268,7 +269,8 @@ def check_archive_fmus(ssp: Path) -> None:
         for element, source in info.elements.items():
             name = (source or "").split("/")[-1]
             if not source or source not in z.namelist() or not name.endswith(".fmu"):
-                raise UserError(f"{ssp}: element {element!r}: expected an FMU in the archive, got source {source!r}"[:400])
+                raise UserError(f"{ssp}: element {shown(element)}: expected an FMU in the archive, got source "
+                                f"{shown(source)}")
             path = Path(tmp) / f"{len(list(Path(tmp).iterdir()))}_{name}"
             path.write_bytes(z.read(source))
             try:
