@@ -94,8 +94,8 @@ def _limits():
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_hostile_input_exits_2_with_one_line_and_writes_nothing(case, tmp_path):
-    """In a subprocess limited to 1 GB of address space and 60 s: a refusal that allocated the value (the
-    6.5 GB of delay_steps = 3e8) dies of MemoryError there, with exit 1 and a traceback."""
+    """In a subprocess limited to 1 GB of address space and 60 s of CPU: a refusal that allocated the value
+    first (issue 29: delay_steps = 3e8 grew to 6.5 GB) dies of MemoryError there, with exit 1 and a traceback."""
     command, text, words = CASES[case]
     path = hostile(tmp_path, "hostile.toml", text)
     out = tmp_path / "out"
