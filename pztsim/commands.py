@@ -136,6 +136,8 @@ def cmd_run(args) -> int:
             scn = scn.with_overrides(**scenario_overrides(scn, args.set))
         scenarios.append(scn)
     preps = prepare(scenarios, Path(args.fmu_dir), log=lambda m: err(f"pztsim: {m}"))
+    for prep in preps:  # every FMU loads here, or nothing is written (not even --out)
+        prep.check_loads()
     writable_dir(Path(args.out), "--out")
     for prep in preps:
         for line in prep.scn.warnings:

@@ -85,6 +85,15 @@ class Prepared:
         fmu = str(self._models[label].path) if spec.fmu not in FMUS and self.backend == "fmu" else spec.fmu
         return compile_system(self.scn, label, self._diagnostics[label], coupling=coupling, fmu=fmu)
 
+    def check_loads(self) -> None:
+        """Refuse (UserError naming the file) any FMU of this scenario's loops that does not load or
+        instantiate here (fmi.check_loads): before a study sends them to workers that would each fail."""
+        if self.backend != "fmu":
+            return
+        for spec in self.scn.controllers:
+            for c in self.system(spec.label).components:
+                check_loads(self.fmu_file(c))
+
     def fmu_file(self, component) -> Path:
         """The .fmu file of a system component (back end "fmu")."""
         return self.fmu_dir / f"{component.fmu}.fmu" if component.fmu in FMUS else Path(component.fmu)

@@ -6,6 +6,7 @@ refusal or a clean run, never another exception.  The bounds: docs/usage.md, "Bo
 
 import re
 import resource
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -192,6 +193,23 @@ def test_an_fmu_whose_binary_does_not_load_is_a_user_error_in_every_form(form, w
         argv = ["run-ssp", str(archive), "--with", form.split()[-1], "--observe", "plant.x", "--out", str(out)]
     refused(capsys, argv, "junk.ssp" if archive else "Junk.fmu", "does not load")
     assert not out.exists() and not (tmp_path / "out.ssp").exists()
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("form", ["run", "sweep", "score --workers 2"])
+def test_a_project_fmu_that_does_not_load_in_fmu_dir_is_a_user_error(form, project_fmus, tmp_path, capsys):
+    """A PZTStage.fmu in --fmu-dir whose source record is current but whose binary is junk: refused before
+    anything runs (a sweep ran 200 samples that each failed, exit 1, and wrote them)."""
+    fmus = tmp_path / "fmus"
+    shutil.copytree(project_fmus, fmus)
+    junk_fmu(project_fmus / "PZTStage.fmu", fmus / "PZTStage.fmu", "pythonfmu")
+    out = tmp_path / "out"
+    argv = {"run": ["run", str(ROOT / "scenarios" / "x_cubic_5mms.toml"), "--only", "fat"],
+            "sweep": ["sweep", str(ROOT / "scenarios" / "sweeps" / "x_cubic_5mms_plants.toml"), "--workers", "1"],
+            "score --workers 2": ["score", "--workers", "2"]}[form]
+    refused(capsys, [*argv, "--out", str(out), "--fmu-dir", str(fmus), "--no-progress", "--no-plots"],
+            "PZTStage.fmu", "does not load")
+    assert not out.exists()
 
 
 @pytest.mark.fmu

@@ -76,6 +76,9 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="fmu",
     if (workers and workers > 1) or scheduler:
         from ..sweep import run_scenarios
 
+        for prep in preps:  # an FMU that does not load: refused here, not a scorecard of failed rows
+            prep.check_loads()
+
         results = run_scenarios([scn for _, scn in cases], fmu_dir=fmu_dir, workers=workers, scheduler=scheduler,
                                 progress=progress)
         for (case, _), res in zip(cases, results):

@@ -126,7 +126,7 @@ def _prepare(spec: SweepSpec, fmu_dir: Path, build: bool, out) -> _Work:
     unless not ``build``), every sample's scenario, a writable ``out``, the FMU bundle."""
     from ..runner import prepare, writable_dir
 
-    prepare([spec.scenario], fmu_dir, build=build)  # builds what is missing, checks the base scenario
+    prepare([spec.scenario], fmu_dir, build=build)[0].check_loads()  # builds what is missing, checks the base
     samples = sample_scenarios(spec, relative_bases(spec, fmu_dir), fmu_dir)
     if out is not None:
         writable_dir(out, "out")
