@@ -179,12 +179,13 @@ def corner_rest_error(t, x_ref, x, path):
 
 AXIS_KEYS = ("max_abs_error_m", "rms_error_m", "steady_state_error_m", "steady_state_true_error_m",
              "max_moving_error_m", "reversal_peak_m", "control_tv_V_per_s", "first_move_max_error_m",
-             "later_moves_max_error_m", "corner_steady_state_m", "saturated_s")
+             "later_moves_max_error_m", "corner_steady_state_m", "saturated_s", "regulates")  # the run's
+# regulates: False when any axis's is (run_metrics), not the largest
 CONTOUR_KEYS = ("max_contour_error_m", "rms_contour_error_m", "quadrant_glitch_m", "corner_error_m")
 
 
 def axis_metrics(t, x_ref, v_ref, x, u, moving, moves, x_true=None, path=None, u_max=None) -> dict:
-    """One axis's metrics (``AXIS_KEYS``, "moves" and "regulates"): ``moves`` [(start, end)] of the reference,
+    """One axis's metrics (``AXIS_KEYS`` and "moves"): ``moves`` [(start, end)] of the reference,
     ``path`` the reference object (its corners, for polylines), ``u_max`` the plant's command limit [V] (None:
     no saturated_s and regulates)."""
     m = compute_metrics(t, x_ref, v_ref, x, u, moving, 0, 0.0, x_true)
@@ -212,7 +213,7 @@ def run_metrics(axes: dict, contour: dict | None, steps, wall_s) -> dict:
                      "max_abs_error_m": max(m["max_abs_error_m"] for m in ms),
                      "rms_error_m": max(m["rms_error_m"] for m in ms)}
                     for ms in zip(*per_axis)] if per_axis else []
-    regulates = [a["regulates"] for a in axes.values() if "regulates" in a]
+    regulates = [a["regulates"] for a in axes.values() if a.get("regulates") is not None]
     out["regulates"] = all(regulates) if regulates else None
     out.update(contour if contour is not None else dict.fromkeys(CONTOUR_KEYS))
     out.update(steps=int(steps), wall_s=float(wall_s), axes=axes)
