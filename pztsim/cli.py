@@ -16,8 +16,9 @@ import os
 import sys
 
 from .argtypes import positive_int
-from .commands import (cmd_bench, cmd_scenarios, cmd_build, cmd_compare, cmd_export_ssp, cmd_identify, cmd_new_controller,
-                       cmd_report, cmd_run, cmd_run_ssp, cmd_score, cmd_sweep, cmd_tables, cmd_validate, err)
+from .commands import (cmd_bench, cmd_scenarios, cmd_build, cmd_compare, cmd_export_cross_check, cmd_export_ssp,
+                       cmd_identify, cmd_new_controller, cmd_report, cmd_run, cmd_run_ssp, cmd_score, cmd_sweep,
+                       cmd_tables, cmd_validate, err)
 from .errors import BuildError, FmuError, UserError
 
 
@@ -160,6 +161,12 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument("--label", required=True, help="the [[controller]] label to export")
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
+
+    p = _add(sub, "export-cross-check", cmd_export_cross_check, "Write the FMUs in the FMI Cross-Check layout "
+             "(DIR/2.0/cs/<platform>/pztsim/<version>/<Model>/: the FMU, input, reference, options, ReadMe, "
+             "script).")
+    p.add_argument("dir", metavar="DIR", help="the Cross-Check fmus/ folder to write into")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
 
     p = _add(sub, "run-ssp", cmd_run_ssp, "Run an SSP archive in another master (OSP libcosim or fmpy.ssp) and "

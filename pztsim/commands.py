@@ -330,6 +330,17 @@ def cmd_export_ssp(args) -> int:
     return 0
 
 
+def cmd_export_cross_check(args) -> int:
+    from .crosscheck import export_cross_check
+
+    folders = export_cross_check(Path(args.dir), Path(args.fmu_dir))
+    for folder in folders:
+        print(f"wrote {folder}")
+    print(f"{len(folders)} model folders; check them with: python -m fmpy.cross_check --fmus_dir {args.dir} --simulate "
+          "--result_dir RESULTS")
+    return 0
+
+
 def cmd_run_ssp(args) -> int:
     from .ssp.run import run_ssp, write_observations
 

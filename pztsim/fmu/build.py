@@ -23,6 +23,7 @@ from ..atomic import atomic_file
 from ..errors import BuildError
 from .model_description import TOOL_NAME, annotate, complete_model_description, mark_missing_shim, output_dependencies
 from . import sources
+from .documentation import DOC_ENTRY, index_html, script_docstring
 from ..registry import FMUS as REGISTRY
 
 ROOT = sources.CHECKOUT  # the source checkout (where benchmarks/ and experiments/ are)
@@ -119,9 +120,11 @@ def _keep(name: str) -> bool:
     return not ("__pycache__" in parts or name.endswith(".pyc") or name.startswith("resources/fmu_common/native/"))
 
 
-def finish_archive(built: Path, md: bytes, name: str, allow_missing_shim: bool = False) -> dict:
+def finish_archive(built: Path, md: bytes, name: str, allow_missing_shim: bool = False, docstring: str = "") -> dict:
     """The entries of the final FMU: pythonfmu's archive with our modelDescription.xml, isolated packages,
-    the status shim in front of pythonfmu's binary of every platform (pztsim/fmu/native.py), and a content GUID.
+    the status shim in front of pythonfmu's binary of every platform (pztsim/fmu/native.py),
+    documentation/index.html (pztsim/fmu/documentation.py, from the final modelDescription.xml and the slave
+    script's ``docstring``), and a content GUID.
 
     The host's platform (linux64) must have its shim: without a compiler the build fails (native.ShimError);
     with ``allow_missing_shim`` it keeps pythonfmu's binary alone and the FMU is marked (a missingShim vendor
@@ -150,6 +153,7 @@ def finish_archive(built: Path, md: bytes, name: str, allow_missing_shim: bool =
     if missing:
         md = mark_missing_shim(md, missing)
     entries["modelDescription.xml"] = md
+    entries[DOC_ENTRY] = index_html(md, docstring)  # before the GUID: the hash covers the page
     entries[GUID_RESOURCE] = b""
     guid = content_guid(entries)
     entries["modelDescription.xml"] = md.replace(b'guid=""', f'guid="{guid}"'.encode(), 1)
@@ -188,7 +192,7 @@ def build_one(spec: FmuSpec, out_dir: Path, allow_missing_shim: bool = False) ->
         md = complete_model_description(md, output_dependencies(spec.script), spec.name)
         if spec.digest:
             md = annotate(md, sources=spec.digest)
-        entries = finish_archive(built, md, spec.name, allow_missing_shim)
+        entries = finish_archive(built, md, spec.name, allow_missing_shim, script_docstring(spec.script))
         built = Path(tmp) / "final" / f"{spec.name}.fmu"
         built.parent.mkdir()
         write_archive(built, entries)

@@ -27,6 +27,7 @@ INSTALLED = Path(__file__).resolve().parents[1] / "_files"
 PACKAGES = {"plant_src/pztstage_model": "pztstage_model", "controller_src/pztctl": "pztctl",
             "fmu_common": "fmu_common"}
 BUILDERS = ("pztsim/fmu/build.py", "pztsim/fmu/model_description.py", "pztsim/fmu/native.py",
+            "pztsim/fmu/documentation.py",
             "fmu_common/native/fmi2_status_shim.c")
 
 

@@ -163,6 +163,11 @@ def build_checks(fmu: Path) -> list[str]:
     if counts:
         problems.append(f"discrete dimensionless Real outputs {counts}: counts and flags should be Integer")
     problems += shim_checks(fmu, root, md.coSimulation.modelIdentifier)
+    from .documentation import DOC_ENTRY
+
+    with zipfile.ZipFile(fmu) as z:
+        if DOC_ENTRY not in z.namelist():
+            problems.append(f"no {DOC_ENTRY} (FMI 2.0's documentation entry page; the FMI Cross-Check asks for it)")
     return problems
 
 
