@@ -144,8 +144,14 @@ def generator_events(name: str, times: np.ndarray, delta: float = 1e-9) -> dict:
     return events
 
 
+# outputs recorded in the reference but not compared within a tolerance (fmpy's cross-check reads every output
+# from the reference): the plant's integrator substep count is its work, not a result
+UNCOMPARED = {"PZTStage": ("substeps",)}
+
+
 def outputs(name: str) -> list[str]:
-    return list(TOLERANCES[name])
+    """The reference's columns: the compared outputs, then the uncompared ones."""
+    return [*TOLERANCES[name], *UNCOMPARED.get(name, ())]
 
 
 assert set(TOLERANCES) == set(FMUS), "a cross-check case for every project FMU"

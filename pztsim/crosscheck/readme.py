@@ -127,6 +127,9 @@ def readme(name: str, tolerances: dict, facts: dict, has_inputs: bool) -> str:
               "another importer's result.", "",
               "| variable | tolerance (SI) | why |", "|---|---|---|"]
     lines += [f"| `{n}` | {tol:g} | {why} |" for n, (tol, why) in tolerances.items()]
+    lines += [f"| `{n}` | not compared | the internal integrator's substep count of the step: its work, not a "
+              "result (in the reference because fmpy's cross-check reads every output from it) |"
+              for n in cases.UNCOMPARED.get(name, ())]
     lines += ["", "## Checked when exported", ""]
     if has_inputs:
         worst = max(facts["perturbed"].values()) if facts["perturbed"] else 0.0

@@ -1,0 +1,166 @@
+"""The FMI Cross-Check export (pztsim export-cross-check, pztsim/crosscheck/): the layout passes fmpy's
+validate_vendor_repo, every FMU passes fmpy's cross-check simulation, the shipped scripts reproduce the
+references within their tolerances, the input files mean the same to every interpolation, and (where ecospy
+is installed) a second importer reproduces the references too."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pztsim.crosscheck import cases, deviations
+from pztsim.crosscheck.export import write_input_csv
+from pztsim.registry import FMUS
+
+VERSION_DIR = Path("2.0/cs/linux64/pztsim")
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    from pztsim.crosscheck import export_cross_check
+
+    repo = tmp_path_factory.mktemp("xc")
+    folders = export_cross_check(repo / "fmus")
+    return repo, folders
+
+
+def _model_dir(repo: Path, name: str) -> Path:
+    from pztsim import __version__
+
+    return repo / "fmus" / VERSION_DIR / __version__ / name
+
+
+def test_interpolations_agree_at_every_communication_point(tmp_path):
+    """Linear interpolation (the rules) and sample-and-hold give the step's value at every t_k and within
+    rounding of it; no two rows share a time (no input events)."""
+    from fmpy.util import read_csv
+
+    h = cases.STEP
+    times = np.arange(cases.N_STEPS + 1) * h
+    rng = np.random.default_rng(1)
+    u = np.repeat(rng.normal(size=cases.N_STEPS // 4 + 1), 4)[: cases.N_STEPS + 1]
+    u[100:130] = np.linspace(0, 1, 30)  # a ramp: a new value at every step
+    write_input_csv(tmp_path / "in.csv", times, {"u": u})
+    table = read_csv(str(tmp_path / "in.csv"))
+    t, v = table["time"], table["u"]
+    assert np.all(np.diff(t) > 0)
+    for shift in (0.0, 1e-9, -1e-9):
+        tk = times + shift
+        tk[0] = max(tk[0], 0.0)
+        linear = np.interp(tk, t, v)
+        hold = v[np.searchsorted(t, tk, side="right") - 1]
+        assert np.array_equal(linear, u) and np.array_equal(hold, u)
+
+
+def test_deviations_flag_a_result_outside_its_tolerance():
+    tol = cases.TOLERANCES["PZTStage"]
+    dtype = [("time", float)] + [(n, float) for n in tol]
+    ref = np.zeros(5, dtype=dtype)
+    ref["time"] = np.arange(5) * cases.STEP
+    res = ref.copy()
+    res["x_true"][2] += 2 * tol["x_true"][0]
+    dev = deviations(res, ref, tol)
+    assert dev["x_true"] == pytest.approx(2.0) and dev["x"] == 0.0
+    assert deviations(res[:3], ref, tol)["v"] == float("inf")  # a missing row
+    assert deviations(res, ref, tol, {"x_true": [2 * cases.STEP]})["x_true"] == 0.0  # a listed jump is skipped
+
+
+@pytest.mark.fmu
+def test_export_passes_validate_vendor_repo(exported):
+    from fmpy.cross_check.validate_vendor_repo import validate_repo
+
+    repo, folders = exported
+    fmu_count, _, problems = validate_repo(str(repo))
+    assert problems == []
+    assert fmu_count == len(folders) >= len(FMUS)
+    for name in FMUS:
+        folder = _model_dir(repo, name)
+        expected = {f"{name}.fmu", f"{name}_ref.csv", f"{name}_ref.opt", f"{name}_ref.py", "ReadMe.md"}
+        assert expected <= {p.name for p in folder.iterdir()}
+        assert (folder / f"{name}_in.csv").is_file() == (name not in ("TrajectoryGenerator", "PathGenerator"))
+        with zipfile.ZipFile(folder / f"{name}.fmu") as z:
+            assert "documentation/index.html" in z.namelist()
+            assert name.encode() in z.read("documentation/index.html")
+        for csv in folder.glob("*.csv"):
+            assert csv.stat().st_size < 1e6 and len(csv.read_text().splitlines()) <= 1001
+
+
+@pytest.mark.fmu
+def test_fmpy_cross_check_passes_every_fmu(exported, tmp_path):
+    """python -m fmpy.cross_check --simulate, as an importer runs it: every FMU `passed`, none failed (it draws
+    every result with plotly and kaleido: the test extra has both)."""
+    repo, folders = exported
+    results = tmp_path / "results"
+    proc = subprocess.run([sys.executable, "-m", "fmpy.cross_check", "--fmus_dir", str(repo / "fmus"), "--simulate",
+                           "--result_dir", str(results), "--report", str(tmp_path / "report.html")],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    passed = sorted(p.parent.name for p in results.rglob("passed"))
+    assert passed == sorted(f.name for f in folders)
+    assert not list(results.rglob("failed")) and not list(results.rglob("rejected"))
+    assert "label-danger\"" not in (tmp_path / "report.html").read_text()
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("name", list(FMUS))
+def test_shipped_script_reproduces_the_reference(exported, name, tmp_path):
+    """<Model>_ref.py (fmpy only) simulates the FMU and finds every variable within its tolerance."""
+    repo, _ = exported
+    script = _model_dir(repo, name) / f"{name}_ref.py"
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.strip().endswith("passed")
+
+
+def _ecospy_run(fmu: Path, in_csv: Path | None, names):
+    """The FMU alone in ecospy (a Jacobi master that forms time as a running sum): inputs of step k set before
+    step k, outputs read after it (the references' order)."""
+    from ecospy import EcosLib, EcosSimulation, EcosSimulationStructure
+    from fmpy.util import read_csv
+
+    EcosLib.set_log_level("warn")
+    structure = EcosSimulationStructure()
+    structure.add_model("m", str(fmu))
+    sim = EcosSimulation(structure=structure, step_size=cases.STEP)
+    times = np.arange(cases.N_STEPS + 1) * cases.STEP
+    inputs = {}
+    if in_csv is not None:
+        table = read_csv(str(in_csv))
+        inputs = {n: np.interp(times, table["time"], table[n]) for n in table.dtype.names[1:]}
+    rows = []
+    try:
+        for n, values in inputs.items():
+            sim.set_real(f"m::{n}", float(values[0]))
+        assert sim.init(0.0)
+        readers = {n: (sim.get_integer if n in ("moving", "substeps") else sim.get_real) for n in names}
+        for k in range(cases.N_STEPS + 1):
+            if k:
+                for n, values in inputs.items():
+                    sim.set_real(f"m::{n}", float(values[k - 1]))
+                sim.step(1)
+            rows.append((sim.get_time(), *[readers[n](f"m::{n}") for n in names]))
+        sim.terminate()
+    finally:
+        sim.free()
+    return np.array(rows, dtype=[("time", float)] + [(n, float) for n in names])
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("name", list(FMUS))
+def test_ecospy_reproduces_the_reference(exported, name):
+    pytest.importorskip("ecospy")
+    from fmpy.util import read_csv
+
+    repo, _ = exported
+    folder = _model_dir(repo, name)
+    in_csv = folder / f"{name}_in.csv"
+    tol = cases.TOLERANCES[name]
+    result = _ecospy_run(folder / f"{name}.fmu", in_csv if in_csv.is_file() else None, list(tol))
+    events = cases.generator_events(name, np.arange(cases.N_STEPS + 1) * cases.STEP) if not in_csv.is_file() else {}
+    dev = deviations(result, read_csv(str(folder / f"{name}_ref.csv")), tol, events)
+    assert all(d <= 1.0 for d in dev.values()), dev
