@@ -88,9 +88,12 @@ def test_export_passes_validate_vendor_repo(exported):
             assert name.encode() in z.read("documentation/index.html")
         for csv in folder.glob("*.csv"):
             assert csv.stat().st_size < 1e6 and len(csv.read_text().splitlines()) <= 1001
+    for folder in folders:  # the reference is made on linux64: a win64 folder says what is untested there
+        assert ("## On win64" in (folder / "ReadMe.md").read_text()) == (folder.parts[-4] == "win64")
 
 
 @pytest.mark.fmu
+@pytest.mark.slow  # about 20 s: fmpy draws and saves a figure of every result
 def test_fmpy_cross_check_passes_every_fmu(exported, tmp_path):
     """python -m fmpy.cross_check --simulate, as an importer runs it: every FMU `passed`, none failed (it draws
     every result with plotly and kaleido: the test extra has both)."""
@@ -164,3 +167,91 @@ def test_ecospy_reproduces_the_reference(exported, name):
     events = cases.generator_events(name, np.arange(cases.N_STEPS + 1) * cases.STEP) if not in_csv.is_file() else {}
     dev = deviations(result, read_csv(str(folder / f"{name}_ref.csv")), tol, events)
     assert all(d <= 1.0 for d in dev.values()), dev
+
+
+# -- the references against runs that are not fmpy's ----------------------------------------------------
+def _plain_run(name: str, inputs: dict, names):
+    """The FMU's component as a plain class (pztsim's plain back end: no FMI, no pythonfmu, not the FMU's
+    bundled copy), inputs of step k set before step k.  Returns (before, after): the outputs read right after
+    the inputs of t_k are set (the order of pztsim's closed loop), k = 0..N-1, and those read after the step
+    (the references' order) with the initial sample first, k = 0..N."""
+    from pztsim.plain import PlainInstance
+
+    inst = PlainInstance(name, "m")
+    inst.instantiate(0.0)
+    inst.set({n: float(v[0]) for n, v in inputs.items()})
+    inst.exit_initialization()
+    before, after = [], [inst.get(names)]
+    for k in range(cases.N_STEPS):
+        inst.set({n: float(v[k]) for n, v in inputs.items()})
+        before.append(inst.get(names))
+        inst.step(k * cases.STEP, cases.STEP)
+        after.append(inst.get(names))
+    inst.close()
+    table = lambda rows: {n: np.array([r[n] for r in rows]) for n in names}  # noqa: E731
+    return table(before), table(after)
+
+
+def _radau_plant(u):
+    """The plant's (x_true, v, z, F_friction) at every communication point from scipy's Radau on the equations
+    of docs/plant.md (tests/test_plant_model.py: written from the equations, nothing of pztstage_model's but
+    the parameter values), the command of step k held over [t_k, t_k+1)."""
+    from test_plant_model import radau_held, reference_rhs
+    from pztsim.registry import component_class
+
+    p = component_class("PZTStage")().params
+    ys = radau_held(p, u[:-1], cases.STEP)
+    F = []
+    for k, (x, v, z) in enumerate(ys):
+        # at u = 0 (no drive force) M dv/dt = -Kfv v - F: the friction of the state (x, v, z), whatever the command
+        dv = reference_rhs(p, 0.0)[0](0.0, (x, v, z))[1]
+        F.append(-dv * p["M"] - p["Kfv"] * v)
+    return {"x_true": ys[:, 0], "v": ys[:, 1], "z": ys[:, 2], "F_friction": np.array(F),
+            "x": p["encoder_resolution"] * np.round(ys[:, 0] / p["encoder_resolution"])}
+
+
+def _cubic_reference(times):
+    """TrajectoryGenerator's default from eqs 16-19 written out: a 0.5 s dwell, 0 -> 5 mm in T = 1 s, at rest."""
+    s = np.clip(times - 0.5, 0.0, 1.0)
+    moving = (times >= 0.5) & (times < 1.5)
+    return {"x_ref": 0.005 * (3 * s ** 2 - 2 * s ** 3), "v_ref": np.where(moving, 0.005 * (6 * s - 6 * s ** 2), 0.0),
+            "a_ref": np.where(moving, 0.005 * (6 - 12 * s), 0.0), "moving": moving.astype(float)}
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("name", list(FMUS))
+def test_references_agree_with_runs_that_are_not_fmpy(exported, name):
+    """Every reference within its tolerances of a run without fmpy: the plant against an independent Radau
+    integration of its equations; the trajectory against its closed form; the path generator and the
+    controllers against their plain classes (the controllers fed from _in.csv, and also checked to see exactly
+    what they saw in the committed closed loop of x_cubic_5mms, run by pztsim's master: the replay is that
+    run)."""
+    from fmpy.util import read_csv
+
+    repo, _ = exported
+    folder = _model_dir(repo, name)
+    ref = read_csv(str(folder / f"{name}_ref.csv"))
+    tol = cases.TOLERANCES[name]
+    times = np.arange(cases.N_STEPS + 1) * cases.STEP
+    assert np.allclose(ref["time"], times, rtol=0, atol=1e-12)
+    events = {}
+    if name == "PZTStage":
+        other = _radau_plant(cases.plant_inputs()["u"])
+    elif name == "TrajectoryGenerator":
+        other, events = _cubic_reference(times), cases.generator_events(name, times)
+    elif name == "PathGenerator":
+        other, events = _plain_run(name, {}, list(tol))[1], cases.generator_events(name, times)
+    else:
+        table = read_csv(str(folder / f"{name}_in.csv"))
+        inputs = {n: np.interp(times, table["time"], table[n]) for n in table.dtype.names[1:]}
+        before, other = _plain_run(name, inputs, list(tol))
+        loop = cases.closed_loop(name)
+        assert np.array_equal(inputs["x_meas"], loop["x"]) and np.array_equal(inputs["x_ref"], loop["x_ref"])
+        for n in before:  # the closed loop's controller read at t_k after its inputs of t_k were set
+            assert np.max(np.abs(before[n] - loop[n][:-1])) <= 1e-3 * tol[n][0], n
+    assert set(other) == set(tol)
+    for n, (t, _) in tol.items():
+        keep = np.array([not any(abs(tk - s) < 0.01 * cases.STEP for s in events.get(n, [])) for tk in times])
+        worst = np.max(np.abs(ref[n] - other[n])[keep]) / t
+        print(f"{name}.{n}: {worst:.3g} of its tolerance {t:g}")
+        assert worst <= 1.0, (n, worst)

@@ -37,18 +37,21 @@ CONTROLLER_LABELS = {"FATController": "fat", "PIDController": "pid-karnopp"}
 LOOP_SCENARIO = "x_cubic_5mms.toml"
 
 # what the reference records (<= 10 variables, as the rules recommend) and the tolerance of each
-_X_TRUE = (1e-9, "1 nm: the plant's own integration error at this step (Dormand-Prince at rtol 1e-9, 0.5 nm "
-                 "against Radau at 2.5 ms steps, docs/changelog.md issue 2); 1/100 of the encoder quantum")
+_X_TRUE = (5e-9, "5 nm: the plant's own integration error (Dormand-Prince at its default rtol 1e-9): on this "
+                 "staircase the reference is 2.4 nm from an independent Radau solution of the equations (rtol 1e-10, "
+                 "tests/test_cross_check.py), the largest at the -1.0 V reversal; 1/20 of the encoder quantum "
+                 "(docs/plant.md: 0.5 nm on a smooth command, 10 nm required)")
 TOLERANCES = {
     "PZTStage": {
-        "x": (Q + 1e-9, "one encoder count (0.1 um, the quantization step) plus x_true's 1 nm: where x_true sits "
-                        "within rounding of a count's edge, either count is right"),
+        "x": (Q + _X_TRUE[0], "one encoder count (0.1 um, the quantization step) plus x_true's 5 nm: where x_true "
+                              "sits within its error of a count's edge, either count is right"),
         "x_true": _X_TRUE,
-        "z": (1e-9, "1 nm, as x_true: the bristle deflection is integrated with the position"),
-        "v": (1e-6, "1 um/s: x_true's 1 nm over a fraction of a step (the velocity's integration error); the "
-                    "slide slips at 10-30 mm/s and the Stribeck velocity is 0.1 mm/s"),
-        "F_friction": (1e-3, "1 mN: sigma0 (2e5 N/m) times z's 1 nm is 0.2 mN, plus sigma1 times v's error; 0.16 % "
-                             "of the Coulomb level 0.61 N"),
+        "z": (1e-9, "1 nm: the bristle deflection (up to 3.3 um) is integrated with the position; 0.05 nm from "
+                    "Radau on this input"),
+        "v": (1e-6, "1 um/s: the velocity's integration error (0.13 um/s from Radau on this input); the slide "
+                    "slips at 17-20 mm/s and the Stribeck velocity is 0.1 mm/s"),
+        "F_friction": (1e-3, "1 mN: sigma0 (2e5 N/m) times z's 1 nm is 0.2 mN, plus sigma1 times v's error "
+                             "(12 uN from Radau on this input); 0.16 % of the Coulomb level 0.61 N"),
     },
     "FATController": {
         "u": (1e-3, "1 mV: one encoder count of x_meas moves u by k0 m / Kc * 0.1 um = 0.11 mV (PID: Kp * 0.1 um = "
@@ -103,13 +106,14 @@ def plant_inputs() -> dict:
     return {"u": u, "F_ext": np.zeros_like(t)}
 
 
-def controller_inputs(name: str, fmu_dir: Path) -> dict:
-    """The inputs the controller ``name`` saw in the committed closed loop (at its FMU defaults)."""
+def closed_loop(name: str, fmu_dir: Path | None = None):
+    """The committed closed loop whose inputs the controller ``name`` replays: scenarios/x_cubic_5mms.toml
+    (label fat or pid-karnopp) to STOP, run by pztsim's master with the controller at its FMU defaults; its
+    samples (pztsim.results columns: x, x_ref, v_ref, a_ref, u, e, F_hat, ...), N_STEPS + 1 of them."""
+    from ..fmu.sources import project_file
+    from ..registry import component_class
     from ..runner import run
     from ..scenario import load_scenario
-    from ..fmu.sources import project_file
-
-    from ..registry import component_class
 
     label = CONTROLLER_LABELS[name]
     scn = load_scenario(project_file(f"scenarios/{LOOP_SCENARIO}")).only(label)
@@ -121,6 +125,12 @@ def controller_inputs(name: str, fmu_dir: Path) -> dict:
     data = run(scn, fmu_dir=fmu_dir).runs[label].data
     if len(data) != N_STEPS + 1 or abs(data["time"][-1] - STOP) > 1e-9:
         raise RuntimeError(f"{LOOP_SCENARIO}/{label}: expected {N_STEPS + 1} samples to {STOP} s, got {len(data)}")
+    return data
+
+
+def controller_inputs(name: str, fmu_dir: Path | None = None) -> dict:
+    """The inputs the controller ``name`` saw in the committed closed loop (at its FMU defaults)."""
+    data = closed_loop(name, fmu_dir)
     return {"x_meas": data["x"], "x_ref": data["x_ref"], "v_ref": data["v_ref"], "a_ref": data["a_ref"]}
 
 

@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import UserError
 from ..registry import FMUS, PLANT
 from . import cases
-from .readme import readme, script
+from .readme import platform_note, readme, script
 
 TOOL = "pztsim"
 PERTURBATION = 1e-12
@@ -157,6 +157,8 @@ def export_model(out: Path, name: str, fmu: Path, fmu_dir=None) -> list[Path]:
     tolerances = cases.TOLERANCES[name]
     ref_names = cases.outputs(name)
     version = _version()
+    from fmpy import platform as fmpy_platform
+
     stage = out / f".staging_{name}"
     if stage.exists():
         shutil.rmtree(stage)
@@ -199,6 +201,9 @@ def export_model(out: Path, name: str, fmu: Path, fmu_dir=None) -> list[Path]:
             if folder.exists():
                 shutil.rmtree(folder)
             shutil.copytree(stage, folder)
+            if platform != fmpy_platform:  # the reference was made by this platform's binary
+                with (folder / "ReadMe.md").open("a", newline="\n") as f:
+                    f.write(platform_note(platform, fmpy_platform))
             folders.append(folder)
         return folders
     finally:

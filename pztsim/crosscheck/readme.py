@@ -147,3 +147,14 @@ def readme(name: str, tolerances: dict, facts: dict, has_inputs: bool) -> str:
     elif not has_inputs:
         lines.append("- No output jumps at a communication point (checked 1e-9 s either side of every one).")
     return "\n".join(lines) + "\n"
+
+
+def platform_note(platform: str, made_on: str) -> str:
+    """The section appended to the ReadMe.md of a folder for a platform the reference was not made on."""
+    text = f"\n## On {platform}\n\nThe reference was made on {made_on}, by the same FMU through its {made_on} binary."
+    if platform == "win64":
+        text += ("  The win64 binary (the status shim, cross-compiled with MinGW-w64, in front of PythonFMU's) has "
+                 "only been loaded under wine, where it exports every FMI function; it has not simulated on Windows "
+                 "with a CPython (docs/other_tools.md, \"What has not been tried\").  A Windows importer's result is its "
+                 "first test there.")
+    return text + "\n"
