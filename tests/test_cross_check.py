@@ -120,6 +120,29 @@ def test_shipped_script_reproduces_the_reference(exported, name, tmp_path):
     assert proc.stdout.strip().endswith("passed")
 
 
+@pytest.mark.fmu
+def test_plant_reference_sticks_slips_and_reverses(exported):
+    """The staircase does what PZTStage's ReadMe says, 50 ms after each change: stuck (|v| < 1 um/s) at 0.4 V
+    after a presliding of micrometres, slipping forward at 0.8 V (v > 10 mm/s), stuck at 0.3 V, slipping
+    backward at -1.0 V, stuck at -0.5 V and at rest at 0 V."""
+    from fmpy.util import read_csv
+
+    repo, _ = exported
+    ref = read_csv(str(_model_dir(repo, "PZTStage") / "PZTStage_ref.csv"))
+    t, v = ref["time"], ref["v"]
+    bounds = [*(s for s, _ in cases.PLANT_STAIRS[1:]), cases.STOP + cases.STEP]
+    expect = {0.0: "stuck", 0.4: "stuck", 0.8: "forward", 0.3: "stuck", -1.0: "backward", -0.5: "stuck"}
+    for (start, volts), end in zip(cases.PLANT_STAIRS, bounds):
+        m = (t >= start + 0.05) & (t < end)
+        kind = expect[volts]
+        if kind == "stuck":
+            assert np.max(np.abs(v[m])) < 1e-6, volts
+        else:
+            assert np.min(v[m] * (1 if kind == "forward" else -1)) > 0.01, volts
+    presliding = ref["x_true"][(t >= 0.15) & (t < 0.3)]
+    assert 1e-6 < presliding[0] < 1e-5 and np.ptp(presliding) < 1e-9  # moved by micrometres, then held
+
+
 def _ecospy_run(fmu: Path, in_csv: Path | None, names):
     """The FMU alone in ecospy (a Jacobi master that forms time as a running sum): inputs of step k set before
     step k, outputs read after it (the references' order)."""
