@@ -54,8 +54,9 @@ TOLERANCES = {
                              "(12 uN from Radau on this input); 0.16 % of the Coulomb level 0.61 N"),
     },
     "FATController": {
-        "u": (1e-3, "1 mV: one encoder count of x_meas moves u by k0 m / Kc * 0.1 um = 0.11 mV (PID: Kp * 0.1 um = "
-                    "1 mV); below that the command cannot be resolved by the measurement it answers"),
+        "u": (1e-3, "1 mV: one encoder count of x_meas moves u by k0 / Kc x 0.1 um = 0.8 mV through the position "
+                    "gain and by k1 / Kc x 40 um/s = 0.16 mV through the velocity estimate (a count over a step); "
+                    "below that the command cannot be resolved by the measurement it answers"),
         "e": (1e-9, "1 nm: e = x_ref - x_meas of the inputs, exact up to rounding; 1/100 of a count"),
         "F_hat": (1e-3, "1 mN, as the plant's friction force"),
         "f_hat": (1e-3, "1 mN, a force of the same law"),
@@ -71,8 +72,9 @@ TOLERANCES = {
     "PathGenerator": {},  # filled below
 }
 TOLERANCES["PIDController"] = {k: v for k, v in TOLERANCES["FATController"].items() if k != "f_hat"}
-TOLERANCES["PIDController"]["u"] = (2e-3, "2 mV: one encoder count of x_meas moves u by Kp * 0.1 um = 1 mV, twice "
-                                          "that for the count and the rounding of the velocity filter")
+TOLERANCES["PIDController"]["u"] = (2e-3, "2 mV: one encoder count of x_meas moves u by Kp / Kc x 0.1 um = 1 mV "
+                                          "through the position gain, and by KD / Kc x 40 um/s = 0.3 mV through "
+                                          "the velocity estimate (a count over a step)")
 _GEN = TOLERANCES["TrajectoryGenerator"]
 TOLERANCES["PathGenerator"] = {"x_ref": _GEN["x_ref"], "vx_ref": _GEN["v_ref"], "ax_ref": _GEN["a_ref"],
                                "y_ref": _GEN["x_ref"], "vy_ref": _GEN["v_ref"], "ay_ref": _GEN["a_ref"],
