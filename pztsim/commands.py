@@ -336,8 +336,8 @@ def cmd_export_cross_check(args) -> int:
     folders = export_cross_check(Path(args.dir), Path(args.fmu_dir))
     for folder in folders:
         print(f"wrote {folder}")
-    print(f"{len(folders)} model folders; check them with: python -m fmpy.cross_check --fmus_dir {args.dir} --simulate "
-          "--result_dir RESULTS")
+    print(f"{len(folders)} model folders; check them with: python -m fmpy.cross_check --fmus_dir {args.dir} "
+          "--simulate --result_dir RESULTS")
     return 0
 
 
