@@ -278,3 +278,12 @@ def test_references_agree_with_runs_that_are_not_fmpy(exported, name):
         worst = np.max(np.abs(ref[n] - other[n])[keep]) / t
         print(f"{name}.{n}: {worst:.3g} of its tolerance {t:g}")
         assert worst <= 1.0, (n, worst)
+
+
+def test_cli_refuses_a_file_as_the_folder(tmp_path):
+    target = tmp_path / "fmus"
+    target.write_text("")
+    proc = subprocess.run([sys.executable, "-m", "pztsim.cli", "export-cross-check", str(target)], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [f"pztsim export-cross-check: error: {target}: exists and is not a folder"]
