@@ -78,7 +78,8 @@ def index_html(md: bytes, docstring: str = "") -> bytes:
                                               "description")) + "</tr>")
     out += ["</table>", "<h2>Running it</h2>",
             "<p>Any FMI 2.0 co-simulation importer on Linux x86-64 (binaries/linux64) or, where the FMU carries it, "
-            "Windows x86-64 (binaries/win64) with a CPython 3.10 to 3.13 installed: the model is Python source in "
+            "Windows x86-64 (binaries/win64: loaded under wine only, not yet run on Windows) with a CPython 3.10 "
+            "to 3.13 installed: the model is Python source in "
             "resources/, run by PythonFMU's binary behind a small shim that finds the Python "
             "(see the pztsim project's docs/other_tools.md).  Set parameters before "
             "fmi2ExitInitializationMode; every input and output is in SI units.</p>", "</body>", "</html>", ""]
