@@ -110,8 +110,9 @@ def plant_inputs() -> dict:
 
 def closed_loop(name: str, fmu_dir: Path | None = None):
     """The committed closed loop whose inputs the controller ``name`` replays: scenarios/x_cubic_5mms.toml
-    (label fat or pid-karnopp) to STOP, run by pztsim's master with the controller at its FMU defaults; its
-    samples (pztsim.results columns: x, x_ref, v_ref, a_ref, u, e, F_hat, ...), N_STEPS + 1 of them."""
+    (label fat or pid-karnopp) to STOP, run by pztsim's master with the controller at its FMU defaults:
+    {quantity: its N_STEPS + 1 samples} of time, x (the encoder reading), x_ref, v_ref, a_ref and the
+    controller's outputs (u, e, F_hat, f_hat where it has them)."""
     from ..fmu.sources import project_file
     from ..registry import component_class
     from ..runner import run
@@ -124,9 +125,14 @@ def closed_loop(name: str, fmu_dir: Path | None = None):
     defaults = component_class(name)().params
     given = {p for axis in scn.controllers[0].parameters.values() for p in axis}
     scn = scn.with_overrides(run={"stop": STOP}, controllers={label: {p: defaults[p] for p in sorted(given)}})
-    data = run(scn, fmu_dir=fmu_dir).runs[label].data
-    if len(data) != N_STEPS + 1 or abs(data["time"][-1] - STOP) > 1e-9:
-        raise RuntimeError(f"{LOOP_SCENARIO}/{label}: expected {N_STEPS + 1} samples to {STOP} s, got {len(data)}")
+    result = run(scn, fmu_dir=fmu_dir).runs[label]
+    axis = result.axes[0]
+    data = {"time": result.data["time"]}
+    for q in ("x", "x_ref", "v_ref", "a_ref", *TOLERANCES[name]):
+        data[q] = result.column(axis, q)
+    if len(data["time"]) != N_STEPS + 1 or abs(data["time"][-1] - STOP) > 1e-9:
+        raise RuntimeError(f"{LOOP_SCENARIO}/{label}: expected {N_STEPS + 1} samples to {STOP} s, "
+                           f"got {len(data['time'])}")
     return data
 
 
