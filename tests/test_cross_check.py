@@ -273,6 +273,8 @@ def test_references_agree_with_runs_that_are_not_fmpy(exported, name):
         for n in before:  # the closed loop's controller read at t_k after its inputs of t_k were set
             assert np.max(np.abs(before[n] - loop[n][:-1])) <= 1e-3 * tol[n][0], n
     assert set(other) == set(tol)
+    # a move starts and ends on the communication point within 1 ns of it: no jump within a rounding of t_k
+    assert events == {}
     for n, (t, _) in tol.items():
         keep = np.array([not any(abs(tk - s) < 0.01 * cases.STEP for s in events.get(n, [])) for tk in times])
         worst = np.max(np.abs(ref[n] - other[n])[keep]) / t

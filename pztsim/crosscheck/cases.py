@@ -142,10 +142,16 @@ def controller_inputs(name: str, fmu_dir: Path | None = None) -> dict:
     return {"x_meas": data["x"], "x_ref": data["x_ref"], "v_ref": data["v_ref"], "a_ref": data["a_ref"]}
 
 
-def generator_events(name: str, times: np.ndarray, delta: float = 1e-9) -> dict:
+# s: how far an importer's time may be off a communication point by rounding (a running sum of 800 steps of
+# 2.5 ms is 2 s - 3.2e-14 s; docs/other_tools.md "The same result in every FMI host"), with margin
+ROUNDING = 1e-12
+
+
+def generator_events(name: str, times: np.ndarray, delta: float = ROUNDING) -> dict:
     """{output: [times]} where the generator's output jumps at a communication point: its value just before
     (t - delta) and just after (t + delta) differ by more than the tolerance.  There an importer whose time is
-    off by a rounding sees either side; both are right."""
+    off by a rounding could see either side; both are right.  (The generators put a move's start and end on the
+    communication point within 1 ns of it, pztctl/trajectory.py EVENT_TOLERANCE: none is expected.)"""
     from ..registry import component_class
 
     comp = component_class(name)()

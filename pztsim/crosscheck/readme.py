@@ -145,7 +145,9 @@ def readme(name: str, tolerances: dict, facts: dict, has_inputs: bool) -> str:
                      "importer whose time is off by a rounding sees either, and both are right, so the check "
                      "skips that one sample of that variable (the script's EVENTS).")
     elif not has_inputs:
-        lines.append("- No output jumps at a communication point (checked 1e-9 s either side of every one).")
+        lines.append(f"- No output jumps at a communication point (checked {cases.ROUNDING:g} s either side of every "
+                     "one, more than a rounding of the time): an importer whose time is off by a rounding gets the "
+                     "same outputs.")
     return "\n".join(lines) + "\n"
 
 
