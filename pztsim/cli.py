@@ -18,7 +18,7 @@ import sys
 from .argtypes import positive_int
 from .commands import (cmd_bench, cmd_scenarios, cmd_build, cmd_compare, cmd_export_cross_check, cmd_export_ssp,
                        cmd_identify, cmd_new_controller, cmd_report, cmd_run, cmd_run_ssp, cmd_score, cmd_sweep,
-                       cmd_tables, cmd_validate, err)
+                       cmd_tables, cmd_tune, cmd_validate, err)
 from .errors import BuildError, FmuError, UserError
 
 
@@ -123,6 +123,25 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip scorecard.png")
     p.add_argument("--update", metavar="FILE", help="rewrite the block between <!-- score:begin --> and "
                                                     "<!-- score:end --> of FILE (the README) with the scorecard")
+
+    p = _add(sub, "tune", cmd_tune, "Tune named parameters of a controller (a row of the training scenarios or "
+                                     "your FMU) on nominal training cases; write the tuned row (docs/usage.md).")
+    p.add_argument("cases", nargs="+", metavar="CASE", help="training cases: scenario files or the names of the "
+                                                            "default suite's nominal cases")
+    p.add_argument("--label", required=True, help="the row to tune (a [[controller]] label of the training "
+                                                  "scenarios, or the LABEL of --controller)")
+    p.add_argument("--controller", metavar="LABEL=FMU", help="tune your own controller FMU instead")
+    p.add_argument("--set", action="append", metavar="LABEL.PARAM=VALUE", help="a fixed parameter of --controller")
+    p.add_argument("--param", action="append", required=True, metavar="NAME=LOW:HIGH[:log]",
+                   help="a parameter to tune and its bounds (SI; :log searches log10) (repeatable)")
+    p.add_argument("--as", dest="as_label", metavar="LABEL", help="the label of the written row (default: --label)")
+    p.add_argument("--seed", type=int, default=0, help="the search's seed (default 0)")
+    p.add_argument("--maxiter", type=positive_int, default=8, help="generations of the search (default 8)")
+    p.add_argument("--popsize", type=positive_int, default=6, help="candidates per generation and parameter "
+                                                                   "(default 6)")
+    p.add_argument("--out", metavar="FILE.toml", help="write the tuned row here (default: only print it)")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = _add(sub, "identify", cmd_identify, "Identify the LuGre friction (eq 5; Fs from the break-away creep) and "
                                               "the dead zone of the plant in SCENARIO's [plant] (Section III).")

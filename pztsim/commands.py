@@ -258,6 +258,40 @@ def cmd_score(args) -> int:
     return 0
 
 
+def cmd_tune(args) -> int:
+    from .tune import parse_bound, tune
+
+    params = _assignments(args.set, "--set")
+    controller = None
+    if args.controller:
+        label, eq, path = args.controller.partition("=")
+        if not (eq and label and path):
+            raise UserError(f"--controller {args.controller!r}: expected LABEL=path/to/Your.fmu")
+        if not Path(path).is_file():
+            raise UserError(f"--controller {label}: no FMU at {path}")
+        if label != args.label:
+            raise UserError(f"--controller {label}: expected the --label ({args.label})")
+        controller = (Path(path), params.pop(label, {}))
+    if params:
+        raise UserError(f"--set {next(iter(params))}.*: expected the label of --controller")
+    res = tune(args.cases, args.label, [parse_bound(p) for p in args.param], controller=controller, seed=args.seed,
+               maxiter=args.maxiter, popsize=args.popsize, fmu_dir=Path(args.fmu_dir),
+               progress=_progress_bar(not args.no_progress, "set"))
+    for name, c in res.cases.items():
+        line = c.get("error") or f"max |e| {c['max_abs_error_m'] * 1e6:.3f} µm, rest {c['rest_m'] * 1e6:.3f} µm"
+        print(f"{name}: {line} (cost {c['cost_um']:.3f} µm)")
+    command = " ".join(["pztsim tune", *args.cases, "--label", args.label, *(["--as", args.as_label] if args.as_label
+                                                                             else []),
+                        *(f"--param {p}" for p in args.param), "--seed", str(args.seed), "--maxiter",
+                        str(args.maxiter), "--popsize", str(args.popsize)])
+    row = res.row(args.as_label, command)
+    print(row, end="")
+    if args.out:
+        res.write(Path(args.out), args.as_label, command)
+        print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_sweep(args) -> int:
     from .sweep import format_table, markdown_table, sweep
 

@@ -20,6 +20,11 @@ moves                 per move (a cubic move, a sine's stretch between two rever
                       the error falls from move to move shows whether an adaptive controller learns
 first_move_max_error_m   max |e| in move 1 (what the model gives; None without moves)
 later_moves_max_error_m  max |e| over moves 2, 3, ... (what learning gives; None with fewer than 2 moves)
+transfer_max_error_m  max |e| over the first move in each direction not travelled before (pztsim/move_classes.py;
+                      None without one); each move also gets "direction" (+1, -1, 0) and "class" ("model",
+                      "transfer", "repeat", None where the axis stays)
+repeat_max_error_m    max |e| over the moves in a direction already travelled (None without one)
+repeat_mean_error_m   the mean over those repeats of each one's max |e|: what learning gives (None without one)
 corner_steady_state_m polylines: max |e| over the last 0.1 s of every corner dwell; None for other references
 saturated_s           the longest stretch of consecutive samples with the command at the drive's limit,
                       |u| >= u_max [s]
@@ -45,6 +50,8 @@ axes                  {axis: that axis's metrics}
 from __future__ import annotations
 
 import numpy as np
+
+from .move_classes import move_classes
 
 FINAL_REST_S = 0.25
 REVERSAL_WINDOW_S = 0.050
@@ -179,7 +186,8 @@ def corner_rest_error(t, x_ref, x, path):
 
 AXIS_KEYS = ("max_abs_error_m", "rms_error_m", "steady_state_error_m", "steady_state_true_error_m",
              "max_moving_error_m", "reversal_peak_m", "control_tv_V_per_s", "first_move_max_error_m",
-             "later_moves_max_error_m", "corner_steady_state_m", "saturated_s", "regulates")  # the run's
+             "later_moves_max_error_m", "transfer_max_error_m", "repeat_max_error_m", "repeat_mean_error_m",
+             "corner_steady_state_m", "saturated_s", "regulates")  # the run's
 # regulates: False when any axis's is (run_metrics), not the largest
 CONTOUR_KEYS = ("max_contour_error_m", "rms_contour_error_m", "quadrant_glitch_m", "corner_error_m")
 
@@ -192,6 +200,10 @@ def axis_metrics(t, x_ref, v_ref, x, u, moving, moves, x_true=None, path=None, u
     del m["steps"], m["wall_s"]
     m["moves"] = move_metrics(t, x_ref, x, moves)
     m.update(move_summary(m["moves"]))
+    kinds = move_classes(t, x_ref, m["moves"])  # each move's direction and class, the transfer and the repeats
+    for mv, d, k in zip(m["moves"], kinds.pop("move_directions"), kinds.pop("move_classes")):
+        mv["direction"], mv["class"] = d, k
+    m.update(kinds)
     m["corner_steady_state_m"] = corner_rest_error(t, x_ref, x, path)
     if u_max is not None:
         m.update(regulation(t, m["steady_state_error_m"], u, u_max))

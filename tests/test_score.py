@@ -12,40 +12,53 @@ from pztsim.score import Case, Suite, compact_markdown, targets
 from pztsim.units import UM
 
 X5 = ROOT / "scenarios" / "x_cubic_5mms.toml"
+XY = ROOT / "scenarios" / "xy_square_5mm_5mms.toml"
 
 
-def _metrics(first, later, rest=0.0, moves=None):
+def _metrics(first, later, rest=0.0, moves=None, repeats=None):
     m = {"max_abs_error_m": max(first, later) * UM, "first_move_max_error_m": first * UM,
-         "later_moves_max_error_m": later * UM, "steady_state_error_m": rest * UM, "control_tv_V_per_s": 1.0}
+         "later_moves_max_error_m": later * UM, "transfer_max_error_m": later * UM,
+         "repeat_mean_error_m": None if repeats is None else repeats * UM, "steady_state_error_m": rest * UM,
+         "control_tv_V_per_s": 1.0}
     if moves is not None:
         m["moves"] = [{"max_abs_error_m": e * UM} for e in moves]
     return m
 
 
 def test_the_targets_count_the_cases_of_their_kind_and_name_each_miss():
-    """Issue #22's targets on hand-made rows: each target reads only its kind, counts 'ok of n' and names the
-    case, the value and the ratio it missed by."""
+    """The targets on hand-made rows: each target reads only its kind, counts 'ok of n' and names the case, the
+    value and the ratio it missed by; the repeats' targets read only the cases that have repeats."""
     scn = pztsim.load_scenario(X5)
-    cases = [Case("m-learns", "mismatch", scn), Case("m-no", "mismatch", scn), Case("nom", "nominal", scn),
-             Case("rep", "repeat", scn, goal=0.5)]
-    suite = Suite(X5, "t", "", ["pid", "fat", "frozen"], "fat", "frozen", "pid", cases)
+    cases = [Case("m-learns", "mismatch", scn), Case("m-no", "mismatch", scn), Case("m-2", "mismatch", scn),
+             Case("nom", "nominal", scn), Case("rep", "repeat", scn, goal=0.5)]
+    suite = Suite(X5, "t", "", ["pid", "fat", "frozen", "tuned"], "fat", "frozen", "tuned", cases, ["pid"])
     rows = {
-        "m-learns": {"fat": _metrics(10, 4), "frozen": _metrics(10, 10), "pid": _metrics(12, 8)},  # 0.4 / 0.5
-        "m-no": {"fat": _metrics(12, 9, rest=0.4), "frozen": _metrics(10, 10), "pid": _metrics(9, 9)},  # 0.9 / 1.0
-        "nom": {"fat": _metrics(3, 3.4), "frozen": _metrics(3, 3.0), "pid": _metrics(3, 3)},  # +0.4 um: within
-        "rep": {"fat": _metrics(10, 6, moves=[10, 6, 5, 5, 4]), "frozen": _metrics(10, 10), "pid": _metrics(9, 9)},
+        "m-learns": {"fat": _metrics(10, 4, repeats=3), "frozen": _metrics(10, 10, repeats=10),
+                     "pid": _metrics(12, 8, repeats=8), "tuned": _metrics(12, 8, repeats=5)},
+        "m-no": {"fat": _metrics(12, 12, rest=0.4, repeats=9), "frozen": _metrics(10, 10, repeats=10),
+                 "pid": _metrics(9, 9, repeats=9), "tuned": _metrics(9, 9, repeats=9)},
+        "m-2": {"fat": _metrics(10, 10.5), "frozen": _metrics(10, 10), "pid": _metrics(9, 9),
+                "tuned": _metrics(9, 9)},  # two moves: a transfer, no repeats
+        "nom": {"fat": _metrics(3, 3.2), "frozen": _metrics(3, 3.0), "pid": _metrics(3, 3),
+                "tuned": _metrics(2, 2.5)},  # +0.2 um: within; 3.2 > 1.1 x 2.5
+        "rep": {"fat": _metrics(10, 6, moves=[10, 6, 5, 5, 4]), "frozen": _metrics(10, 10), "pid": _metrics(9, 9),
+                "tuned": _metrics(9, 9)},
     }
     got = {t.name: t for t in targets(suite, rows)}
-    ablation = got["mismatch, moves 2+: fat <= 0.8 x frozen"]
-    assert (ablation.count, ablation.met) == ("1 of 2", False)
-    assert ablation.misses == ["m-no: 9.0 µm = 0.90 x frozen (10.0 µm)"]
-    assert got["mismatch, moves 2+: fat <= 0.75 x pid"].count == "1 of 2"
-    assert got["mismatch, whole run: fat <= 1.1 x frozen"].misses == ["m-no: 12.0 µm = 1.20 x frozen (10.0 µm)"]
-    assert got["nominal: fat <= frozen + 0.5 µm"].count == "1 of 1" and got["nominal: fat <= frozen + 0.5 µm"].met
+    transfer = got["mismatch, transfer: fat <= 1.1 x frozen"]
+    assert (transfer.count, transfer.met) == ("2 of 3", False)
+    assert transfer.misses == ["m-no: 12.0 µm = 1.20 x frozen (10.0 µm)"]
+    assert got["mismatch, transfer: fat <= 1.3 x frozen"].count == "3 of 3"
+    assert got["mismatch, repeats: fat <= 0.5 x frozen"].count == "1 of 2"  # 0.3 and 0.9; m-2 has no repeats
+    assert got["mismatch, repeats: median of fat / frozen"].count == "0.60 over 2"
+    assert got["mismatch, repeats: fat <= 0.75 x pid"].misses == ["m-no: 9.0 µm = 1.00 x pid (9.0 µm)"]
+    assert got["mismatch, repeats: fat <= 0.75 x tuned"].count == "1 of 2"  # 3 / 5 = 0.6 ok
+    assert got["nominal: fat <= frozen + 0.3 µm"].met
+    assert got["nominal: fat <= 1.1 x tuned"].misses == ["nom: 3.2 µm = 1.28 x tuned (2.5 µm)"]
     repeat = got["repeat: fat's mean of the last 3 moves <= goal x move 1"]
     assert (repeat.count, repeat.met) == ("1 of 1", True)  # (5 + 5 + 4) / 3 / 10 = 0.47
     rest = next(t for t in got.values() if t.name.startswith("rest"))
-    assert (rest.count, rest.misses) == ("3 of 4", ["m-no: 0.40 µm"])
+    assert (rest.count, rest.misses) == ("4 of 5", ["m-no: 0.40 µm"])
 
 
 def _suite(tmp_path, body):
@@ -81,7 +94,7 @@ def test_a_suite_runs_every_controller_and_writes_its_card(tmp_path):
     assert card.folder == folder and sorted(p.name for p in folder.iterdir()) == ["scorecard.json", "scorecard.md",
                                                                                    "scorecard.png"]
     saved = json.loads((folder / "scorecard.json").read_text())
-    assert saved["cases"]["x5+12%"]["kind"] == "mismatch" and len(saved["targets"]) == 6
+    assert saved["cases"]["x5+12%"]["kind"] == "mismatch" and len(saved["targets"]) == 9
     compact = compact_markdown(card).splitlines()
     assert compact[0] == "| case | kind | pid-karnopp | fat | fat-frozen |"
     first, later = (card.rows["x5"]["fat"][k] / UM for k in ("first_move_max_error_m", "later_moves_max_error_m"))
@@ -95,6 +108,22 @@ def test_a_suite_runs_every_controller_and_writes_its_card(tmp_path):
     (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nkind = "repeat"\n', r"\[\[case\]\] a goal"),
     (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nfrictoin = 1.1\n', r"frictoin"),
     (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\n[case.plant]\nM = 200.0\n', r"\[\[case\]\] a: .*M"),
+    # the per-parameter factors of scale.plant (a two-axis scenario: scale.axes.<axis>.plant)
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nscale.plant = {{ Fc_poz = 1.1 }}\n',
+     r"\[\[case\]\] a scale\.plant\.Fc_poz: expected a parameter of the plant"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nscale.plant = {{ Fc_pos = "x" }}\n',
+     r"\[\[case\]\] a scale\.plant\.Fc_pos: expected a finite number"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nscale.axes.x.plant = {{ Fc_pos = 1.1 }}\n',
+     r"\[\[case\]\] a scale: expected a table with one key, plant"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nscale.plant = {{ sigma1_vd = 2.0 }}\n',
+     r"scale\.plant\.sigma1_vd: expected a parameter whose value in the scenario is not 0"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nfriction = 1.1\nscale.plant = {{ Fc_pos = 1.1 }}\n',
+     r"scale\.plant\.Fc_pos: expected a parameter that friction or \[case\.plant\] does not set as well"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nscale.plant = {{ Fc_pos = -1.0 }}\n', r"\[\[case\]\] a: .*Fc_pos"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{XY}"\nscale.axes.z.plant = {{ Fc_pos = 1.1 }}\n',
+     r"scale\.axes\.z: expected an axis of the scenario \(x, y\)"),
+    (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nfamily = 3\n', r"\[\[case\]\] a family: expected a non-empty"),
+    (f'compare = ["pid-tuned"]\n[[case]]\nname = "a"\nscenario = "{X5}"\n', r"suite\.toml: compare: expected a list"),
 ])
 def test_a_mistake_in_a_suite_names_the_file_and_the_key(tmp_path, body, match, capsys):
     path = _suite(tmp_path, body)

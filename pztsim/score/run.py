@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ScenarioError, UserError
+from .families import family_table
 from .suite import DEFAULT_SUITE, Suite, case_scenarios, load_suite
 from .tables import compact_markdown, format_table, markdown_table
 from .targets import targets
@@ -24,9 +25,10 @@ class Scorecard:
         """scorecard.json's content."""
         return {"suite": self.suite.name, "file": str(self.suite.path), "controllers": self.labels,
                 "roles": {"adaptive": self.suite.adaptive, "ablation": self.suite.ablation,
-                          "baseline": self.suite.baseline},
+                          "baseline": self.suite.baseline, "compare": self.suite.compare},
                 "cases": {c.name: {"kind": c.kind, "scenario": str(c.scenario.path), "runs": self.rows[c.name]}
                           for c in self.suite.cases},
+                "families": family_table(self),
                 "targets": [t.__dict__ for t in self.targets]}
 
     def table(self) -> str:

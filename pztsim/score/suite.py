@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..checks import Checker, load_toml
@@ -11,9 +11,9 @@ from ..fmu.sources import project_file
 
 SUITES = project_file("scenarios/suites")
 DEFAULT_SUITE = SUITES / "default.toml"
-TOP_KEYS = {"name", "description", "controllers", "adaptive", "ablation", "baseline", "case"}
-CASE_KEYS = {"name", "scenario", "kind", "friction", "goal", "plant", "trajectory", "path", "run", "axes",
-             "description"}
+TOP_KEYS = {"name", "description", "controllers", "adaptive", "ablation", "baseline", "compare", "case"}
+CASE_KEYS = {"name", "scenario", "kind", "friction", "scale", "family", "goal", "plant", "trajectory", "path", "run",
+             "axes", "description"}
 KINDS = ("nominal", "mismatch", "repeat", "contour")
 FRICTION_KEYS = ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg")
 
@@ -25,6 +25,7 @@ class Case:
     scenario: object  # a pztsim Scenario
     goal: float | None = None
     description: str = ""
+    family: str | None = None  # the kind of friction change (the scorecard's family table groups by it)
 
 
 @dataclass
@@ -37,6 +38,7 @@ class Suite:
     ablation: str
     baseline: str
     cases: list
+    compare: list = field(default_factory=list)  # more controllers the adaptive law is compared with
 
 
 def _case(c: Checker, entry: dict, n: int, base: Path) -> Case:
@@ -72,6 +74,11 @@ def _case(c: Checker, entry: dict, n: int, base: Path) -> Case:
                 over.setdefault("axes", {}).setdefault(a, {}).setdefault("plant", {}).update(plant)
             else:
                 over.setdefault("plant", {}).update(plant)
+    if "scale" in entry:
+        _scale(c, f"[[case]] {name} scale", entry["scale"], scn, over)
+    family = entry.get("family")
+    if family is not None and (not isinstance(family, str) or not family):
+        c.fail(f"[[case]] {name} family", "a non-empty string (the kind of friction change)", family)
     goal = entry.get("goal")
     if kind == "repeat":
         goal = c.number(goal, f"[[case]] {name} goal", positive=True)
@@ -79,7 +86,48 @@ def _case(c: Checker, entry: dict, n: int, base: Path) -> Case:
         scn = scn.with_overrides(name=_safe(name), **over) if over or _safe(name) != scn.name else scn
     except ScenarioError as exc:
         raise ScenarioError(f"{c.path}: [[case]] {name}: {exc}") from None
-    return Case(name, kind, scn, goal, entry.get("description", ""))
+    return Case(name, kind, scn, goal, entry.get("description", ""), family)
+
+
+def _factors(c: Checker, where: str, table, plant: dict, set_already: dict) -> dict:
+    """{parameter: the scenario's value x the factor} of one ``scale...plant`` table."""
+    if not isinstance(table, dict) or not table:
+        c.fail(where, "a table {plant parameter: factor}", table)
+    out = {}
+    for k, f in table.items():
+        if k not in plant:
+            c.fail(f"{where}.{k}", f"a parameter of the plant ({', '.join(sorted(plant))})", k)
+        f = c.number(f, f"{where}.{k}")
+        if k in set_already:
+            c.fail(f"{where}.{k}", "a parameter that friction or [case.plant] does not set as well", k)
+        if plant[k] == 0.0 and f != 1.0:
+            c.fail(f"{where}.{k}", f"a parameter whose value in the scenario is not 0 (a factor leaves 0 as it is; "
+                   f"set it with [case.plant] {k} = ...)", k)
+        out[k] = plant[k] * f
+    return out
+
+
+def _scale(c: Checker, where: str, scale, scn, over: dict):
+    """The case key ``scale``: multiplicative factors on the scenario's own values, in the scenario's layout:
+    ``scale.plant.<param>`` (one axis), ``scale.axes.<axis>.plant.<param>`` (two axes).  Merged into ``over``."""
+    top = "axes" if scn.two_axes else "plant"
+    if not isinstance(scale, dict) or set(scale) != {top}:
+        c.fail(where, f"a table with one key, {top} (scale.{top}" + (".<axis>.plant" if scn.two_axes else "")
+               + ".<param> = factor)", scale)
+    if not scn.two_axes:
+        over.setdefault("plant", {}).update(_factors(c, f"{where}.plant", scale["plant"], scn.plant,
+                                                     over.get("plant", {})))
+        return
+    axes = scale["axes"]
+    if not isinstance(axes, dict) or not axes:
+        c.fail(f"{where}.axes", f"a table of axes ({', '.join(scn.axes)})", axes)
+    for a, tables in axes.items():
+        if a not in scn.axes:
+            c.fail(f"{where}.axes.{a}", f"an axis of the scenario ({', '.join(scn.axes)})", a)
+        if not isinstance(tables, dict) or set(tables) != {"plant"}:
+            c.fail(f"{where}.axes.{a}", "a table with one key, plant", tables)
+        plant = over.setdefault("axes", {}).setdefault(a, {}).setdefault("plant", {})
+        plant.update(_factors(c, f"{where}.axes.{a}.plant", tables["plant"], scn.axes[a].plant, plant))
 
 
 def _safe(name: str) -> str:
@@ -96,6 +144,9 @@ def load_suite(path=DEFAULT_SUITE) -> Suite:
     labels = doc.get("controllers")
     if not isinstance(labels, list) or not labels or not all(isinstance(x, str) for x in labels):
         c.fail("controllers", "a list of controller labels", labels)
+    compare = doc.get("compare", [])
+    if not isinstance(compare, list) or not all(x in labels for x in compare):
+        c.fail("compare", f"a list of the controllers {labels}", compare)
     roles = {}
     for role in ("adaptive", "ablation", "baseline"):
         v = doc.get(role)
@@ -110,7 +161,7 @@ def load_suite(path=DEFAULT_SUITE) -> Suite:
     if len(set(names)) != len(names):
         c.fail("[[case]] name", "names used once", sorted({n for n in names if names.count(n) > 1}))
     return Suite(path, name, doc.get("description", ""), labels, roles["adaptive"],
-                 roles["ablation"], roles["baseline"], cases)
+                 roles["ablation"], roles["baseline"], cases, list(compare))
 
 
 def case_scenarios(suite: Suite, extra: dict | None = None) -> list:

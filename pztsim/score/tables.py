@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..units import UM
+from .families import REPEAT_KEY, TRANSFER_KEY, family_markdown, family_text
 
 
 def _um(v, digits=1):
@@ -10,9 +11,9 @@ def _um(v, digits=1):
 
 
 def _headline(m: dict):
-    """(max |e|, move 1, moves 2+, rest, contour) of a run (pztsim/metrics.py keys: the largest axis's; the
-    contour error None on one axis)."""
-    return m["max_abs_error_m"], m["first_move_max_error_m"], m["later_moves_max_error_m"], \
+    """(max |e|, move 1, the transfer, the repeats' mean, rest, contour) of a run (pztsim/metrics.py and
+    pztsim/move_classes.py keys: the largest axis's; the contour error None on one axis)."""
+    return m["max_abs_error_m"], m["first_move_max_error_m"], m.get(TRANSFER_KEY), m.get(REPEAT_KEY), \
         m["steady_state_error_m"], m["max_contour_error_m"]
 
 
@@ -21,9 +22,10 @@ def _cells(card, case, label):
     if m is None:
         return None
     if not isinstance(m, dict):
-        return ["failed", "", "", "", "", ""]
-    top, first, later, rest, contour = _headline(m)
-    return [_um(top), _um(first), _um(later), _um(rest, 2), _um(contour), f"{m['control_tv_V_per_s']:.1f}"]
+        return ["failed", "", "", "", "", "", ""]
+    top, first, transfer, repeats, rest, contour = _headline(m)
+    return [_um(top), _um(first), _um(transfer), _um(repeats), _um(rest, 2), _um(contour),
+            f"{m['control_tv_V_per_s']:.1f}"]
 
 
 def _targets_markdown(card) -> list:
@@ -38,23 +40,27 @@ def _targets_markdown(card) -> list:
 
 def markdown_table(card) -> str:
     """The scorecard as Markdown: one row per case and controller (µm; the largest axis's error, and the contour
-    error of the two-axis cases), then the targets."""
-    lines = ["| case | controller | max \\|e\\| [µm] | move 1 [µm] | moves 2+ [µm] | rest [µm] | contour [µm] "
-             "| TV(u) [V/s] |", "|---|---|---|---|---|---|---|---|"]
+    error of the two-axis cases), then the family table and the targets."""
+    lines = ["| case | controller | max \\|e\\| [µm] | move 1 [µm] | transfer [µm] | repeats [µm] | rest [µm] "
+             "| contour [µm] | TV(u) [V/s] |", "|---|---|---|---|---|---|---|---|---|"]
     for case in card.suite.cases:
         for label in card.labels:
             cells = _cells(card, case, label)
             if cells is not None:
                 lines.append(f"| {case.name} | {label} | " + " | ".join(cells) + " |")
-    return "\n".join([*lines, "", *_targets_markdown(card)])
+    fam = family_markdown(card)
+    return "\n".join([*lines, "", *(fam + [""] if fam else []), *_targets_markdown(card)])
 
 
 def compact_markdown(card) -> str:
-    """The scorecard in one row per case (the README's block, `pztsim score --update`): each controller's
-    max |e| in move 1 / moves 2+ (µm), the contour error on the X-Y cases; then the targets."""
+    """The scorecard in one row per case without a family (the README's block, `pztsim score --update`): each
+    controller's max |e| in move 1 / the transfer (the first move back) / the repeats' mean (µm; where the run
+    has them), the contour error on the X-Y cases; then the family table and the targets."""
     head = "| case | kind | " + " | ".join(card.labels) + " |"
     lines = [head, "|---|---|" + "---|" * len(card.labels)]
     for case in card.suite.cases:
+        if case.family:
+            continue
         cells = []
         for label in card.labels:
             m = card.rows[case.name].get(label)
@@ -63,24 +69,28 @@ def compact_markdown(card) -> str:
             elif not isinstance(m, dict):
                 cells.append("failed")
             else:
-                _, first, later, _, contour = _headline(m)
-                cells.append(f"{_um(contour)} (contour)" if contour is not None else f"{_um(first)} / {_um(later)}")
+                _, first, transfer, repeats, _, contour = _headline(m)
+                cells.append(f"{_um(contour)} (contour)" if contour is not None else f"{_um(first)} / {_um(transfer)}"
+                             + ("" if repeats is None else f" / {_um(repeats)}"))
         lines.append(f"| {case.name} | {case.kind} | " + " | ".join(cells) + " |")
-    return "\n".join([*lines, "", *_targets_markdown(card)])
+    fam = family_markdown(card)
+    return "\n".join([*lines, "", *(fam + [""] if fam else []), *_targets_markdown(card)])
 
 
 def format_table(card) -> str:
     """The scorecard for a terminal: aligned columns (µm, V/s), then the targets."""
     from ..results import aligned
 
-    head = ["case", "controller", "max|e| µm", "move 1 µm", "moves 2+ µm", "rest µm", "contour µm", "TV(u) V/s"]
+    head = ["case", "controller", "max|e| µm", "move 1 µm", "transfer µm", "repeats µm", "rest µm", "contour µm",
+            "TV(u) V/s"]
     body = []
     for case in card.suite.cases:
         for label in card.labels:
             cells = _cells(card, case, label)
             if cells is not None:
                 body.append([case.name, label, *cells])
-    lines = [aligned(head, body), ""]
+    fam = family_text(card)
+    lines = [aligned(head, body), "", *(fam + [""] if fam else [])]
     for t in card.targets:
         lines.append(f"{'met   ' if t.met else 'MISSED'} {t.count:>9}  {t.name} ({t.goal})")
         lines += [f"         {m}" for m in t.misses]

@@ -1,4 +1,5 @@
-"""Issue #22's targets, counted on a suite's runs (each on the cases of its kind)."""
+"""The scorecard's targets (issue #28's on the transfer and the repeats, issue #22's on repeated moves, nominal
+runs, contours and rest), counted on a suite's runs (each on the cases of its kind; pztsim/move_classes.py)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..units import UM
+from .families import REPEAT_KEY, TRANSFER_KEY, ratios, value
 from .suite import KINDS, Suite
 
 # Issue #22's targets, written here only (experiments/honest_comparisons/score.py counts them on its results files)
@@ -16,6 +18,15 @@ WHOLE_RUN_VS_ABLATION = 1.1       # mismatch, whole run (and contour cases): ada
 REPEAT_GOAL = {"x": 0.5, "y": 0.85}  # repeat: mean of the last 3 moves <= goal x move 1 (a suite case sets its own)
 NOMINAL_SLACK_UM = 0.5            # nominal: adaptive <= ablation + 0.5 µm (whole run)
 REST_UM = 0.3                     # every case: rest error <= 0.3 µm (the true position with encoder noise)
+
+# Issue #28's, which the scorecard checks in place of #22's mismatch and nominal targets
+TRANSFER_VS_ABLATION = ((1.1, 0.90), 1.3)  # the transfer: <= 1.1 x ablation in >= 90 %, <= 1.3 x in every case
+REPEATS_VS_ABLATION = (0.5, 0.90)          # the repeats: <= 0.5 x ablation in >= 90 % of the cases ...
+REPEATS_MEDIAN = 0.35                      # ... with a median ratio <= 0.35
+REPEATS_VS_COMPARE = (0.75, 0.90)          # the repeats: <= 0.75 x each ``compare`` controller in >= 90 %
+REPEATS_VS_BASELINE = (0.75, 0.80)         # ... and <= 0.75 x the baseline (the tuned PID) in >= 80 %
+NOMINAL_SLACK_28_UM = 0.3                  # nominal: adaptive <= ablation + 0.3 µm (whole run), every case
+NOMINAL_VS_BASELINE = 1.1                  # nominal: adaptive <= 1.1 x baseline (whole run), every case
 
 
 @dataclass
@@ -28,18 +39,19 @@ class Target:
 
 
 def _ratio_target(name, goal, share, rows, cases, num, den, key, factor):
-    ok, misses, n = 0, [], 0
-    for case in cases:
-        a, b = rows[case.name].get(num), rows[case.name].get(den)
-        va, vb = (a.get(key) if isinstance(a, dict) else None), (b.get(key) if isinstance(b, dict) else None)
-        if va is None or vb is None:
-            continue
-        n += 1
-        if va <= factor * vb + 1e-12:
-            ok += 1
-        else:
-            misses.append(f"{case.name}: {va / UM:.1f} µm = {va / vb:.2f} x {den} ({vb / UM:.1f} µm)")
-    return Target(name, goal, n > 0 and ok >= share * n, f"{ok} of {n}", misses)
+    r = ratios(rows, cases, num, den, key)
+    misses = [f"{c}: {value(rows[c][num], key) / UM:.1f} µm = {q:.2f} x {den} ({value(rows[c][den], key) / UM:.1f} µm)"
+              for c, q in r.items() if q > factor + 1e-12]
+    ok = len(r) - len(misses)
+    return Target(name, goal, bool(r) and ok >= share * len(r) - 1e-9, f"{ok} of {len(r)}", misses)
+
+
+def _median_target(name, rows, cases, num, den, key, bound):
+    r = list(ratios(rows, cases, num, den, key).values())
+    med = float(np.median(r)) if r else None
+    return Target(name, f"<= {bound:g}", med is not None and med <= bound,
+                  "-" if med is None else f"{med:.2f} over {len(r)}",
+                  [] if med is None or med <= bound else [f"median {med:.2f} (bound {bound:g})"])
 
 
 def _share(share: float) -> str:
@@ -47,21 +59,28 @@ def _share(share: float) -> str:
 
 
 def targets(suite: Suite, rows: dict) -> list:
-    """Issue #22's targets on the suite's results (each on the cases of its kind)."""
+    """The targets on the suite's results (each on the cases of its kind; the mismatch cases' transfer and
+    repeats from pztsim/move_classes.py)."""
     A, F, B = suite.adaptive, suite.ablation, suite.baseline
     by_kind = {k: [c for c in suite.cases if c.kind == k] for k in KINDS}
+    mis = by_kind["mismatch"]
     out = []
     if A and F:
-        factor, share = LATER_VS_ABLATION
-        out.append(_ratio_target(f"mismatch, moves 2+: {A} <= {factor:g} x {F}", _share(share), share, rows,
-                                 by_kind["mismatch"], A, F, "later_moves_max_error_m", factor))
-    if A and B:
-        factor, share = LATER_VS_BASELINE
-        out.append(_ratio_target(f"mismatch, moves 2+: {A} <= {factor:g} x {B}", _share(share), share, rows,
-                                 by_kind["mismatch"], A, B, "later_moves_max_error_m", factor))
-    if A and F:
-        out.append(_ratio_target(f"mismatch, whole run: {A} <= {WHOLE_RUN_VS_ABLATION:g} x {F}", "every case", 1.0,
-                                 rows, by_kind["mismatch"], A, F, "max_abs_error_m", WHOLE_RUN_VS_ABLATION))
+        (factor, share), bound = TRANSFER_VS_ABLATION
+        out.append(_ratio_target(f"mismatch, transfer: {A} <= {factor:g} x {F}", _share(share), share, rows, mis,
+                                 A, F, TRANSFER_KEY, factor))
+        out.append(_ratio_target(f"mismatch, transfer: {A} <= {bound:g} x {F}", "every case", 1.0, rows, mis, A, F,
+                                 TRANSFER_KEY, bound))
+        factor, share = REPEATS_VS_ABLATION
+        out.append(_ratio_target(f"mismatch, repeats: {A} <= {factor:g} x {F}", _share(share), share, rows, mis,
+                                 A, F, REPEAT_KEY, factor))
+        out.append(_median_target(f"mismatch, repeats: median of {A} / {F}", rows, mis, A, F, REPEAT_KEY,
+                                  REPEATS_MEDIAN))
+    for other in dict.fromkeys([*suite.compare, B]):
+        if A and other and other != A:
+            factor, share = REPEATS_VS_BASELINE if other == B else REPEATS_VS_COMPARE
+            out.append(_ratio_target(f"mismatch, repeats: {A} <= {factor:g} x {other}", _share(share), share, rows,
+                                     mis, A, other, REPEAT_KEY, factor))
     if A:
         ok, misses, n = 0, [], 0
         for case in by_kind["repeat"]:
@@ -83,12 +102,15 @@ def targets(suite: Suite, rows: dict) -> list:
             if not (isinstance(a, dict) and isinstance(f, dict)):
                 continue
             n += 1
-            good = a["max_abs_error_m"] <= f["max_abs_error_m"] + NOMINAL_SLACK_UM * UM + 1e-12
+            good = a["max_abs_error_m"] <= f["max_abs_error_m"] + NOMINAL_SLACK_28_UM * UM + 1e-12
             ok += good
             if not good:
                 misses.append(f"{case.name}: {a['max_abs_error_m'] / UM:.2f} against {f['max_abs_error_m'] / UM:.2f} µm")
-        out.append(Target(f"nominal: {A} <= {F} + {NOMINAL_SLACK_UM:g} µm", "every case", n > 0 and ok == n,
+        out.append(Target(f"nominal: {A} <= {F} + {NOMINAL_SLACK_28_UM:g} µm", "every case", n > 0 and ok == n,
                           f"{ok} of {n}", misses))
+    if A and B:
+        out.append(_ratio_target(f"nominal: {A} <= {NOMINAL_VS_BASELINE:g} x {B}", "every case", 1.0, rows,
+                                 by_kind["nominal"], A, B, "max_abs_error_m", NOMINAL_VS_BASELINE))
     if A and F and by_kind["contour"]:
         out.append(_ratio_target(f"contour: {A} <= {WHOLE_RUN_VS_ABLATION:g} x {F} (max contour error)", "every case",
                                  1.0, rows, by_kind["contour"], A, F, "max_contour_error_m", WHOLE_RUN_VS_ABLATION))

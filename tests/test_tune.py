@@ -1,0 +1,75 @@
+"""`pztsim tune` and pztsim.tune: a seeded search over bounded parameters on the plain back end, its cost
+exactly the training runs' own numbers, the row it writes a scenario row that loads, and the scorecard's
+mismatch cases refused as training cases."""
+
+import tomllib
+
+import pytest
+
+import pztsim
+from conftest import ROOT
+from pztsim.cli import main
+from pztsim.tune import REST_WEIGHT, tune
+from pztsim.units import UM
+
+X5 = ROOT / "scenarios" / "x_cubic_5mms.toml"
+
+
+def _short():
+    """x_cubic_5mms cut to one 1 mm move (1.4 s): a cheap training case."""
+    return pztsim.load_scenario(X5).with_overrides(name="x_short", trajectory={"waypoints": [0.0, 0.001]})
+
+
+def test_tune_searches_within_the_bounds_and_reports_the_runs_own_cost(tmp_path):
+    calls = []
+
+    class Bar:
+        def __init__(self, desc, total):
+            calls.append(total)
+
+        def update(self, n):
+            calls.append("u")
+
+        def close(self):
+            pass
+
+    res = tune([_short()], "pid-karnopp", {"KI": (1e3, 1e6, "log")}, maxiter=1, popsize=2, seed=3, progress=Bar)
+    assert 1e3 <= res.parameters["KI"] <= 1e6 and res.evaluations == calls.count("u") == calls[0] == 16
+    # the reported cost is that of the written (rounded) parameters, run again through pztsim.run
+    again = pztsim.run(_short().with_overrides(controllers={"pid-karnopp": res.parameters}).only("pid-karnopp"),
+                       backend="plain").runs["pid-karnopp"].metrics
+    assert res.cost_um == pytest.approx((again["max_abs_error_m"] + REST_WEIGHT * again["steady_state_error_m"]) / UM,
+                                        rel=1e-12)
+    assert res.cost_um <= res.start_cost_um  # the paper's KI = 0.2 leaves the integral idle
+    row = tomllib.loads(res.row("pid-tuned"))["controller"][0]
+    assert row == {"label": "pid-tuned", "fmu": "PIDController",
+                   "parameters": {"friction_model": 2, "KI": res.parameters["KI"]}}
+    same = tune([_short()], "pid-karnopp", {"KI": (1e3, 1e6, "log")}, maxiter=1, popsize=2, seed=3)
+    assert same.parameters == res.parameters  # seeded
+
+
+def test_tune_refuses_the_scorecards_mismatch_cases_and_bad_bounds(tmp_path, capsys):
+    with pytest.raises(pztsim.ScenarioError, match=r"training case x_cubic_5mms_friction\+10%: the scorecard's "
+                                                   r"mismatch case x_cubic_5mms_friction\+10%"):
+        tune(["x_cubic_5mms_friction+10%"], "pid-karnopp", {"KI": (1e3, 1e6)})
+    # the same plant and reference under another name (a file of its own) is refused too
+    from pztsim.score import DEFAULT_SUITE, load_suite
+
+    case = next(c for c in load_suite(DEFAULT_SUITE).cases if c.name == "x_alternate_5mms_offset+10%-10%")
+    copy = case.scenario.with_overrides(name="my_run")
+    with pytest.raises(pztsim.ScenarioError, match=r"training case my_run: the scorecard's mismatch case "
+                                                   r"x_alternate_5mms_offset\+10%-10%"):
+        tune([copy], "pid-karnopp", {"KI": (1e3, 1e6)})
+    with pytest.raises(pztsim.ScenarioError, match=r"unknown parameter\(s\) \['KII'\]"):
+        tune([_short()], "pid-karnopp", {"KII": (1e3, 1e6)})
+    for argv, text in [
+        (["tune", "x_cubic_5mms_friction-10%", "--label", "pid-karnopp", "--param", "KI=1e3:1e6"],
+         "the scorecard's mismatch case x_cubic_5mms_friction-10%"),
+        (["tune", str(X5), "--label", "pid-karnopp", "--param", "KI=1e6:1e3"], "expected finite bounds LOW < HIGH"),
+        (["tune", str(X5), "--label", "pid-karnopp", "--param", "KI=0:1e3:log"], "log bounds must be > 0"),
+        (["tune", str(X5), "--label", "pid-karnopp", "--param", "KI=1:2:lin"], "expected NAME=LOW:HIGH"),
+        (["tune", str(X5), "--label", "nobody", "--param", "KI=1:2"], "[[controller]] nobody: no controller"),
+    ]:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert text in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
