@@ -9,6 +9,8 @@ The Python API (README "Python API"); the ``pztsim`` command is a thin layer ove
     export_ssp(scenario, label, out, fmu_dir=None) -> Path
     run_ssp(archive, tool="libcosim", observe=(...)) -> (times, columns)
     sweep(spec, *, out=None, scheduler=None, workers=None, ...) -> SweepResult   (Dask; rows, percentiles)
+    score(suite=DEFAULT_SUITE, *, controllers=None, ...) -> Scorecard           (the scorecard)
+    tune(cases, label, bounds, *, seed=0, ...) -> TuneResult                    (a controller tuned on cases)
     validate(paths=None) -> {fmu: [problems]}
     build(out=None, names=None) -> [paths]
 
@@ -27,6 +29,7 @@ from .score import Scorecard, load_suite, score
 from .ssp.export import export_ssp
 from .ssp.run import run_ssp
 from .sweep import load_spec, sweep
+from .tune import TuneResult, tune
 from .fmu.validate import validate
 
 
@@ -47,4 +50,4 @@ def identify(scenario, **kwargs):
 
 __all__ = ["BuildError", "FmuError", "RunData", "Scenario", "ScenarioError", "ScenarioResult", "UserError",
            "Scorecard", "build", "export_ssp", "identify", "load_scenario", "load_spec", "load_suite", "run", "run_ssp",
-           "score", "sweep", "validate"]
+           "score", "sweep", "TuneResult", "tune", "validate"]
