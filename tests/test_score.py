@@ -101,6 +101,20 @@ def test_a_suite_runs_every_controller_and_writes_its_card(tmp_path):
     assert compact[2].startswith(f"| x5 | nominal | ") and f"| {first:.1f} / {later:.1f} |" in compact[2]
 
 
+def test_the_auto_back_end_runs_the_project_laws_plain_and_a_users_fmu_through_fmpy(tmp_path):
+    """score's default back end: the project's laws on the plain back end (bit-identical to their FMUs,
+    tests/test_api.py), a user's FMU through fmpy, each case's rows merged in the file's order."""
+    from pztsim.score.run import _split
+    from pztsim.score.suite import case_scenarios
+
+    suite = pztsim.load_suite(_suite(tmp_path, MINI))
+    (_, scn), = case_scenarios(suite, {"mine": (tmp_path / "Mine.fmu", {})})[:1]
+    parts = _split(scn, "auto")
+    assert [(b, [c.label for c in s.controllers]) for s, b in parts] == \
+        [("plain", ["pid-karnopp", "fat", "fat-frozen"]), ("fmu", ["mine"])]
+    assert _split(scn, "fmu") == [(scn, "fmu")]
+
+
 @pytest.mark.parametrize("body, match", [
     ('\n[[case]]\nname = "a"\nscenario = "nowhere.toml"\n', r"suite\.toml: \[\[case\]\] a scenario: expected the path"),
     (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nkind = "nomial"\n', r"\[\[case\]\] a kind: expected one of"),

@@ -40,7 +40,7 @@ def test_tune_searches_within_the_bounds_and_reports_the_runs_own_cost(tmp_path)
                        backend="plain").runs["pid-karnopp"].metrics
     assert res.cost_um == pytest.approx((again["max_abs_error_m"] + REST_WEIGHT * again["steady_state_error_m"]) / UM,
                                         rel=1e-12)
-    assert res.cost_um <= res.start_cost_um  # the paper's KI = 0.2 leaves the integral idle
+    assert res.cost_um < 0.9 * res.start_cost_um  # the paper's KI = 0.2 leaves the integral idle
     row = tomllib.loads(res.row("pid-tuned"))["controller"][0]
     assert row == {"label": "pid-tuned", "fmu": "PIDController",
                    "parameters": {"friction_model": 2, "KI": res.parameters["KI"]}}

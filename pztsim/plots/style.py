@@ -30,6 +30,7 @@ from ..units import UM
 # --- one colour per controller ---------------------------------------------------------------------------
 CONTROLLER_COLORS = {
     "pid-karnopp": "#1f77b4",  # blue
+    "pid-tuned": "#17becf",  # cyan
     "pid-lugre": "#2ca02c",  # green
     "pid-paper": "#9467bd",  # purple
     "fat": "#ff7f0e",  # orange

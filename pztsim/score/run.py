@@ -57,13 +57,15 @@ def _one_line(exc) -> str:
     return " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
 
 
-def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="fmu", workers=None, scheduler=None,
+def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="auto", workers=None, scheduler=None,
           progress=None, out=None, plots=True) -> Scorecard:
     """Run a suite (a path or a Suite) for its controllers and the caller's ``controllers`` ({label: (path of
     an .fmu, {parameter: value})}) and return the scorecard; ``out``: also write it there.  ``workers`` > 1
     or ``scheduler``: the runs go to Dask as the sweep's samples do (docs/sweep.md).  A run that fails is
     recorded with its error (its row shows it); mistakes in the suite, and an FMU of ``controllers`` that does not
-    load, raise a UserError before anything runs."""
+    load, raise a UserError before anything runs.  ``backend``: "auto" (the project's laws on the plain back end,
+    which gives the FMUs' samples bit for bit, tests/test_api.py, at a fraction of the cost; a user's FMU through
+    fmpy; with Dask, every run through fmpy), "fmu" (everything through fmpy) or "plain"."""
     from ..runner import prepare, run_prepared
 
     suite = suite if isinstance(suite, Suite) else load_suite(suite)
@@ -73,13 +75,18 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="fmu",
         raise ScenarioError(f"--controller {clash[0]}: the label of one of the suite's controllers; choose another")
     cases = case_scenarios(suite, extra)
     labels = [*suite.controllers, *extra]
-    preps = prepare([scn for _, scn in cases], fmu_dir, backend=backend)
+    if backend == "auto" and ((workers and workers > 1) or scheduler):
+        backend = "fmu"  # Dask's workers run the FMUs
+    parts = [_split(scn, backend) for _, scn in cases]  # per case [(scenario, back end)]
+    preps = {b: iter(prepare([s for p in parts for s, bb in p if bb == b], fmu_dir, backend=b))
+             for b in ("plain", "fmu") if any(bb == b for p in parts for _, bb in p)}
+    preps = [[next(preps[b]) for _, b in p] for p in parts]
     rows: dict = {}
     if (workers and workers > 1) or scheduler:
         from ..sweep import run_scenarios
 
-        for prep in preps:  # an FMU that does not load: refused here, not a scorecard of failed rows
-            prep.check_loads()
+        for prep in (p for case_preps in preps for p in case_preps):  # an FMU that does not load: refused here,
+            prep.check_loads()                                          # not a scorecard of failed rows
 
         results = run_scenarios([scn for _, scn in cases], fmu_dir=fmu_dir, workers=workers, scheduler=scheduler,
                                 progress=progress)
@@ -88,9 +95,10 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="fmu",
     else:
         bar = progress(desc=f"score {suite.name}", total=len(cases)) if progress else None
         try:
-            for (case, scn), prep in zip(cases, preps):
+            for (case, scn), case_preps in zip(cases, preps):
                 try:
-                    rows[case.name] = {lb: r.metrics for lb, r in run_prepared(prep).runs.items()}
+                    runs = {lb: r for prep in case_preps for lb, r in run_prepared(prep).runs.items()}
+                    rows[case.name] = {ct.label: runs[ct.label].metrics for ct in scn.controllers}
                 except Exception as exc:  # noqa: BLE001 - one failed case is a row, not the end of the scorecard
                     if isinstance(exc, UserError):
                         raise
@@ -104,3 +112,15 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="fmu",
     if out is not None:
         card.write(out, plots=plots)
     return card
+
+
+def _split(scn, backend: str) -> list:
+    """[(scenario, back end)] that run ``scn``'s controllers: "auto" splits the project's laws (plain) from a
+    user's FMUs (fmpy)."""
+    if backend != "auto":
+        return [(scn, backend)]
+    from ..registry import FMUS
+
+    own = [ct.label for ct in scn.controllers if ct.fmu in FMUS]
+    user = [ct.label for ct in scn.controllers if ct.fmu not in FMUS]
+    return [p for p in [(scn.only(*own), "plain") if own else None, (scn.only(*user), "fmu") if user else None] if p]
