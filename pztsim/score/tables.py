@@ -28,11 +28,15 @@ def _cells(card, case, label):
             f"{m['control_tv_V_per_s']:.1f}"]
 
 
-def _targets_markdown(card) -> list:
+def _targets_markdown(card, limit: int | None = None) -> list:
+    """The targets' table, then each missed target's misses (``limit``: at most that many per target, then how
+    many more scorecard.md names)."""
     lines = ["| target | goal | met | cases |", "|---|---|---|---|"]
     for t in card.targets:
         lines.append(f"| {t.name} | {t.goal} | {'yes' if t.met else '**no**'} | {t.count} |")
-    misses = [f"- {t.name}: " + "; ".join(t.misses) for t in card.targets if t.misses]
+    misses = [f"- {t.name}: " + "; ".join(t.misses[:limit])
+              + (f"; and {len(t.misses) - limit} more (scorecard.md)" if limit and len(t.misses) > limit else "")
+              for t in card.targets if t.misses]
     if misses:
         lines += ["", "Where a target is missed:", "", *misses]
     return lines
@@ -74,7 +78,7 @@ def compact_markdown(card) -> str:
                              + ("" if repeats is None else f" / {_um(repeats)}"))
         lines.append(f"| {case.name} | {case.kind} | " + " | ".join(cells) + " |")
     fam = family_markdown(card)
-    return "\n".join([*lines, "", *(fam + [""] if fam else []), *_targets_markdown(card)])
+    return "\n".join([*lines, "", *(fam + [""] if fam else []), *_targets_markdown(card, limit=3)])
 
 
 def format_table(card) -> str:
