@@ -61,6 +61,43 @@ def test_the_targets_count_the_cases_of_their_kind_and_name_each_miss():
     assert (rest.count, rest.misses) == ("4 of 5", ["m-no: 0.40 µm"])
 
 
+def test_the_family_table_gives_each_familys_count_and_median_ratios():
+    """Per family: the cases with a ratio, the median ratio of the transfer and of the repeats' mean to each
+    other row (range too); a case without repeats counts only in the transfer; the compact card lists the
+    families, not their cases, and at most 3 misses per target."""
+    from pztsim.score import Scorecard, family_table
+
+    scn = pztsim.load_scenario(X5)
+    cases = [Case("a", "mismatch", scn, family="offset"), Case("b", "mismatch", scn, family="offset"),
+             Case("c", "mismatch", scn, family="offset"), Case("d", "mismatch", scn, family="drift"),
+             Case("e", "mismatch", scn, family="drift"), Case("nom", "nominal", scn)]
+    suite = Suite(X5, "t", "", ["tuned", "fat", "frozen"], "fat", "frozen", "tuned", cases)
+    rows = {"a": {"fat": _metrics(9, 12, repeats=4), "frozen": _metrics(9, 10, repeats=8),
+                  "tuned": _metrics(3, 3, repeats=2)},
+            "b": {"fat": _metrics(9, 6, repeats=3), "frozen": _metrics(9, 10, repeats=10),
+                  "tuned": _metrics(3, 3, repeats=3)},
+            "c": {"fat": _metrics(9, 20), "frozen": _metrics(9, 10), "tuned": _metrics(3, 4)},
+            "d": {"fat": _metrics(9, 9, repeats=1), "frozen": _metrics(9, 9, repeats=4),
+                  "tuned": _metrics(3, 3, repeats=1)},
+            "e": {"fat": _metrics(9, 9, repeats=2), "frozen": _metrics(9, 9, repeats=4),
+                  "tuned": _metrics(3, 3, repeats=1)},
+            "nom": {"fat": _metrics(1, 1), "frozen": _metrics(1, 1), "tuned": _metrics(1, 1)}}
+    card = Scorecard(suite, rows, suite.controllers, targets(suite, rows))
+    offset, drift = family_table(card)
+    assert (offset["family"], offset["cases"], drift["family"]) == ("offset", 3, "drift")
+    assert offset["transfer"]["frozen"] == pytest.approx((3, 1.2, 0.6, 2.0))  # 12/10, 6/10, 20/10
+    assert offset["repeats"]["frozen"] == pytest.approx((2, 0.4, 0.3, 0.5))  # c has no repeats
+    assert offset["repeats"]["tuned"] == pytest.approx((2, 1.5, 1.0, 2.0))
+    assert drift["repeats"]["frozen"] == pytest.approx((2, 0.375, 0.25, 0.5))
+    compact = compact_markdown(card)
+    assert "| a |" not in compact and "| nom | nominal |" in compact
+    assert "| offset | 3 | 1.20 (0.60-2.00, 3) |" in compact
+    # a, b, d and e miss fat <= 0.75 x tuned: the compact card names the first three
+    miss = next(line for line in compact.splitlines() if line.startswith("- mismatch, repeats: fat <= 0.75 x tuned"))
+    assert miss.count(" x tuned (") == 3 and miss.endswith("d: 1.0 µm = 1.00 x tuned (1.0 µm); and 1 more (scorecard.md)")
+    assert card.markdown().count("e: 2.0 µm = 2.00 x tuned (1.0 µm)") == 1  # the full card names every miss
+
+
 def _suite(tmp_path, body):
     path = tmp_path / "suite.toml"
     path.write_text('name = "mini"\ncontrollers = ["pid-karnopp", "fat", "fat-frozen"]\nadaptive = "fat"\n'
