@@ -280,8 +280,9 @@ def cmd_tune(args) -> int:
     for name, c in res.cases.items():
         line = c.get("error") or f"max |e| {c['max_abs_error_m'] * 1e6:.3f} µm, rest {c['rest_m'] * 1e6:.3f} µm"
         print(f"{name}: {line} (cost {c['cost_um']:.3f} µm)")
-    command = " ".join(["pztsim tune", *args.cases, "--label", args.label, *(["--as", args.as_label] if args.as_label
-                                                                             else []),
+    command = " ".join(["pztsim tune", *args.cases, "--label", args.label,
+                        *(["--controller", args.controller] if args.controller else []),
+                        *(f"--set {a}" for a in args.set or []), *(["--as", args.as_label] if args.as_label else []),
                         *(f"--param {p}" for p in args.param), "--seed", str(args.seed), "--maxiter",
                         str(args.maxiter), "--popsize", str(args.popsize)])
     row = res.row(args.as_label, command)

@@ -2,6 +2,7 @@
 exactly the training runs' own numbers, the row it writes a scenario row that loads, and the scorecard's
 mismatch cases refused as training cases."""
 
+import re
 import tomllib
 
 import pytest
@@ -73,3 +74,28 @@ def test_tune_refuses_the_scorecards_mismatch_cases_and_bad_bounds(tmp_path, cap
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert text in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+@pytest.mark.fmu
+def test_tune_cli_tunes_a_users_fmu_and_writes_a_row_that_loads(project_fmus, tmp_path, capsys):
+    """`--controller LABEL=FMU --set LABEL.PARAM=VALUE`: a user's FMU (here the project's PID file, run as any
+    user FMU is, through fmpy) tuned on a short case; the row written names the command and loads in a scenario."""
+    short = tmp_path / "x_short.toml"
+    short.write_text(X5.read_text().replace('name = "x_cubic_5mms"', 'name = "x_short"')
+                     .replace("waypoints = [0.0, 0.005, 0.0]", "waypoints = [0.0, 0.001]"))
+    fmu = project_fmus / "PIDController.fmu"
+    out = tmp_path / "row.toml"
+    assert main(["tune", str(short), "--label", "mine", "--controller", f"mine={fmu}", "--set", "mine.friction_model=2",
+                 "--param", "KI=1e3:1e6:log", "--maxiter", "1", "--popsize", "2", "--fmu-dir", str(project_fmus),
+                 "--no-progress", "--out", str(out)]) == 0
+    text = out.read_text()
+    assert f"--controller mine={fmu} --set mine.friction_model=2" in text.splitlines()[0]
+    before, after = (float(v) for v in
+                     re.search(r"cost ([0-9.]+) µm .*; ([0-9.]+) µm before", text).groups()[::-1])
+    assert after < 0.9 * before  # the FMU's default KI (the paper's 0.2) leaves the integral idle
+    row = tomllib.loads(text)["controller"][0]
+    assert row["fmu"] == str(fmu) and row["parameters"]["friction_model"] == 2 and 1e3 <= row["parameters"]["KI"] <= 1e6
+    scn = tmp_path / "with_row.toml"
+    scn.write_text(short.read_text().split("[[controller]]")[0] + text)
+    res = pztsim.run(scn, fmu_dir=project_fmus).runs["mine"].metrics
+    assert (res["max_abs_error_m"] + REST_WEIGHT * res["steady_state_error_m"]) / UM == pytest.approx(after, abs=1e-3)
