@@ -19,7 +19,7 @@ def _metrics(first, later, rest=0.0, moves=None, repeats=None):
     m = {"max_abs_error_m": max(first, later) * UM, "first_move_max_error_m": first * UM,
          "later_moves_max_error_m": later * UM, "transfer_max_error_m": later * UM,
          "repeat_mean_error_m": None if repeats is None else repeats * UM, "steady_state_error_m": rest * UM,
-         "control_tv_V_per_s": 1.0}
+         "control_tv_V_per_s": 1.0, "max_contour_error_m": None}
     if moves is not None:
         m["moves"] = [{"max_abs_error_m": e * UM} for e in moves]
     return m
