@@ -24,6 +24,9 @@ MASS_RANGE_KG = (0.005, 20.0)
 KC_RATIO = 10.0  # the controller's Kc within this factor of the plant's Kf
 MIN_SAMPLES_PER_CYCLE = 10
 FAR = 100.0  # a value this many times away from its default draws a warning
+# defaults that are no scale for a value: the PID's KI = 0.2 V/(m s) is the paper's, no integral action at all;
+# a working integral gain is 1e5-1e7 x it (`pztsim tune`, docs/results.md "The tuned PID")
+NO_SCALE_DEFAULTS = {("PIDController", "KI")}
 PEAK_OVER_AVERAGE = 1.5  # a cubic move with zero end velocities peaks at 1.5 x its average speed
 
 # the unit a value 1000 x too large (k = 1e3) or too small (k = 1e-3) was probably typed in
@@ -139,6 +142,8 @@ def check_controller(c, where: str, params: dict, defaults: dict, units: dict, p
                    + _hint(m / plant["M"], "kg") + ")", m)
     warnings = []
     for k, v in params.items():
+        if (fmu, k) in NO_SCALE_DEFAULTS:
+            continue
         if k in defaults and isinstance(v, (int, float)) and not isinstance(v, bool):
             w = far_off(f"{where}{k}", v, defaults[k], units.get(k, ""), f"{fmu}'s default")
             if w:

@@ -15,10 +15,13 @@ REPEAT_KEY = "repeat_mean_error_m"
 
 
 def value(m, key):
-    """``key`` of a run's metrics (the worse axis of a two-axis run); None when the run has no such move."""
+    """``key`` of a run's metrics (the whole run's: the worse axis of a two-axis run, pztsim/metrics.py); None
+    when the run has no such move."""
     if not isinstance(m, dict):
         return None
-    vals = [ax.get(key) for ax in m["axes"].values()] if "axes" in m else [m.get(key)]
+    if key in m:
+        return m[key]
+    vals = [ax.get(key) for ax in m.get("axes", {}).values()]
     vals = [v for v in vals if v is not None]
     return max(vals) if vals else None
 
