@@ -140,7 +140,7 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--popsize", type=positive_int, default=6, help="candidates per generation and parameter "
                                                                    "(default 6)")
     p.add_argument("--out", metavar="FILE.toml", help="write the tuned row here (default: only print it)")
-    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="where project FMUs are built")
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = _add(sub, "identify", cmd_identify, "Identify the LuGre friction (eq 5; Fs from the break-away creep) and "
