@@ -123,7 +123,7 @@ def test_a_four_sample_sweep_of_the_circle_varies_each_axis(tmp_path, project_fm
     (one local worker, the FMUs), and samples.csv has the contour error of every run."""
     res = sweep(_spec(tmp_path, FOUR), out=tmp_path / "out", workers=1, fmu_dir=project_fmus, build=False,
                 plots=False)
-    assert res.failed == 0 and len(res.rows) == 4 * 3
+    assert res.failed == 0 and len(res.rows) == 4 * len(pztsim.load_scenario(CIRCLE).controllers)  # every row
     assert all(r["status"] == "ok" and r["max_contour_error_m"] > 0 for r in res.rows)
     summary = json.loads((tmp_path / "out" / "xy4" / "summary.json").read_text())
     assert summary["samples"] == 4 and summary["controllers"]["fat"]["max_contour_error_m"]["max"] > 0
