@@ -14,8 +14,9 @@ from pztsim.cli import main
 
 pytestmark = [pytest.mark.fmu, pytest.mark.scenario]
 UM = 1e-6
-# every paper run compares the fair PID, the FAT and its ablation, and keeps the paper's published laws
-_ROWS = {"pid-karnopp", "fat", "fat-frozen", "pid-paper", "fat-paper"}
+# every paper run compares the tuned PID (the baseline), the fair PID, the FAT and its ablation, and keeps the
+# paper's published laws
+_ROWS = {"pid-tuned", "pid-karnopp", "fat", "fat-frozen", "pid-paper", "fat-paper"}
 PAPER_RUNS = {
     "x_cubic_2mms": _ROWS,
     "x_cubic_5mms": _ROWS,
