@@ -2,6 +2,7 @@
 
 Not part of the installed library; run them from the repository root, one module per benchmark:
 
+    python -m benchmarks.floor              the floor: three empty pythonfmu FMUs stepped with the loop's calls
     python -m benchmarks.plant_step         the plant per 2.5 ms step: via fmpy, called directly, an empty FMU
     python -m benchmarks.closed_loop        a closed loop's real-time factor on both back ends (FMUs, plain)
     python -m benchmarks.two_axes           a two-axis step against a one-axis step
@@ -10,7 +11,8 @@ Not part of the installed library; run them from the repository root, one module
     python -m benchmarks.sweep_profiler     the sweep with the workers' statistical profiler on and off
     python -m benchmarks.sweep_idle         the CPU an idle sweep cluster's own event loops take
 
-``pztsim bench`` runs the first four, ``pztsim bench --sweep [--repeat N]`` the sweep throughput (from a
+``pztsim bench`` runs closed_loop (which measures the floor beside it), plant_step, two_axes and fmi_calls,
+printing every figure also as a ratio to that floor, ``pztsim bench --sweep [--repeat N]`` the sweep throughput (from a
 source checkout: pztsim/cli.py finds this folder next to the pztsim package).  Each module has
 ``main(argv) -> int`` and ``--help``.
 """

@@ -46,9 +46,12 @@ def bench_fmi_calls(fmu_dir: Path, n: int = 3000) -> dict:
         inst.close()
 
 
-def format_fmi_calls(r: dict) -> str:
-    return "\n".join(["single FMI calls into PZTStage.fmu (pythonfmu), us per call:"]
-                     + [f"  {name:<20} {us:6.1f}" for name, us in r.items()])
+def format_fmi_calls(r: dict, floor_us: float | None = None) -> str:
+    """The table; with ``floor_us`` (benchmarks/floor.py) each call also as a fraction of the floor's step."""
+    return "\n".join(["single FMI calls into PZTStage.fmu (pythonfmu), us per call"
+                      + (f" (and as a ratio to the floor's {floor_us:.1f} us step):" if floor_us else ":")]
+                     + [f"  {name:<20} {us:6.1f}" + (f"  {us / floor_us:5.2f}x" if floor_us else "")
+                        for name, us in r.items()])
 
 
 def main(argv=None) -> int:

@@ -172,12 +172,18 @@ def bench_plant(fmu_dir: Path, steps: int) -> dict:
     return result
 
 
-def format_plant(r: dict) -> str:
+def format_plant(r: dict, floor_us: float | None = None) -> str:
+    """The table; with ``floor_us`` (the closed loop's floor, benchmarks/floor.py) each time also as a ratio to it."""
+    def us(x):
+        return f"{x:8.1f}us" + (f" {x / floor_us:5.2f}x" if floor_us else "")
+
+    w = 16 if floor_us else 10
     lines = [f"plant PZTStage, {r['steps']} steps of {r['step_s'] * 1e3:g} ms per run, best of {r['repeats']}"
-             f" (target: via fmpy <= {r['target_ratio']:g}x the empty FMU)",
-             f"  {'run':12s} {'via fmpy':>10s} {'direct':>10s} {'empty FMU':>10s} {'ratio':>7s} {'substeps':>9s}"]
+             f" (target: via fmpy <= {r['target_ratio']:g}x the empty FMU)"
+             + (f"; x floor: per {floor_us:.1f} us, the floor of a closed-loop step" if floor_us else ""),
+             f"  {'run':12s} {'via fmpy':>{w}s} {'direct':>{w}s} {'empty FMU':>{w}s} {'ratio':>7s} {'substeps':>9s}"]
     for name, s in r["runs"].items():
-        lines.append(f"  {name:12s} {s['fmu_us']:8.1f}us {s['direct_us']:8.1f}us {s['empty_fmu_us']:8.1f}us"
+        lines.append(f"  {name:12s} {us(s['fmu_us'])} {us(s['direct_us'])} {us(s['empty_fmu_us'])}"
                      f" {s['ratio_fmu_to_empty']:6.2f}x {s['substeps_per_step']:9.2f}")
     worst = max(s["final_x_true_difference_m"] for s in r["runs"].values())
     lines.append(f"  |x_true(end) fmpy - direct| <= {worst:.3g} m (the same code both ways)")

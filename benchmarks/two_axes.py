@@ -40,10 +40,14 @@ def bench_two_axes(fmu_dir: Path, label: str = "fat", repeats: int = 3) -> dict:
     return {"controller": label, "one_axis_us": a * 1e6, "two_axes_us": b * 1e6, "ratio": b / a, "target": 2.2}
 
 
-def format_two_axes(r: dict) -> str:
+def format_two_axes(r: dict, floor_us: float | None = None) -> str:
+    """The figures; with ``floor_us`` (benchmarks/floor.py) each step also as a ratio to the floor."""
+    def fl(x):
+        return f" ({x / floor_us:.2f}x floor)" if floor_us else ""
+
     return (f"two axes ({XY_SCENARIO.stem}) against one ({ONE_AXIS_SCENARIO.stem}), {r['controller']}, via fmpy:\n"
-            f"  one-axis step {r['one_axis_us']:.1f} us, two-axis step {r['two_axes_us']:.1f} us: ratio "
-            f"{r['ratio']:.2f} (target <= {r['target']:g})")
+            f"  one-axis step {r['one_axis_us']:.1f} us{fl(r['one_axis_us'])}, two-axis step {r['two_axes_us']:.1f} us"
+            f"{fl(r['two_axes_us'])}: ratio {r['ratio']:.2f} (target <= {r['target']:g})")
 
 
 def main(argv=None) -> int:

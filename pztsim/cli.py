@@ -76,8 +76,9 @@ def make_parser() -> argparse.ArgumentParser:
 
     _add(sub, "scenarios", cmd_scenarios, "List the bundled scenarios: `pztsim run NAME` runs one from any folder.")
 
-    p = _add(sub, "bench", cmd_bench, "Print cost figures of the plant and of the closed loop (the benchmarks/ "
-                                       "of a source checkout).")
+    p = _add(sub, "bench", cmd_bench, "Print cost figures of the plant and of the closed loop, each as a ratio to "
+                                       "the floor (three empty FMUs stepped with the loop's calls), from the "
+                                       "benchmarks/ of a source checkout.")
     p.add_argument("--steps", type=positive_int, default=4000, help="communication steps per measurement")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
     p.add_argument("--sweep", action="store_true", help="sweep throughput instead: 40 samples on 2 local Dask "

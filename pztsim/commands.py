@@ -178,13 +178,15 @@ def cmd_bench(args) -> int:
         return 0
     from benchmarks import closed_loop, fmi_calls, plant_step, two_axes
 
-    print(plant_step.format_plant(plant_step.bench_plant(fmu_dir, args.steps)))
+    loop = closed_loop.bench_closed_loop(fmu_dir)  # measures the floor too: every figure is a ratio to it
+    floor = loop["floor_us"]
+    print(closed_loop.format_closed_loop(loop))
     print()
-    print(closed_loop.format_closed_loop(closed_loop.bench_closed_loop(fmu_dir)))
+    print(plant_step.format_plant(plant_step.bench_plant(fmu_dir, args.steps), floor))
     print()
-    print(two_axes.format_two_axes(two_axes.bench_two_axes(fmu_dir)))
+    print(two_axes.format_two_axes(two_axes.bench_two_axes(fmu_dir), floor))
     print()
-    print(fmi_calls.format_fmi_calls(fmi_calls.bench_fmi_calls(fmu_dir)))
+    print(fmi_calls.format_fmi_calls(fmi_calls.bench_fmi_calls(fmu_dir), floor))
     return 0
 
 

@@ -18,8 +18,8 @@ pytestmark = pytest.mark.fmu
 
 
 def test_every_benchmark_is_listed():
-    assert BENCHMARKS == ["closed_loop", "fmi_calls", "plant_step", "sweep_idle", "sweep_profiler", "sweep_throughput",
-                          "two_axes"]
+    assert BENCHMARKS == ["closed_loop", "floor", "fmi_calls", "plant_step", "sweep_idle", "sweep_profiler",
+                          "sweep_throughput", "two_axes"]
 
 
 @pytest.mark.parametrize("name", BENCHMARKS)
@@ -51,13 +51,15 @@ def test_plant_step_against_an_empty_fmu(project_fmus):
 @pytest.mark.parametrize("name,argv,headings", [
     ("plant_step", ["--steps", "20"], ["plant PZTStage, 20 steps", "via fmpy", "empty FMU", "closed_loop",
                                        "stick_slip", "|x_true(end) fmpy - direct|"]),
-    ("closed_loop", [], ["closed loop x_cubic_5mms / fat", "co-simulation (3 FMUs via fmpy)",
-                         "plain classes, no FMI", "FMI overhead ratio"]),
+    ("closed_loop", ["--repeats", "1"], ["closed loop x_cubic_5mms / fat", "floor (3 empty FMUs, same calls)",
+                                         "co-simulation (3 FMUs via fmpy)", "x floor, target <= 3x",
+                                         "plain classes, no FMI", "FMI overhead ratio"]),
+    ("floor", ["--repeats", "1"], ["floor: 3 empty pythonfmu FMUs with the calls of x_cubic_5mms / fat"]),
     ("two_axes", ["--repeats", "1"], ["two axes (xy_circle_1mm_0p5hz) against one (x_sine_1mm_0p5hz), fat",
                                       "one-axis step", "two-axis step"]),
     ("fmi_calls", ["--calls", "10"], ["single FMI calls into PZTStage.fmu", "getReal 1 output", "getReal 5 outputs",
                                       "setReal 1 input", "doStep, step 1 ns"]),
-], ids=["plant_step", "closed_loop", "two_axes", "fmi_calls"])
+], ids=["plant_step", "closed_loop", "floor", "two_axes", "fmi_calls"])
 def test_a_benchmark_prints_its_headings(name, argv, headings, project_fmus, capsys):
     import importlib
 
@@ -95,6 +97,56 @@ def test_sweep_idle_reads_cpu_times_of_a_process():
 
     spent = own_cpu()
     assert spent > 0 and process_cpu(os.getpid()) == pytest.approx(spent, abs=0.05)
+
+
+def test_the_floor_runs_the_loops_calls_on_empty_fmus(project_fmus):
+    """The floor's system is the closed loop's (same components, connections, columns), its FMUs have the real
+    FMUs' inputs and outputs and nothing behind them, and ``pztsim bench`` prints figures as ratios to it."""
+    from benchmarks.floor import Floor
+
+    from pztsim.fmi import load_fmu
+    from pztsim.runner import prepare
+    from pztsim.scenario import load_scenario
+
+    scn = load_scenario(ROOT / "scenarios" / "x_cubic_5mms.toml").only("fat")
+    real = prepare([scn], project_fmus)[0].system("fat")
+    floor = Floor(project_fmus, scn, "fat", steps=20)
+    try:
+        assert [c.name for c in floor.system.components] == [c.name for c in real.components]
+        assert floor.system.connections == real.connections and floor.system.columns == real.columns
+        for c in real.components:
+            empty = load_fmu(floor.paths[floor.classes[c.name]])
+            actual = load_fmu(project_fmus / f"{c.fmu}.fmu")
+            for causality in ("input", "output"):
+                assert empty.names(causality) == actual.names(causality)
+        assert floor.run() > 0
+    finally:
+        floor.close()
+
+
+def test_pztsim_bench_prints_ratios_to_the_floor(project_fmus, monkeypatch, capsys):
+    """`pztsim bench` measures the floor with the closed loop and hands it to every other table."""
+    from benchmarks import closed_loop, fmi_calls, plant_step, two_axes
+
+    from pztsim.cli import main
+
+    loop = {"scenario": "s", "controller": "c", "steps": 10, "simulated_s": 1.0, "repeats": 1, "floor_us": 20.0,
+            "fmi_wall_s": 6e-4, "rtf_fmi": 1.0, "fmi_to_floor": 3.0, "target_floor_ratio": 3.0,
+            "direct_wall_s": 4e-4, "rtf_direct": 1.0, "plain_to_floor": 2.0, "fmi_overhead_ratio": 1.5,
+            "final_x_difference_m": 0.0}
+    monkeypatch.setattr(closed_loop, "bench_closed_loop", lambda fmu_dir: loop)
+    monkeypatch.setattr(plant_step, "bench_plant", lambda fmu_dir, steps: {
+        "steps": steps, "step_s": 0.0025, "repeats": 1, "target_ratio": 4.0, "runs": {"stick_slip": {
+            "fmu_us": 50.0, "direct_us": 30.0, "empty_fmu_us": 10.0, "ratio_fmu_to_empty": 5.0,
+            "substeps_per_step": 2.0, "final_x_true_difference_m": 0.0}}})
+    monkeypatch.setattr(two_axes, "bench_two_axes", lambda fmu_dir: {"controller": "c", "one_axis_us": 40.0,
+                                                                     "two_axes_us": 80.0, "ratio": 2.0, "target": 2.2})
+    monkeypatch.setattr(fmi_calls, "bench_fmi_calls", lambda fmu_dir: {"doStep, step 1 ns": 5.0})
+    assert main(["bench", "--steps", "10", "--fmu-dir", str(project_fmus)]) == 0
+    out = capsys.readouterr().out
+    for figure in ("20.0 us/step = 1x", "= 3.00x floor", "= 2.00x floor", "50.0us  2.50x", "10.0us  0.50x",
+                   "40.0 us (2.00x floor)", "80.0 us (4.00x floor)", "5.0   0.25x"):
+        assert figure in out, out
 
 
 def test_pztsim_bench_dispatches_the_sweep_throughput(project_fmus, monkeypatch, capsys):
