@@ -155,15 +155,16 @@ class ScenarioResult:
         return self.folder
 
     def _figures(self, folder: Path) -> None:
-        from .plots import plot_learning, plot_run, plot_xy
+        from .plots import controller_colors, plot_learning, plot_run, plot_xy
 
         scn = self.scenario
         ref = scn.make_reference()
+        colors = controller_colors(self.runs)  # each run keeps its colour of comparison.png
         for label, r in self.runs.items():
             if scn.two_axes:
-                plot_xy({label: r}, ref, f"{scn.name}: {label}", folder / f"{label}.png")
+                plot_xy({label: r}, ref, f"{scn.name}: {label}", folder / f"{label}.png", colors=colors)
             else:
-                plot_run(r, f"{scn.name}: {label}", folder / f"{label}.png", reference=ref)
+                plot_run(r, f"{scn.name}: {label}", folder / f"{label}.png", reference=ref, colors=colors)
         self.plot(folder / "comparison.png")
         if scn.two_axes:
             return

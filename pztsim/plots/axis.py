@@ -18,7 +18,7 @@ from matplotlib.ticker import FixedLocator
 from ..system import column_name
 from ..units import MM, UM
 from . import style
-from .style import controller_color, grid, legend_right
+from .style import controller_colors, grid, legend_right, thin
 
 
 def _col(run, quantity):
@@ -41,7 +41,7 @@ def _time_panels(ax, sched, *, windows_on=0):
 
 
 def _reference_panel(a, t, x_ref, sched):
-    a.plot(t, x_ref / MM, color=style.REFERENCE_COLOR, lw=1.0, label="reference x_ref")
+    a.plot(*thin(t, x_ref / MM), color=style.REFERENCE_COLOR, lw=1.0, label="reference x_ref")
     a.set_ylabel("reference\nposition [mm]")
     legend_right(a, [a.get_lines()[0], *style.move_handles(sched)])
 
@@ -53,82 +53,96 @@ def _error_label(label, m, brief=False):
     return "\n".join([label, *style.axis_metric_lines(m, brief=brief)])
 
 
-def plot_run(run, title: str, path=None, *, reference=None):
-    """One controller's run: tracking error [µm], reference position [mm], command [V], friction [N]."""
+def plot_run(run, title: str, path=None, *, reference=None, colors=None):
+    """One controller's run: tracking error [µm], reference position [mm], command [V], friction [N].
+    ``colors``: {label: colour} of the scenario's controllers (style.controller_colors), so that the run
+    keeps its colour of the comparison."""
     tr, m = run.trace, run.metrics
     t = tr.column("time")
     label = run.label
-    c = controller_color(label)
+    c = (colors or controller_colors([label]))[label]
     sched = _schedule(run, reference)
-    fig = Figure(figsize=(11, 10), layout="constrained")
+    fig = Figure(figsize=(11, 10))
     ax = fig.subplots(4, 1, sharex=True, gridspec_kw={"height_ratios": (2.4, 1.0, 1.3, 1.3)})
     e = _col(run, "x_ref") - _col(run, "x")
-    ax[0].plot(t, e / UM, color=c, lw=0.7, gid=label, label=_error_label(label, m))
+    ax[0].plot(*thin(t, e / UM), color=c, lw=0.7, gid=label, label=_error_label(label, m))
     ax[0].axhline(0.0, color="k", lw=0.5)
     ax[0].set_ylabel("tracking error e = x_ref - x [µm]")
     legend_right(ax[0], [ax[0].get_lines()[0], *style.window_handles(sched)], labelspacing=0.9)
     _reference_panel(ax[1], t, _col(run, "x_ref"), sched)
     u, u_plant = _col(run, "u"), _col(run, "u_plant")
-    ax[2].plot(t, u, color=c, lw=0.8, gid=label, label="controller command u")
+    tu, u_thin, u_plant_thin = thin(t, u, u_plant)
+    ax[2].plot(tu, u_thin, color=c, lw=0.8, gid=label, label="controller command u")
     if np.any(u_plant != u):
-        ax[2].plot(t, u_plant, color="0.35", lw=0.8, ls="--", label="plant input (delayed)")
+        ax[2].plot(tu, u_plant_thin, color="0.35", lw=0.8, ls="--", label="plant input (delayed)")
     ax[2].set_ylabel("command [V]")
     legend_right(ax[2])
-    ax[3].plot(t, _col(run, "F_friction"), color="k", lw=0.9, label="plant friction F (truth)")
     names = {"F_hat": ("friction estimate F_hat", "-"), "f_hat": ("learned term f_hat", ":")}
-    for name, (text, ls) in names.items():
-        if column_name(next(iter(m["axes"])), name) in tr.columns:
-            ax[3].plot(t, _col(run, name), color=c, lw=0.9, ls=ls, gid=label, label=f"controller {text}")
+    names = {k: v for k, v in names.items() if column_name(next(iter(m["axes"])), k) in tr.columns}
+    tf, friction, *estimates = thin(t, _col(run, "F_friction"), *(_col(run, k) for k in names))
+    ax[3].plot(tf, friction, color="k", lw=0.9, label="plant friction F (truth)")
+    for (text, ls), y in zip(names.values(), estimates):
+        ax[3].plot(tf, y, color=c, lw=0.9, ls=ls, gid=label, label=f"controller {text}")
     ax[3].set_ylabel("force [N]")
     legend_right(ax[3])
     _time_panels(ax, sched)
     fig.suptitle(title)
+    style.column_layout(fig, ax)
     style.save(fig, path)
     return fig
 
 
-ZOOM_RATIO = 3.0  # the comparison gets a zoomed error panel when one controller's max |e| is this many times another's
+OUTLIER_RATIO = 3.0  # a controller whose max |e| is this many times the others' median gets a panel of its own
+
+
+def outliers(peaks: dict) -> list:
+    """The labels whose max |e| exceeds OUTLIER_RATIO times the median (the lower one) of all: drawn in their
+    own error panel, so that one law's oscillation does not flatten the others' traces."""
+    vals = sorted(peaks.values())
+    median = vals[(len(vals) - 1) // 2] if vals else 0.0
+    out = [k for k, v in peaks.items() if median > 0.0 and v > OUTLIER_RATIO * median]
+    return out if len(out) < len(peaks) else []
 
 
 def plot_comparison(runs: dict, title: str, path=None, *, reference=None):
     """Every controller of a one-axis scenario ({label: run}) overlaid: error [µm] (the largest drawn first,
-    so that the smaller ones stay visible), zoomed to the best controller's range when the others' errors
-    are ZOOM_RATIO times larger, the reference [mm], the commands [V]."""
+    so that the smaller ones stay visible), the reference [mm], the commands [V].  The error panel spans
+    every trace it shows; controllers whose max |e| is OUTLIER_RATIO times the median are drawn in a second
+    error panel of their own scale (``outliers``)."""
     first = next(iter(runs.values()))
     t = first.trace.column("time")
     sched = _schedule(first, reference)
+    colors = controller_colors(runs)
     peaks = {k: r.metrics["max_abs_error_m"] for k, r in runs.items()}
-    zoom = min(peaks.values()) if max(peaks.values()) > ZOOM_RATIO * min(peaks.values()) > 0.0 else None
-    ratios = (2.4, 1.5, 0.9, 1.3) if zoom else (2.6, 1.0, 1.5)
-    fig = Figure(figsize=(11, 10.5 if zoom else 9), layout="constrained")
+    apart = outliers(peaks)
+    ratios = (2.4, 1.3, 0.9, 1.3) if apart else (2.6, 1.0, 1.5)
+    fig = Figure(figsize=(11, 10.5 if apart else 9))
     ax = fig.subplots(len(ratios), 1, sharex=True, gridspec_kw={"height_ratios": ratios})
-    errors = list(ax[:2]) if zoom else [ax[0]]
     ax_ref, ax_u = ax[-2], ax[-1]
     lines = {}
     for z, label in enumerate(sorted(runs, key=lambda k: -peaks[k])):
         r = runs[label]
-        c = controller_color(label)
-        e = (_col(r, "x_ref") - _col(r, "x")) / UM
-        for a in errors:
-            lines[label], = a.plot(t, e, color=c, lw=0.7, zorder=2 + z, gid=label,
-                                   label=_error_label(label, r.metrics, brief=len(runs) > BRIEF_ABOVE))
-        ax_u.plot(t, _col(r, "u"), color=c, lw=0.8, zorder=2 + z, gid=label, label=label)
-    for a in errors:
+        c = colors[label]
+        te, e = thin(t, (_col(r, "x_ref") - _col(r, "x")) / UM)
+        a = ax[1] if label in apart else ax[0]
+        lines[label], = a.plot(te, e, color=c, lw=0.7, zorder=2 + z, gid=label,
+                               label=_error_label(label, r.metrics, brief=len(runs) > BRIEF_ABOVE))
+        ax_u.plot(*thin(t, _col(r, "u")), color=c, lw=0.8, zorder=2 + z, gid=label, label=label)
+    for a in ax[:2] if apart else ax[:1]:
         a.axhline(0.0, color="k", lw=0.5)
     ax[0].set_ylabel("tracking error e = x_ref - x [µm]")
-    legend_right(ax[0], [*(lines[k] for k in runs), *style.window_handles(sched)], labelspacing=0.9)
-    if zoom:
-        best = min(peaks, key=peaks.get)
-        ax[1].set_ylim(-1.15 * zoom / UM, 1.15 * zoom / UM)
-        ax[1].set_ylabel("e, zoomed [µm]")
-        legend_right(ax[1], [lines[best]], labels=[f"zoomed to ±1.15 x max |e|\nof {best}"], handlelength=0,
-                     handletextpad=0)
+    legend_right(ax[0], [*(lines[k] for k in runs if k not in apart), *style.window_handles(sched)],
+                 labelspacing=0.9)
+    if apart:
+        ax[1].set_ylabel(f"e [µm] of the laws with\nmax |e| > {OUTLIER_RATIO:g}x the median")
+        legend_right(ax[1], [lines[k] for k in runs if k in apart], labelspacing=0.9)
         style.mark_windows(ax[1], sched)
     _reference_panel(ax_ref, t, _col(first, "x_ref"), sched)
     ax_u.set_ylabel("command u [V]")
     legend_right(ax_u, [h for k in runs for h in ax_u.get_lines() if h.get_label() == k])
     _time_panels(ax, sched)
     fig.suptitle(title)
+    style.column_layout(fig, ax)
     style.save(fig, path)
     return fig
 
@@ -138,12 +152,13 @@ def plot_learning(moves: dict, title: str, path=None, *, kind: str = "cubic"):
     move number: move 1 (what the model gives) hatched on its own tint, the moves 2+ (what learning gives)
     solid; integer ticks."""
     n = max(len(ms) for ms in moves.values())
-    fig = Figure(figsize=(11, 6.5), layout="constrained")
+    fig = Figure(figsize=(11, 6.5))
     ax = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (1.6, 1.0)})
     width = 0.8 / max(1, len(moves))
     summary = []
+    colors = controller_colors(moves)
     for j, (label, ms) in enumerate(moves.items()):
-        c = controller_color(label)
+        c = colors[label]
         k = np.arange(1, len(ms) + 1) + (j - 0.5 * (len(moves) - 1)) * width
         for a, key in zip(ax, ("max_abs_error_m", "rms_error_m")):
             v = np.array([mm[key] for mm in ms]) / UM
@@ -168,5 +183,6 @@ def plot_learning(moves: dict, title: str, path=None, *, kind: str = "cubic"):
            Patch(facecolor="0.4", edgecolor="0.4", label="moves 2+ (solid): the model and what was learned")]
     legend_right(ax[0], summary + key, labelspacing=0.9)
     fig.suptitle(title)
+    style.column_layout(fig, ax, top_in=0.5)
     style.save(fig, path)
     return fig

@@ -13,13 +13,14 @@ from ..units import UM
 
 
 def plot_scorecard(card, path: Path | None = None) -> Figure:
-    from .style import controller_color
+    from .style import controller_colors
 
     cases = card.suite.cases
     labels = card.labels
     fig = Figure(figsize=(max(8.0, 0.9 * len(cases) + 3), 5.5), layout="constrained")
     ax = fig.subplots()
     width = 0.8 / max(1, len(labels))
+    colors = controller_colors(labels)
     x = np.arange(len(cases))
     keys = ("first_move_max_error_m", "transfer_max_error_m", "repeat_mean_error_m")
     for j, label in enumerate(labels):
@@ -33,7 +34,7 @@ def plot_scorecard(card, path: Path | None = None) -> Figure:
                     v = (contour if k == keys[0] else None) if contour is not None else m.get(k)
                 bars[k].append(np.nan if v is None else v / UM)
         pos = x - 0.4 + (j + 0.5) * width
-        color = controller_color(label)
+        color = colors[label]
         ax.bar(pos, bars[keys[0]], width * 0.95, color=color, alpha=0.35, edgecolor=color, label=f"{label}: move 1")
         ax.bar(pos, bars[keys[1]], width * 0.6, color=color, alpha=0.7, label=f"{label}: transfer")
         ax.bar(pos, bars[keys[2]], width * 0.3, color=color, edgecolor="k", linewidth=0.4, label=f"{label}: repeats")

@@ -1,8 +1,11 @@
 """What every figure shares: one colour per controller, the units shown, the marks of the time axis, legends.
 
-Colours.  ``controller_color(label)`` is the colour of a controller in every figure (per-controller,
-comparison, learning, X-Y, sweep): a fixed colour for the project's labels, and for any other label one
-of a second palette picked by a CRC-32 of the label (stable across runs and processes, unlike ``hash``).
+Colours.  ``controller_colors(labels)`` gives the controllers of a figure (a scenario's figures share one
+call: per-controller, comparison, learning, X-Y) distinct colours for any number of labels: a fixed colour
+for the project's labels, for any other label one of a second palette (far from the fixed ones) picked by
+a CRC-32 of the label (stable across runs and processes, unlike ``hash``) or the next free one, and beyond
+the palette the colour farthest from those given (CIE76 delta E).  ``controller_color(label)`` is a label's
+colour alone.
 
 Units.  Samples are SI; figures show e in µm, positions in mm, speeds in mm/s, commands in V, forces in N,
 time in s (pztsim/units.py).
@@ -11,6 +14,11 @@ The time axis.  ``Schedule`` holds what a run's time panels are marked with: the
 tint, the moves 2+ in alternating tints, the rests white), the reversals of the reference (a grey band of
 ±metrics.REVERSAL_WINDOW_S, where reversal_peak_m is measured) and the final rest of the steady-state
 metric (hatched, metrics.FINAL_REST_S).
+
+Thinning.  ``thin(t, *ys)`` keeps, of a time series, what a figure can resolve: per pixel column
+(``COLUMNS`` equal slices of the samples) the first, the last, the smallest and the largest sample, in time
+order (the M4 decimation).  The drawn line covers the same pixels as the full one, every peak included;
+a run of 16x the main job draws about 4 x COLUMNS points per line instead of 22,400.
 
 Legends go outside the data area (right of the axes: ``legend_right``; below: ``legend_below``); the
 metrics of a run are written into its legend entry (``axis_metric_lines``, ``contour_metric_lines``).
@@ -37,15 +45,103 @@ CONTROLLER_COLORS = {
     "fat-frozen": "#8c564b",  # brown
     "fat-paper": "#e377c2",  # pink
 }
-FALLBACK_COLORS = ("#d62728", "#17becf", "#bcbd22", "#7f7f7f", "#393b79", "#637939", "#8c6d31", "#843c39",
-                   "#7b4173", "#3182bd", "#31a354", "#e6550d")
+# far from the fixed ones and from each other (CIE76 delta E >= 27, as far as the fixed purple and pink), and
+# none brown or orange (the old palette's #8c6d31 looked like fat-frozen's brown) nor black (the reference)
+FALLBACK_COLORS = ("#d62728", "#17becf", "#bcbd22", "#7f7f7f", "#393b79")
+
+
+def _lab(colors) -> np.ndarray:
+    """CIE L*a*b* (D65) of hex colours, rows."""
+    rgb = np.array([[int(c[i:i + 2], 16) / 255.0 for i in (1, 3, 5)] for c in colors])
+    lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    xyz = lin @ np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]]).T
+    xyz /= np.array([0.95047, 1.0, 1.08883])
+    f = np.where(xyz > (6 / 29) ** 3, np.cbrt(xyz), xyz / (3 * (6 / 29) ** 2) + 4 / 29)
+    return np.column_stack([116 * f[:, 1] - 16, 500 * (f[:, 0] - f[:, 1]), 200 * (f[:, 1] - f[:, 2])])
+
+
+def color_distance(a: str, b: str) -> float:
+    """CIE76 delta E between two hex colours (about 2.3: just noticeable; 25 and more: clearly different)."""
+    la, lb = _lab([a, b])
+    return float(np.linalg.norm(la - lb))
+
+
+def _candidates() -> list:
+    import colorsys
+
+    out = []
+    for h in range(36):
+        for s_, v in ((0.9, 0.85), (0.6, 0.95), (0.9, 0.55), (0.45, 0.7)):
+            r, g, b = colorsys.hsv_to_rgb(h / 36, s_, v)
+            out.append(f"#{round(r * 255):02x}{round(g * 255):02x}{round(b * 255):02x}")
+    return out
 
 
 def controller_color(label: str) -> str:
-    """The colour of controller ``label`` in every figure (a hex string)."""
+    """The colour of controller ``label`` when it is the only one in a figure (a hex string): the project's
+    labels a fixed one, any other label one of FALLBACK_COLORS picked by a CRC-32 of the label (stable
+    across runs and processes, unlike ``hash``)."""
     if label in CONTROLLER_COLORS:
         return CONTROLLER_COLORS[label]
     return FALLBACK_COLORS[zlib.crc32(label.encode("utf-8")) % len(FALLBACK_COLORS)]
+
+
+def controller_colors(labels) -> dict:
+    """{label: colour} for the controllers of one figure (or of one scenario's figures), distinct for any
+    number of labels: the project's labels keep theirs; any other its ``controller_color`` unless taken, else
+    the next free FALLBACK_COLORS entry, and beyond those the candidate colour farthest (CIE76) from every
+    colour already given.  The same labels give the same colours in every process."""
+    labels = list(dict.fromkeys(labels))
+    out = {lb: CONTROLLER_COLORS[lb] for lb in labels if lb in CONTROLLER_COLORS}
+    used = set(out.values())
+    spill = []
+    for lb in labels:
+        if lb in out:
+            continue
+        start = FALLBACK_COLORS.index(controller_color(lb))
+        free = [FALLBACK_COLORS[(start + i) % len(FALLBACK_COLORS)] for i in range(len(FALLBACK_COLORS))]
+        pick = next((c for c in free if c not in used), None)
+        if pick is None:
+            spill.append(lb)
+            continue
+        out[lb] = pick
+        used.add(pick)
+    if spill:
+        cands = _candidates()
+        lab_c = _lab(cands)
+        dist = np.min(np.linalg.norm(lab_c[:, None, :] - _lab(sorted(used))[None, :, :], axis=2), axis=1)
+        for lb in spill:
+            i = int(np.argmax(dist))
+            out[lb] = cands[i]
+            dist = np.minimum(dist, np.linalg.norm(lab_c - lab_c[i], axis=1))
+    return {lb: out[lb] for lb in labels}
+
+
+# --- thinning a time series to the figure's resolution ------------------------------------------------------
+COLUMNS = 1500  # pixel columns: a figure of 11-15 in at 110 dpi is 1210-1650 px wide, a panel less
+
+
+def thin(t, *ys, columns: int = COLUMNS):
+    """(t, y1, y2, ...) reduced to the first, last, smallest and largest sample of each of ``columns`` equal
+    slices, in time order (the union over the ys, so that they share one t).  Series of at most 4 x columns
+    samples come back as they are.  The extremes of every y, and of every slice of it, are kept."""
+    t = np.asarray(t)
+    ys = [np.asarray(y) for y in ys]
+    n = len(t)
+    if n <= 4 * columns:
+        return (t, *ys)
+    k = -(-n // columns)  # samples per slice
+    m = n // k  # whole slices; the rest (< k samples) is one more
+    base = np.arange(m) * k
+    keep = [base, base + k - 1, np.arange(m * k, n)]
+    for y in ys:
+        block = y[:m * k].reshape(m, k)
+        keep += [base + np.argmin(block, axis=1), base + np.argmax(block, axis=1)]
+        if m * k < n:
+            rest = y[m * k:]
+            keep += [np.array([m * k + np.argmin(rest), m * k + np.argmax(rest)])]
+    idx = np.unique(np.concatenate(keep))
+    return (t[idx], *(y[idx] for y in ys))
 
 
 # --- marks of the time axis --------------------------------------------------------------------------------
@@ -157,6 +253,24 @@ def legend_below(ax, handles=None, ncol=2, **kw):
     kw = {"loc": "upper center", "bbox_to_anchor": (0.5, -0.12), "borderaxespad": 0.0, "fontsize": "small",
           "ncol": ncol, **kw}
     return ax.legend(handles=handles, **kw) if handles is not None else ax.legend(**kw)
+
+
+def column_layout(fig, axes, *, left_in: float = 0.85, top_in: float = 0.75, bottom_in: float = 0.55,
+                  hspace: float = 0.12) -> None:
+    """Place a column of panels (``axes``, sharing x, legends right of them) without a layout engine: the
+    margins are fixed except the right one, which is the widest legend's width measured on a renderer.
+    Constrained layout computes every tick and text twice more per save (40 % of a figure's time); this
+    measures only the legends."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig.set_layout_engine("none")
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    width = max((a.get_legend().get_window_extent(renderer).width / fig.dpi for a in axes if a.get_legend()),
+                default=0.0)
+    w_in, h_in = fig.get_size_inches()
+    right = 1.0 - (width + 0.1 + 0.01 * w_in) / w_in
+    fig.subplots_adjust(left=left_in / w_in, right=right, top=1.0 - top_in / h_in, bottom=bottom_in / h_in,
+                        hspace=hspace)
 
 
 def grid(ax) -> None:

@@ -18,7 +18,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from ..units import UM
-from .style import controller_color, grid, save
+from .style import controller_colors, grid, save
 
 REFERENCE_UNITS = {"speed": "m/s", "amplitude": "m", "frequency": "Hz", "offset": "m", "dwell": "s",
                    "cycles": "1", "radius": "m", "start_angle": "rad"}
@@ -103,6 +103,7 @@ def sweep_figure(result, path=None):
     fig.suptitle(f"{spec.name}: {spec.samples} samples x {len(labels)} controllers"
                  + (f", {failed} failed samples" if failed else ""))
 
+    colors = controller_colors(labels)
     ax = axes[0]
     allv = np.array([r[metric] for r in ok]) / UM
     bins = np.linspace(allv.min(), allv.max(), 31) if allv.size and allv.max() > allv.min() else 30
@@ -110,7 +111,7 @@ def sweep_figure(result, path=None):
     for label in labels:
         v = np.array([r[metric] for r in ok if r["label"] == label]) / UM
         if v.size:
-            c = controller_color(label)
+            c = colors[label]
             ax.hist(v, bins=bins, histtype="stepfilled", facecolor=c, edgecolor=c, lw=0, alpha=0.35, gid=label)
             ax.hist(v, bins=bins, color=c, histtype="step", lw=1.2, gid=label)
             p50, p95 = np.percentile(v, (50, 95))
@@ -131,10 +132,10 @@ def sweep_figure(result, path=None):
         for label in labels:
             pts = np.array([(r[key], r[metric]) for r in ok if r["label"] == label], dtype=float)
             if pts.size:
-                ax.scatter(pts[:, 0] * f, pts[:, 1] / UM, s=9, alpha=0.6, color=controller_color(label),
+                ax.scatter(pts[:, 0] * f, pts[:, 1] / UM, s=9, alpha=0.6, color=colors[label],
                            edgecolors="none", label=label, gid=label)
         base = _base(spec, ok, key)
-        handles = [Line2D([], [], color=controller_color(lb), ls="none", marker="o", ms=4, label=lb) for lb in labels]
+        handles = [Line2D([], [], color=colors[lb], ls="none", marker="o", ms=4, label=lb) for lb in labels]
         second = _short(text)
         if base is not None:
             ax.axvline(base * f, color="0.3", lw=0.8, ls=":")

@@ -21,12 +21,11 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
-from scipy.ndimage import maximum_filter1d, uniform_filter1d
 
 from ..metrics import REVERSAL_WINDOW_S
 from ..units import MM, UM
 from . import style
-from .style import controller_color, grid, legend_below, legend_right
+from .style import controller_colors, grid, legend_below, legend_right, thin
 
 WINDOW_S = 0.050  # s: the moving maximum of the contour error, the mean of the drawn deviation
 PATH_SIZE_SHARE = 0.08  # the largest (averaged) deviation draws at about this share of the path's size
@@ -121,6 +120,8 @@ def round_scale(raw: float) -> float:
 
 def _deviation(path, trace, n):
     """(nearest point x, y, deviation x, y averaged over n samples) of the measured points [m]."""
+    from scipy.ndimage import uniform_filter1d  # here: one-axis figures do not pay scipy.ndimage's import
+
     x, y = trace.column("x"), trace.column("y")
     nx, ny = path.nearest(x, y)
     return nx, ny, uniform_filter1d(x - nx, n, mode="nearest"), uniform_filter1d(y - ny, n, mode="nearest")
@@ -163,12 +164,14 @@ def _mark_path_positions(ax, path, sched, pf, ends):
 
 def _errors(ax, x, e, c, n, z, gid, label=None):
     """The contour error samples as dots and their moving maximum as a line."""
+    from scipy.ndimage import maximum_filter1d
+
     ax.plot(x, e / UM, ".", color=c, ms=1.8, alpha=0.35, mec="none", zorder=3 + z, gid=gid)
-    return ax.plot(x, maximum_filter1d(e, n, mode="nearest") / UM, color=c, lw=1.1, zorder=4 + z, gid=gid,
+    return ax.plot(*thin(x, maximum_filter1d(e, n, mode="nearest") / UM), color=c, lw=1.1, zorder=4 + z, gid=gid,
                    label=label)[0]
 
 
-def plot_xy(runs: dict, path, title: str, file=None):
+def plot_xy(runs: dict, path, title: str, file=None, *, colors=None):
     """Contours of the X-Y runs ({label: run with .trace and .metrics (the contour metrics with "axes")}):
     the path view (deviation averaged and magnified), the contour error [µm] against the position along the
     path and against time, both axes' commands against time [V]."""
@@ -199,7 +202,7 @@ def plot_xy(runs: dict, path, title: str, file=None):
     scale = round_scale(min(raw, COUNT_SHARE * _size(path) / q) if q else raw)
     legend_lines = {}
     for z, (label, r) in enumerate(sorted(runs.items(), key=lambda kv: -kv[1].metrics["max_contour_error_m"])):
-        c = controller_color(label)
+        c = (colors or controller_colors(runs))[label]
         nx, ny, dx, dy = deviations[label]
         ax_xy.plot((nx + scale * dx) / MM, (ny + scale * dy) / MM, color=c, lw=1.0, zorder=3 + z, gid=label,
                    label=label)
@@ -209,7 +212,7 @@ def plot_xy(runs: dict, path, title: str, file=None):
         legend_lines[label] = _errors(ax_s, s, e, c, n, z, label, lab)
         _errors(ax_t, t, e, c, n, z, label, label)
         for a, col in ((ax_ux, "x_u"), (ax_uy, "y_u")):
-            a.plot(t, r.trace.column(col), color=c, lw=0.8, zorder=3 + z, gid=label, label=label)
+            a.plot(*thin(t, r.trace.column(col)), color=c, lw=0.8, zorder=3 + z, gid=label, label=label)
 
     # the contour error against the position along the path
     ends = [0.0, *(float(reference_position(path, b)[0]) * pf for _, b in mv)]
