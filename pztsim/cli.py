@@ -84,7 +84,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--sweep", action="store_true", help="sweep throughput instead: 40 samples on 2 local Dask "
                                                         "workers against the same 40 in one process")
     p.add_argument("--repeat", type=positive_int, default=1, metavar="N",
-                   help="with --sweep: N turns of (sequential, sweep), the median turn's figures")
+                   help="with --sweep: N turns of (sequential, sweep), the median turn's figures; with --figures: N "
+                        "alternating turns, the best of each")
+    p.add_argument("--figures", action="store_true", help="the figures' cost instead: pztsim run "
+                                                          "scenarios/x_cubic_5mms.toml with figures against "
+                                                          "--no-plots, as fresh processes, alternately")
 
     p = _add(sub, "compare", cmd_compare, "Compare two results folders of pztsim run: every */*.csv byte for "
                                            "byte, summary.json's metrics but wall_s; exit 1 if any differs.")

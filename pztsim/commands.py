@@ -176,6 +176,11 @@ def cmd_bench(args) -> int:
 
         print(format_sweep(bench_sweep(fmu_dir, repeat=args.repeat)))
         return 0
+    if args.figures:
+        from benchmarks.figures import bench_figures, format_figures
+
+        print(format_figures(bench_figures(fmu_dir, repeats=args.repeat)))
+        return 0
     from benchmarks import closed_loop, fmi_calls, plant_step, two_axes
 
     loop = closed_loop.bench_closed_loop(fmu_dir)  # measures the floor too: every figure is a ratio to it

@@ -26,7 +26,9 @@ from .scenario import Scenario, load_scenario
 from .scenario_controllers import check_fmu_parameters
 from .system import compile_system, controller_diagnostics
 
-BACKENDS = ("fmu", "plain")
+BACKENDS = ("fmu", "plain", "auto")
+# "auto": the plain classes for the project's own components (bit-identical to their FMUs: the same component
+# code, tests/test_studies_backend.py), fmpy only for a user's controller FMU; what sweeps and scorecards use.
 
 
 def resolve_controller_fmu(scn: Scenario, fmu: str, fmu_dir: Path) -> Path:
@@ -53,7 +55,7 @@ class Prepared:
         self._models = {}  # FMU name or user path -> FmuModel (back end "fmu")
         self._diagnostics = {}
         for spec in scn.controllers:
-            if backend == "plain":
+            if backend == "plain" or (backend == "auto" and spec.fmu in FMUS):
                 if spec.fmu not in FMUS:
                     raise UserError(f"{scn.path}: [[controller]] {spec.label}: the plain back end runs project "
                                     f"controllers only, got fmu = {spec.fmu!r}")
@@ -82,7 +84,7 @@ class Prepared:
     def system(self, label: str, coupling: str | None = None):
         """The closed loop of controller ``label`` (``coupling``: the master's, if not the scenario's)."""
         spec = self.scn.controller(label)
-        fmu = str(self._models[label].path) if spec.fmu not in FMUS and self.backend == "fmu" else spec.fmu
+        fmu = str(self._models[label].path) if spec.fmu not in FMUS and self.backend != "plain" else spec.fmu
         return compile_system(self.scn, label, self._diagnostics[label], coupling=coupling, fmu=fmu)
 
     def check_loads(self) -> None:
@@ -100,10 +102,11 @@ class Prepared:
 
     def instances(self, system) -> dict:
         """{component name: a new instance of this back end} for ``system``."""
-        if self.backend == "plain":
+        if self.backend != "fmu":
             from .plain import PlainInstance
 
-            return {c.name: PlainInstance(c.fmu, c.name) for c in system.components}
+            return {c.name: PlainInstance(c.fmu, c.name) if c.fmu in FMUS else FmuInstance(load_fmu(Path(c.fmu)), c.name)
+                    for c in system.components}
         return {c.name: FmuInstance(load_fmu(self.fmu_file(c)), c.name) for c in system.components}
 
 
@@ -129,11 +132,11 @@ def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True
     dup = {n for n in names if names.count(n) > 1}
     if dup:
         raise ScenarioError(f"scenario names {sorted(dup)} appear more than once; results would overwrite each other")
-    if backend == "fmu":
+    if backend != "plain":
         for s in scenarios:  # user FMUs exist? (before any build)
             for c in s.controllers:
                 resolve_controller_fmu(s, c.fmu, fmu_dir)
-        if build:
+        if build and backend == "fmu":
             needed = {PLANT} | {KINDS[s.reference_kind].fmu for s in scenarios} | \
                 {c.fmu for s in scenarios for c in s.controllers if c.fmu in FMUS}
             writable_dir(fmu_dir, "--fmu-dir")
@@ -176,8 +179,9 @@ def run(scenario, *, fmu_dir=None, out=None, plots=False, progress=None, backend
         With ``out``: write the PNG figures too.
     progress : callable, optional
         ``progress(desc=str, total=int)`` returning an object with ``update(n)`` and ``close()`` (tqdm fits).
-    backend : "fmu" or "plain"
-        "fmu": the FMUs through fmpy (the default); "plain": the same components as Python classes.
+    backend : "fmu", "plain" or "auto"
+        "fmu": the FMUs through fmpy (the default); "plain": the same components as Python classes;
+        "auto": the project's components as Python classes, a user's controller FMU through fmpy.
     log : callable, optional
         Called with one line of text for each FMU built on the way.
 

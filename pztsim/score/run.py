@@ -65,7 +65,7 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="auto"
     recorded with its error (its row shows it); mistakes in the suite, and an FMU of ``controllers`` that does not
     load, raise a UserError before anything runs.  ``backend``: "auto" (the project's laws on the plain back end,
     which gives the FMUs' samples bit for bit, tests/test_api.py, at a fraction of the cost; a user's FMU through
-    fmpy; with Dask, every run through fmpy), "fmu" (everything through fmpy) or "plain"."""
+    fmpy; with Dask, the same on the workers: pztsim/sweep/worker.py), "fmu" (everything through fmpy) or "plain"."""
     from ..runner import prepare, run_prepared
 
     suite = suite if isinstance(suite, Suite) else load_suite(suite)
@@ -76,7 +76,7 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="auto"
     cases = case_scenarios(suite, extra)
     labels = [*suite.controllers, *extra]
     if backend == "auto" and ((workers and workers > 1) or scheduler):
-        backend = "fmu"  # Dask's workers run the FMUs
+        backend = "fmu"  # the FMU files go to Dask's workers (built and checked here); they run them on "auto"
     parts = [_split(scn, backend) for _, scn in cases]  # per case [(scenario, back end)]
     preps = {b: iter(prepare([s for p in parts for s, bb in p if bb == b], fmu_dir, backend=b))
              for b in ("plain", "fmu") if any(bb == b for p in parts for _, bb in p)}

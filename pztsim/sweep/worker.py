@@ -113,11 +113,13 @@ def one_line(exc: BaseException) -> str:
 
 
 def run_one(scn, label: str, fmu_dir: Path) -> dict:
-    """One run of controller ``label`` of one sample's scenario, through the FMUs in ``fmu_dir``: its
-    metrics.  Raises what the run raises (``run_batch`` retries once, then records the error)."""
+    """One run of controller ``label`` of one sample's scenario: its metrics.  The project's components run as
+    plain classes (back end "auto": bit-identical to their FMUs, without the FMI calls), a user's controller
+    FMU through fmpy from ``fmu_dir``.  Raises what the run raises (``run_batch`` retries once, then records
+    the error)."""
     from ..runner import run
 
-    return run(scn.only(label), fmu_dir=fmu_dir, build=False).runs[label].metrics
+    return run(scn.only(label), fmu_dir=fmu_dir, build=False, backend="auto").runs[label].metrics
 
 
 def run_batch(digest: str, user_fmus: dict, items: list) -> list:
