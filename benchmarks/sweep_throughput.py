@@ -51,12 +51,12 @@ def bench_samples(spec: Path, n: int, fmu_dir: Path):
     return s, scenarios, labels
 
 
-def run_samples(scenarios: list, labels: list, fmu_dir: Path) -> list:
-    """The samples one after another through pztsim.run, one run per controller, as a sweep worker does:
-    [{label: metrics}] in the order of ``scenarios``."""
+def run_samples(scenarios: list, labels: list, fmu_dir: Path, backend: str = "auto") -> list:
+    """The samples one after another through pztsim.run, one run per controller, as a sweep worker does (back
+    end "auto", pztsim/sweep/worker.py): [{label: metrics}] in the order of ``scenarios``."""
     from pztsim.runner import run
 
-    return [{lb: run(scn.only(lb), fmu_dir=fmu_dir, build=False).runs[lb].metrics for lb in labels}
+    return [{lb: run(scn.only(lb), fmu_dir=fmu_dir, build=False, backend=backend).runs[lb].metrics for lb in labels}
             for scn in scenarios]
 
 

@@ -86,6 +86,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeat", type=positive_int, default=1, metavar="N",
                    help="with --sweep: N turns of (sequential, sweep), the median turn's figures; with --figures: N "
                         "alternating turns, the best of each")
+    p.add_argument("--studies", action="store_true", help="studies per core instead: a sweep's samples one after "
+                                                          "another on the back ends fmu and auto")
     p.add_argument("--figures", action="store_true", help="the figures' cost instead: pztsim run "
                                                           "scenarios/x_cubic_5mms.toml with figures against "
                                                           "--no-plots, as fresh processes, alternately")

@@ -176,6 +176,11 @@ def cmd_bench(args) -> int:
 
         print(format_sweep(bench_sweep(fmu_dir, repeat=args.repeat)))
         return 0
+    if args.studies:
+        from benchmarks.studies import bench_studies, format_studies
+
+        print(format_studies(bench_studies(fmu_dir, repeats=args.repeat)))
+        return 0
     if args.figures:
         from benchmarks.figures import bench_figures, format_figures
 

@@ -18,8 +18,8 @@ pytestmark = pytest.mark.fmu
 
 
 def test_every_benchmark_is_listed():
-    assert BENCHMARKS == ["closed_loop", "floor", "fmi_calls", "plant_step", "sweep_idle", "sweep_profiler",
-                          "sweep_throughput", "two_axes"]
+    assert BENCHMARKS == ["closed_loop", "figures", "floor", "fmi_calls", "plant_step", "studies", "sweep_idle",
+                          "sweep_profiler", "sweep_throughput", "two_axes"]
 
 
 @pytest.mark.parametrize("name", BENCHMARKS)
@@ -59,7 +59,9 @@ def test_plant_step_against_an_empty_fmu(project_fmus):
                                       "one-axis step", "two-axis step"]),
     ("fmi_calls", ["--calls", "10"], ["single FMI calls into PZTStage.fmu", "getReal 1 output", "getReal 5 outputs",
                                       "setReal 1 input", "doStep, step 1 ns"]),
-], ids=["plant_step", "closed_loop", "floor", "two_axes", "fmi_calls"])
+    ("studies", ["--samples", "1", "--repeats", "1"], ["studies per core: 1 samples of x_cubic_5mms_plants.toml",
+                                                       "back end fmu", "back end auto", "the same metrics on both: yes"]),
+], ids=["plant_step", "closed_loop", "floor", "two_axes", "fmi_calls", "studies"])
 def test_a_benchmark_prints_its_headings(name, argv, headings, project_fmus, capsys):
     import importlib
 
@@ -171,3 +173,18 @@ def test_pztsim_bench_needs_a_source_checkout(tmp_path, monkeypatch, capsys):
     assert pztsim.cli.main(["bench"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("pztsim bench: error: needs a source checkout of pztsim") and err.count("\n") == 1, err
+
+
+def test_the_figures_benchmark_times_both_runs_alternately(project_fmus, monkeypatch, capsys):
+    """benchmarks.figures: a warm-up of each, then turns of (with figures, --no-plots), the best of each; the
+    processes themselves are stubbed here (each is a whole pztsim run)."""
+    from benchmarks import figures
+
+    calls = []
+    monkeypatch.setattr(figures, "_run_once", lambda scn, d, plots: calls.append(plots) or (3.0 if plots else 2.0))
+    assert figures.main(["--repeats", "2", "--fmu-dir", str(project_fmus)]) == 0
+    assert calls == [True, False] * 3
+    out = capsys.readouterr().out
+    for text in ("figures: pztsim run x_cubic_5mms.toml", "with figures         3.00 s", "--no-plots           2.00 s",
+                 "ratio                1.50x   (target <= 1.5x: met)"):
+        assert text in out, out
