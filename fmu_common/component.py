@@ -26,6 +26,7 @@ Units: every Real carries one; the facade writes it into the description as "[un
 
 import math
 from collections import namedtuple
+from math import isfinite
 
 # causality: "input" | "output" | "parameter"; kind: "Real" | "Integer"; variability: "continuous" |
 # "discrete" | "fixed"; unit: "" for an Integer
@@ -143,7 +144,13 @@ class Component:
 
     def step(self, t, h):
         """Advance over [t, t + h]; False (after logging the reason) refuses the step."""
-        bad = next(((n, v) for n, v in self.inputs.items() if not math.isfinite(v)), self.bad_input)
+        bad = None
+        for name, value in self.inputs.items():  # a loop, not a generator: no allocation per step
+            if not isfinite(value):
+                bad = (name, value)
+                break
+        if bad is None:
+            bad = self.bad_input
         if bad is not None:
             name, value = bad
             self.bad_input = None

@@ -41,6 +41,7 @@ Variables are registered from the component's VARIABLES table: Reals end their d
 import math
 import sys
 import weakref
+from math import isfinite
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -131,6 +132,15 @@ class Facade(Fmi2Slave):
         self._table = []  # value reference -> Var (pythonfmu numbers variables in registration order)
         for var in self.COMPONENT.VARIABLES:
             self._register(var)
+        # The fast paths of fmi2GetReal / fmi2SetReal (a step's calls): value reference -> the Real variable's
+        # getter, and -> the name of a Real input; anything else (an unknown reference, another type, a
+        # parameter to set, a non-finite output, a terminated instance) takes the checked path below.
+        c = self.component
+        self._real_getters = {vr: (lambda n=v.name, get={"input": c.get_input, "output": c.get_output,
+                                                         "parameter": c.get_parameter}[v.causality]: get(n))
+                              for vr, v in enumerate(self._table) if v.kind == "Real"}
+        self._real_inputs = {vr: v.name for vr, v in enumerate(self._table)
+                             if v.kind == "Real" and v.causality == "input"}
         self._phase = INSTANTIATED
         self._setup_done = False
         self._t_next = 0.0  # the communication point the next doStep must start at
@@ -220,6 +230,12 @@ class Facade(Fmi2Slave):
 
     @_guarded("fmi2SetReal", _none)
     def set_real(self, vrs, values):
+        names = self._real_inputs
+        if self._phase != TERMINATED and all(vr in names for vr in vrs):
+            set_input = self.component.set_input  # inputs only: what _set does for them, without its checks
+            for vr, value in zip(vrs, values):
+                set_input(names[vr], value)
+            return
         self._set(vrs, values, "Real", "fmi2SetReal")
 
     @_guarded("fmi2SetInteger", _none)
@@ -228,7 +244,15 @@ class Facade(Fmi2Slave):
 
     @_guarded("fmi2GetReal", lambda self, vrs: [math.nan] * len(vrs))
     def get_real(self, vrs):
-        return self._get(vrs, "Real", "fmi2GetReal", float, math.nan)
+        getters = self._real_getters
+        try:
+            out = [float(getters[vr]()) for vr in vrs]
+        except (KeyError, TypeError):  # a reference that is not a Real: the checked path names it
+            return self._get(vrs, "Real", "fmi2GetReal", float, math.nan)
+        for value in out:
+            if not isfinite(value):  # the checked path logs it (the values depend on the state only)
+                return self._get(vrs, "Real", "fmi2GetReal", float, math.nan)
+        return out
 
     @_guarded("fmi2GetInteger", lambda self, vrs: [0] * len(vrs))
     def get_integer(self, vrs):
