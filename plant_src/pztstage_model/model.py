@@ -33,7 +33,7 @@ dynamics (x, v, z and ``x_true`` are the slide's).
 import math
 
 from fmu_common import lugre
-from . import noise
+from . import inline, noise
 from .dopri import (_A21, _A31, _A32, _A41, _A42, _A43, _A51, _A52, _A53, _A54, _A61, _A62, _A63, _A64, _A65, _B1,
                     _B3, _B4, _B5, _B6, _C2, _C3, _C4, _C5, _E1, _E3, _E4, _E5, _E6, _E7, _GROW_MAX, _LOOSE_MAX,
                     _PHI_TIGHT, _SAFETY, _SHRINK_MIN, _dense, _interp, first_event)
@@ -164,6 +164,28 @@ class PZTStageModel:
         slope of the drive force), cz = sigma0/M, czd = sigma1/M.  Beyond v_max the drive is zero.
         tests/test_plant_model.py checks it against ``rhs`` and both against an independent RHS.
         """
+        (Fc, dF, inv_vs, rip, kr, drift, s0d, inv_vd, czd, su, vlim, c0, cv, cz, c0_free,
+         cv_free) = self._rhs_constants(d)
+        exp = math.exp
+        sin = math.sin
+
+        def rhs(t, x, v, z):
+            r = v * inv_vs
+            g = (Fc + dF * exp(-r * r)) * (1.0 + rip * sin(kr * x)) * (1.0 + drift * t)
+            zd = v - s0d * v * z / g
+            if inv_vd:
+                q = v * inv_vd
+                damp = czd * exp(-q * q) * zd
+            else:
+                damp = czd * zd
+            if su * v < vlim:
+                return v, c0 - cv * v - cz * z - damp, zd
+            return v, c0_free - cv_free * v - cz * z - damp, zd
+
+        return rhs
+
+    def _rhs_constants(self, d):
+        """The constants of ``_fast_rhs`` for direction d, with u and F_ext bound (also the generated loop's)."""
         p = self.p
         Fc, Fs, vs, s2 = self._pos if d > 0 else self._neg
         dF = Fs - Fc
@@ -187,23 +209,7 @@ class PZTStageModel:
         cv_free = (p["Kfv"] + s2) * Minv
         cz = p["sigma0"] * Minv
         czd = p["sigma1"] * Minv
-        exp = math.exp
-        sin = math.sin
-
-        def rhs(t, x, v, z):
-            r = v * inv_vs
-            g = (Fc + dF * exp(-r * r)) * (1.0 + rip * sin(kr * x)) * (1.0 + drift * t)
-            zd = v - s0d * v * z / g
-            if inv_vd:
-                q = v * inv_vd
-                damp = czd * exp(-q * q) * zd
-            else:
-                damp = czd * zd
-            if su * v < vlim:
-                return v, c0 - cv * v - cz * z - damp, zd
-            return v, c0_free - cv_free * v - cz * z - damp, zd
-
-        return rhs
+        return Fc, dF, inv_vs, rip, kr, drift, s0d, inv_vd, czd, su, vlim, c0, cv, cz, c0_free, cv_free
 
     # -- integration ----------------------------------------------------------------------------------
     def step(self, h):
@@ -233,89 +239,23 @@ class PZTStageModel:
         """The encoder noise of the k-th communication point [m] (0.0 when encoder_noise = 0)."""
         return self._noise_rms * noise.gauss(self._noise_seed, k) if self._noise_rms else 0.0
 
-    def _integrate(self, t_end):
-        """Integrate until t_end, or until v changes sign or the stage reaches a stop.
+    # Integrate until t_end, or until v changes sign or the stage reaches a stop (inline.py: the loop with
+    # _fast_rhs's body written out in it, bit for bit the same floats).
+    _integrate = inline.compile_loop(dict(globals(), exp=math.exp, sin=math.sin, nan=math.nan))
+    _integrate.__doc__ = """Integrate until t_end, or until v changes sign or the stage reaches a stop.
 
-        Within one call the direction d = +1/-1 is fixed: |v| is replaced by d*v and the parameters
-        of that direction are used, so the right-hand side is smooth and the 5th-order pair keeps its
-        accuracy.  An accepted step whose end velocity has the other sign (or whose end position is
-        past a stop) is cut at the event, located on the step's continuous extension; the state there
-        is interpolated, and the next call restarts in the new direction.
-        """
-        rtol = self.p["rtol"]
-        ax, av, az = self._tol_scale
-        z_to_phi = self._z_to_phi
-        x_min, x_max = self.p["x_min"], self.p["x_max"]
-        t, x, v, z = self.t, self.x, self.v, self.z
-        d = self._direction(v, z)
-        rhs = self._fast_rhs(d)
-        h = self.h_next if self.h_next > 0.0 else min(t_end - t, 1e-4)
-        k1x, k1v, k1z = rhs(t, x, v, z)
-        while True:
-            hh = t_end - t
-            last = h * 1.01 >= hh  # stretch by up to 1 % rather than leave a sliver (as DOPRI5)
-            if not last:
-                hh = h
-            q = hh * _A21
-            k2x, k2v, k2z = rhs(t + _C2 * hh, x + q * k1x, v + q * k1v, z + q * k1z)
-            k3x, k3v, k3z = rhs(t + _C3 * hh,
-                                x + hh * (_A31 * k1x + _A32 * k2x),
-                                v + hh * (_A31 * k1v + _A32 * k2v),
-                                z + hh * (_A31 * k1z + _A32 * k2z))
-            k4x, k4v, k4z = rhs(t + _C4 * hh,
-                                x + hh * (_A41 * k1x + _A42 * k2x + _A43 * k3x),
-                                v + hh * (_A41 * k1v + _A42 * k2v + _A43 * k3v),
-                                z + hh * (_A41 * k1z + _A42 * k2z + _A43 * k3z))
-            k5x, k5v, k5z = rhs(t + _C5 * hh,
-                                x + hh * (_A51 * k1x + _A52 * k2x + _A53 * k3x + _A54 * k4x),
-                                v + hh * (_A51 * k1v + _A52 * k2v + _A53 * k3v + _A54 * k4v),
-                                z + hh * (_A51 * k1z + _A52 * k2z + _A53 * k3z + _A54 * k4z))
-            k6x, k6v, k6z = rhs(t + hh,
-                                x + hh * (_A61 * k1x + _A62 * k2x + _A63 * k3x + _A64 * k4x + _A65 * k5x),
-                                v + hh * (_A61 * k1v + _A62 * k2v + _A63 * k3v + _A64 * k4v + _A65 * k5v),
-                                z + hh * (_A61 * k1z + _A62 * k2z + _A63 * k3z + _A64 * k4z + _A65 * k5z))
-            xn = x + hh * (_B1 * k1x + _B3 * k3x + _B4 * k4x + _B5 * k5x + _B6 * k6x)
-            vn = v + hh * (_B1 * k1v + _B3 * k3v + _B4 * k4v + _B5 * k5v + _B6 * k6v)
-            zn = z + hh * (_B1 * k1z + _B3 * k3z + _B4 * k4z + _B5 * k5z + _B6 * k6z)
-            k7x, k7v, k7z = rhs(t + hh, xn, vn, zn)
-            ex = hh * (_E1 * k1x + _E3 * k3x + _E4 * k4x + _E5 * k5x + _E6 * k6x + _E7 * k7x)
-            ev = hh * (_E1 * k1v + _E3 * k3v + _E4 * k4v + _E5 * k5v + _E6 * k6v + _E7 * k7v)
-            ez = hh * (_E1 * k1z + _E3 * k3z + _E4 * k4z + _E5 * k5z + _E6 * k6z + _E7 * k7z)
-            phi = abs(zn) * z_to_phi  # a lower bound of the bristle load sigma0 |z| / g
-            azl = az * (_LOOSE_MAX - (_LOOSE_MAX - 1.0) * phi / _PHI_TIGHT) if phi < _PHI_TIGHT else az
-            err = max(abs(ex) / (ax + rtol * abs(xn)),
-                      abs(ev) / (av + rtol * abs(vn)),
-                      abs(ez) / (azl + rtol * abs(zn)))
-            self.n_substeps += 1
-            if self.n_substeps > self._budget_end:
-                raise StepBudgetError(
-                    f"PZTStageModel: the step to t = {t_end!r} s needs more than {MAX_SUBSTEPS_PER_STEP} integrator "
-                    f"substeps (stuck at t = {t!r} s, substep {hh!r} s; x={x!r}, v={v!r}, z={z!r}): the parameters "
-                    f"make the model too stiff (M = {self.p['M']!r} kg, sigma0 = {self.p['sigma0']!r} N/m)")
-            if not err <= 1.0:  # rejected (or NaN)
-                if err != err:  # a non-finite state or input: stop here, the caller sees NaN
-                    self.t, self.x, self.v, self.z = t_end, math.nan, math.nan, math.nan
-                    return
-                h = hh * max(_SHRINK_MIN, _SAFETY * err ** -0.25)
-                if h <= 1e-15 * (1.0 + abs(t)):
-                    raise FloatingPointError(f"PZTStageModel: integrator step underflow at t = {t!r} s "
-                                             f"(x={x!r}, v={v!r}, z={z!r})")
-                continue
-            reversal = d * vn < 0.0
-            if reversal or xn > x_max or xn < x_min:
-                # an event inside this step: cut the step there (see _land)
-                stages = ((k1x, k3x, k4x, k5x, k6x, k7x), (k1v, k3v, k4v, k5v, k6v, k7v),
-                          (k1z, k3z, k4z, k5z, k6z, k7z))
-                if self._land(t, x, v, z, hh, stages, reversal, d):
-                    return
-            t += hh
-            x, v, z = xn, vn, zn
-            k1x, k1v, k1z = k7x, k7v, k7z
-            h = hh * (min(_GROW_MAX, _SAFETY * err ** -0.2) if err > 1e-10 else _GROW_MAX)
-            self.h_next = h
-            if last:
-                break
-        self.t, self.x, self.v, self.z = t, x, v, z
+    Within one call the direction d = +1/-1 is fixed: |v| is replaced by d*v and the parameters
+    of that direction are used, so the right-hand side is smooth and the 5th-order pair keeps its
+    accuracy.  An accepted step whose end velocity has the other sign (or whose end position is
+    past a stop) is cut at the event, located on the step's continuous extension; the state there
+    is interpolated, and the next call restarts in the new direction.
+    """
+
+    def _over_budget(self, t_end, t, hh, x, v, z):
+        raise StepBudgetError(
+            f"PZTStageModel: the step to t = {t_end!r} s needs more than {MAX_SUBSTEPS_PER_STEP} integrator "
+            f"substeps (stuck at t = {t!r} s, substep {hh!r} s; x={x!r}, v={v!r}, z={z!r}): the parameters "
+            f"make the model too stiff (M = {self.p['M']!r} kg, sigma0 = {self.p['sigma0']!r} N/m)")
 
     def _land(self, t, x, v, z, hh, stages, reversal, d):
         """Cut an accepted step at its first event: a velocity reversal or a stop.
