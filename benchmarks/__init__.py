@@ -12,6 +12,7 @@ Not part of the installed library; run them from the repository root, one module
     python -m benchmarks.sweep_throughput   a sweep on local Dask workers against the same samples in one process
     python -m benchmarks.sweep_profiler     the sweep with the workers' statistical profiler on and off
     python -m benchmarks.sweep_idle         the CPU an idle sweep cluster's own event loops take
+    python -m benchmarks.vector_ceiling     the plant's right-hand side per sample: scalar against numpy over samples
 
 ``pztsim bench`` runs closed_loop (which measures the floor beside it), plant_step, two_axes and fmi_calls,
 printing every figure also as a ratio to that floor, ``pztsim bench --figures [--repeat N]`` the figures' cost, ``pztsim bench --studies`` the studies per core,

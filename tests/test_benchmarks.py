@@ -19,7 +19,7 @@ pytestmark = pytest.mark.fmu
 
 def test_every_benchmark_is_listed():
     assert BENCHMARKS == ["closed_loop", "figures", "floor", "fmi_calls", "plant_step", "studies", "sweep_idle",
-                          "sweep_profiler", "sweep_throughput", "two_axes"]
+                          "sweep_profiler", "sweep_throughput", "two_axes", "vector_ceiling"]
 
 
 @pytest.mark.parametrize("name", BENCHMARKS)
@@ -61,7 +61,9 @@ def test_plant_step_against_an_empty_fmu(project_fmus):
                                       "setReal 1 input", "doStep, step 1 ns"]),
     ("studies", ["--samples", "1", "--repeats", "1"], ["studies per core: 1 samples of x_cubic_5mms_plants.toml",
                                                        "back end fmu", "back end auto", "the same metrics on both: yes"]),
-], ids=["plant_step", "closed_loop", "floor", "two_axes", "fmi_calls", "studies"])
+    ("vector_ceiling", ["--samples", "50"], ["scalar Python (a study today)", "numpy over     50 samples at once",
+                                              "ceiling of a vectorized back end"]),
+], ids=["plant_step", "closed_loop", "floor", "two_axes", "fmi_calls", "studies", "vector_ceiling"])
 def test_a_benchmark_prints_its_headings(name, argv, headings, project_fmus, capsys):
     import importlib
 
