@@ -60,7 +60,7 @@ def test_the_drawn_extremes_equal_the_data_s(long_sine):
     checked = 0
     for label, r in long_sine.runs.items():
         tr = r.trace
-        data = {"e": (tr.column("x_ref") - tr.column("x")) / UM, "u": tr.column("u")}
+        data = {"e": (tr.column("x_ref") - tr.column("x")) / UM, "u": tr.column("x_u")}  # axis x: x_u
         for fig in figures:
             for line in fig.findobj(lambda a: a.get_gid() == label and hasattr(a, "get_ydata")):
                 y = np.asarray(line.get_ydata())
