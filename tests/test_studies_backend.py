@@ -27,9 +27,11 @@ def _same(a, b):
 
 
 @pytest.mark.fmu
-def test_auto_is_the_fmu_run_bit_for_bit_with_project_controllers(project_fmus):
-    scn = pztsim.load_scenario(SCN / "x_cubic_5mms.toml").only("fat")
-    scn = scn.with_overrides(run={"stop": 0.75})
+@pytest.mark.parametrize("name, label, stop", [("x_cubic_5mms", "fat", 0.75), ("xy_circle_1mm_0p5hz", "fat", 0.3)],
+                         ids=["one axis", "two axes"])
+def test_auto_is_the_fmu_run_bit_for_bit_with_project_controllers(project_fmus, name, label, stop):
+    scn = pztsim.load_scenario(SCN / f"{name}.toml").only(label)
+    scn = scn.with_overrides(run={"stop": stop})
     _same(pztsim.run(scn, fmu_dir=project_fmus, backend="auto"), pztsim.run(scn, fmu_dir=project_fmus))
 
 
