@@ -130,6 +130,33 @@ def _run_direct(command, steps: int):
     return time.perf_counter() - begin, y, m.n_substeps
 
 
+def rhs_evaluations_per_step(command, steps: int) -> float:
+    """Right-hand-side evaluations per communication step of the plain model on ``command`` (an untimed pass):
+    six per integrator substep tried (stages 2-7; the 7th is the next substep's first, FSAL), one per start of
+    an integration segment (its first stage) and those of the readable ``rhs`` (the direction at rest, a stop)."""
+    from pztstage_model.model import PZTStageModel
+
+    class Counting(PZTStageModel):
+        evaluations = 0
+
+        def _integrate(self, t_end):
+            self.evaluations += 1
+            return PZTStageModel._integrate(self, t_end)
+
+        def rhs(self, t, x, v, z, direction):
+            self.evaluations += 1
+            return PZTStageModel.rhs(self, t, x, v, z, direction)
+
+    m = Counting()
+    y0 = m.x_meas()
+    for k in range(steps):
+        m.u = command(k, y0)
+        m.t = k * STEP
+        m.step(STEP)
+        y0 = m.x_meas()
+    return (6 * m.n_substeps + m.evaluations) / steps
+
+
 def build_empty_fmu(out_dir: Path) -> Path:
     """Write the empty slave script into out_dir and build EmptyStage.fmu there (pythonfmu, subprocess)."""
     script = Path(out_dir) / "EmptyStage.py"
@@ -163,6 +190,7 @@ def bench_plant(fmu_dir: Path, steps: int) -> dict:
                 per = 1e6 / steps
                 r = {"fmu_us": min(fmu_s) * per, "direct_us": min(direct_s) * per, "empty_fmu_us": min(empty_s) * per,
                      "substeps_per_step": substeps / steps,
+                     "rhs_per_step": rhs_evaluations_per_step(make_command(), steps),
                      "final_x_true_difference_m": abs(y_fmu[1] - y_direct[1])}
                 r["ratio_fmu_to_empty"] = r["fmu_us"] / r["empty_fmu_us"]
                 result["runs"][name] = r
@@ -181,10 +209,11 @@ def format_plant(r: dict, floor_us: float | None = None) -> str:
     lines = [f"plant PZTStage, {r['steps']} steps of {r['step_s'] * 1e3:g} ms per run, best of {r['repeats']}"
              f" (target: via fmpy <= {r['target_ratio']:g}x the empty FMU)"
              + (f"; x floor: per {floor_us:.1f} us, the floor of a closed-loop step" if floor_us else ""),
-             f"  {'run':12s} {'via fmpy':>{w}s} {'direct':>{w}s} {'empty FMU':>{w}s} {'ratio':>7s} {'substeps':>9s}"]
+             f"  {'run':12s} {'via fmpy':>{w}s} {'direct':>{w}s} {'empty FMU':>{w}s} {'ratio':>7s} {'substeps':>9s}"
+             f" {'RHS/step':>9s}"]
     for name, s in r["runs"].items():
         lines.append(f"  {name:12s} {us(s['fmu_us'])} {us(s['direct_us'])} {us(s['empty_fmu_us'])}"
-                     f" {s['ratio_fmu_to_empty']:6.2f}x {s['substeps_per_step']:9.2f}")
+                     f" {s['ratio_fmu_to_empty']:6.2f}x {s['substeps_per_step']:9.2f} {s['rhs_per_step']:9.1f}")
     worst = max(s["final_x_true_difference_m"] for s in r["runs"].values())
     lines.append(f"  |x_true(end) fmpy - direct| <= {worst:.3g} m (the same code both ways)")
     return "\n".join(lines)

@@ -44,13 +44,14 @@ def test_plant_step_against_an_empty_fmu(project_fmus):
         assert run["ratio_fmu_to_empty"] == pytest.approx(run["fmu_us"] / run["empty_fmu_us"])
         assert run["final_x_true_difference_m"] == 0.0  # the FMU runs the same code as the plain class
         assert run["substeps_per_step"] >= 1.0
+        assert run["rhs_per_step"] >= 6 * run["substeps_per_step"]  # six per substep, and the segments' first
     with pytest.raises(ValueError, match="expected steps >= 1, got 0"):
         bench_plant(project_fmus, steps=0)
 
 
 @pytest.mark.parametrize("name,argv,headings", [
     ("plant_step", ["--steps", "20"], ["plant PZTStage, 20 steps", "via fmpy", "empty FMU", "closed_loop",
-                                       "stick_slip", "|x_true(end) fmpy - direct|"]),
+                                       "stick_slip", "RHS/step", "|x_true(end) fmpy - direct|"]),
     ("closed_loop", ["--repeats", "1"], ["closed loop x_cubic_5mms / fat", "floor (3 empty FMUs, same calls)",
                                          "co-simulation (3 FMUs via fmpy)", "x floor, target <= 3x",
                                          "plain classes, no FMI", "FMI overhead ratio"]),
@@ -142,7 +143,7 @@ def test_pztsim_bench_prints_ratios_to_the_floor(project_fmus, monkeypatch, caps
     monkeypatch.setattr(plant_step, "bench_plant", lambda fmu_dir, steps: {
         "steps": steps, "step_s": 0.0025, "repeats": 1, "target_ratio": 4.0, "runs": {"stick_slip": {
             "fmu_us": 50.0, "direct_us": 30.0, "empty_fmu_us": 10.0, "ratio_fmu_to_empty": 5.0,
-            "substeps_per_step": 2.0, "final_x_true_difference_m": 0.0}}})
+            "substeps_per_step": 2.0, "rhs_per_step": 13.0, "final_x_true_difference_m": 0.0}}})
     monkeypatch.setattr(two_axes, "bench_two_axes", lambda fmu_dir: {"controller": "c", "one_axis_us": 40.0,
                                                                      "two_axes_us": 80.0, "ratio": 2.0, "target": 2.2})
     monkeypatch.setattr(fmi_calls, "bench_fmi_calls", lambda fmu_dir: {"doStep, step 1 ns": 5.0})
