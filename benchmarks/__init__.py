@@ -7,6 +7,7 @@ Not part of the installed library; run them from the repository root, one module
     python -m benchmarks.closed_loop        a closed loop's real-time factor on both back ends (FMUs, plain)
     python -m benchmarks.two_axes           a two-axis step against a one-axis step
     python -m benchmarks.fmi_calls          single FMI calls into the plant FMU
+    python -m benchmarks.integrator_variants the plant integrator's variants: substeps against the error to Radau
     python -m benchmarks.figures            pztsim run with figures against the same run with --no-plots
     python -m benchmarks.studies            a study's samples per core on both back ends (fmu, auto)
     python -m benchmarks.sweep_throughput   a sweep on local Dask workers against the same samples in one process

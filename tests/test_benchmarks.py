@@ -18,7 +18,7 @@ pytestmark = pytest.mark.fmu
 
 
 def test_every_benchmark_is_listed():
-    assert BENCHMARKS == ["closed_loop", "figures", "floor", "fmi_calls", "plant_step", "studies", "sweep_idle",
+    assert BENCHMARKS == ["closed_loop", "figures", "floor", "fmi_calls", "integrator_variants", "plant_step", "studies", "sweep_idle",
                           "sweep_profiler", "sweep_throughput", "two_axes", "vector_ceiling"]
 
 
@@ -64,7 +64,10 @@ def test_plant_step_against_an_empty_fmu(project_fmus):
                                                        "back end fmu", "back end auto", "the same metrics on both: yes"]),
     ("vector_ceiling", ["--samples", "50"], ["scalar Python (a study today)", "numpy over     50 samples at once",
                                               "ceiling of a vectorized back end"]),
-], ids=["plant_step", "closed_loop", "floor", "two_axes", "fmi_calls", "studies", "vector_ceiling"])
+    ("integrator_variants", ["--seconds", "0.5"], ["plant integrator variants, stick-slip 0.5 s", "as committed",
+                                                   "PI step-size control (beta 0.04)", "tolerances 1000x looser"]),
+], ids=["plant_step", "closed_loop", "floor", "two_axes", "fmi_calls", "studies", "vector_ceiling",
+        "integrator_variants"])
 def test_a_benchmark_prints_its_headings(name, argv, headings, project_fmus, capsys):
     import importlib
 
