@@ -102,7 +102,7 @@ def test_an_outlier_law_gets_its_own_error_panel_and_each_panel_spans_its_traces
 
 def test_colours_stay_distinct_for_any_number_of_rows():
     project = list(CONTROLLER_COLORS)
-    users = [f"my-law-{i}" for i in range(30)] + ["pid-tuned", "template"]
+    users = [f"my-law-{i}" for i in range(30)] + ["pid-mine", "template"]  # none of them a project label
     for n in (1, 3, 6, 12, len(users)):
         colours = controller_colors(project + users[:n])
         assert all(colours[k] == CONTROLLER_COLORS[k] for k in project)

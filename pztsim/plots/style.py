@@ -47,7 +47,7 @@ CONTROLLER_COLORS = {
 }
 # far from the fixed ones and from each other (CIE76 delta E >= 27, as far as the fixed purple and pink), and
 # none brown or orange (the old palette's #8c6d31 looked like fat-frozen's brown) nor black (the reference)
-FALLBACK_COLORS = ("#d62728", "#17becf", "#bcbd22", "#7f7f7f", "#393b79")
+FALLBACK_COLORS = ("#d62728", "#1616d9", "#bcbd22", "#7f7f7f", "#393b79")  # not pid-tuned's cyan #17becf
 
 
 def _lab(colors) -> np.ndarray:
