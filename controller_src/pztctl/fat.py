@@ -55,9 +55,9 @@ FAT_PARAMS = {
     "m": Param(_T1["m"], "kg", "Moving mass assumed by the controller", "positive"),
     "k0": Param(_T1["k0"], "N/m", "Position error gain k0 (A = [[0, 1], [-k0/m, -k1/m]])", "positive"),
     "k1": Param(_T1["k1"], "N.s/m", "Velocity error gain k1", "positive"),
-    # 20 (Table 1: 10): with the direction basis a learning rate lambda = Qf_inv (1 + c_d^2) Kc Q11 / (2 k0^2) =
-    # 2.3 /s, which leaves the y loop mode 70 % of its damping (docs/controllers.md, "The rate")
-    "Qf_inv": Param(20.0, "1", "Adaptation gain Qf^-1 (times the identity)", "nonneg"),
+    # 100 (Table 1: 10): with the direction basis a learning rate per direction lambda = Qf_inv (1 + c_d^2) Kc Q11 /
+    # (2 k0^2) = 2.3 /s at c_d = 1, which leaves the y loop mode 70 % of its damping (docs/controllers.md, "The rate")
+    "Qf_inv": Param(100.0, "1", "Adaptation gain Qf^-1 (times the identity)", "nonneg"),
     # Table 1: 0.1 (the paper preset); 0.001: docs/controllers.md ("the sigma floor": the leak between moves)
     "sigma_f": Param(0.001, "1/s", "sigma-modification rate of the weights", "nonneg"),
     # Q: the Lyapunov weight, not given by the paper (docs/controllers.md); V = E'PE in N.V
@@ -72,7 +72,10 @@ FAT_PARAMS = {
     "v_dir": Param(2.0e-4, "m/s",
                    "Reference speed above which the direction d(t) of the directional basis follows sgn(v_ref)",
                    "nonneg"),
-    "c_d": Param(3.0, "1", "Amplitude c_d of the direction term c_d d(t) of the directional basis", "positive"),
+    # 1: no transfer between the directions (rho = (c_d^2 - 1)/(c_d^2 + 1) = 0), a separate memory per direction:
+    # the only value that makes the first move back no worse than the frozen law's in every family of
+    # per-direction friction change (docs/controllers.md, "The direction basis")
+    "c_d": Param(1.0, "1", "Amplitude c_d of the direction term c_d d(t) of the directional basis", "positive"),
     # 0: E = [e, v_ref - v_hat] in the update law; 1: [e, v_ref_hat - v_hat], the reference through the same
     # velocity filter as the encoder, so the filter's lag (14.8 ms times a_ref at f_v = 20 Hz) is not read as a
     # velocity error (docs/controllers.md, "The adaptation's velocity error"); the control law's k1 de is unchanged

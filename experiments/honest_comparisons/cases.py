@@ -203,7 +203,7 @@ class Law:
 
 
 # fb5dd79's defaults of the parameters issue #22 changed, so that "fat-old" / "pid-old" stay that law
-OLD_FAT = {"basis": 1, "Qf_inv": 10.0, "de_filtered": 0, "f_vd": 0.0, "f_max_factor": 1.0}
+OLD_FAT = {"basis": 1, "c_d": 3.0, "Qf_inv": 10.0, "de_filtered": 0, "f_vd": 0.0, "f_max_factor": 1.0}
 OLD_PID = {"friction_velocity": 0, "stick_gain": 0.0, "f_vd": 0.0, "f_max_factor": 1.0}
 LAWS = {
     "fat": Law("fat", FAT),
