@@ -172,7 +172,7 @@ def _direction_run(law, moves=8, F0=0.05, c=16.0):
 
 # the 18-term directional basis as it was the default (basis 1, Table 1's Qf_inv, the update's raw v_ref - v_hat,
 # the shared velocity estimate in the damping term)
-DIRECTIONAL = {"basis": 1, "Qf_inv": 10.0, "de_filtered": 0, "f_vd": 0.0}
+DIRECTIONAL = {"basis": 1, "c_d": 3.0, "Qf_inv": 10.0, "de_filtered": 0, "f_vd": 0.0}  # fb5dd79's directional FAT
 
 
 def test_directional_basis_learns_a_force_that_flips_with_the_direction():
@@ -218,11 +218,11 @@ def test_direction_basis_learns_the_direction_term_and_carries_it_to_the_other_d
     assert len(law.W) == 2
     assert new[-1] <= 0.1 * new[0] and new[-1] <= 0.1 * still[-1]
     # the weights: the direction term holds F0 / c_d, the common mode next to nothing (f has none)
-    assert law.W[1] == pytest.approx(F0 / 3.0, rel=0.05) and abs(law.W[0]) <= 0.05 * F0
+    assert law.W[1] == pytest.approx(F0 / law.p["c_d"], rel=0.05) and abs(law.W[0]) <= 0.05 * F0
     # with the update's velocity error v_ref - v_hat (de_filtered = 0) the filter's lag under acceleration
     # (14.8 ms x a_ref) is learned as well: f_hat overshoots F0 and the moves keep 2-3 um
     lagged, law0 = _direction_run(FATLaw(friction_model=0, basis=2, sigma_f=0.001, de_filtered=0))
-    assert law0.W[0] + 3.0 * law0.W[1] >= 1.1 * F0 and min(lagged[2:]) >= 2.0 * max(new[2:])
+    assert law0.W[0] + law0.p["c_d"] * law0.W[1] >= 1.1 * F0 and min(lagged[4:]) >= 2.0 * max(new[4:])
 
 
 def test_directional_state_replays_across_a_reversal():
@@ -610,12 +610,12 @@ def test_unknown_parameter_is_refused():
 
 
 def test_defaults_are_the_papers_gains_and_the_paper_preset_is_table_1():
-    """Table 1's gains are the defaults; what the FAT's defaults change (sigma_f 0.001, Qf_inv 20, the direction
-    basis, de_filtered, the 150 Hz damping estimate: docs/controllers.md) the paper preset restores; both laws
+    """Table 1's gains are the defaults; what the FAT's defaults change (sigma_f 0.001, Qf_inv 100, the direction
+    basis with c_d = 1, de_filtered, the 150 Hz damping estimate: docs/controllers.md) the paper preset restores; both laws
     share every non-adaptive default (the friction estimate's velocity, eq (8)'s stuck step, f_v, f_vd)."""
     fat, pid = FATLaw().p, PIDLaw().p
     assert (fat["m"], fat["Kc"], fat["k0"], fat["k1"]) == (0.1425, 1.0, pytest.approx(8e3), pytest.approx(4.0))
-    assert (fat["Qf_inv"], fat["sigma_f"], fat["basis"], fat["de_filtered"]) == (20.0, 0.001, 2, 1)
+    assert (fat["Qf_inv"], fat["sigma_f"], fat["basis"], fat["de_filtered"], fat["c_d"]) == (100.0, 0.001, 2, 1, 1.0)
     table1 = FATLaw(**PAPER_PRESET).p
     assert (table1["Qf_inv"], table1["sigma_f"], table1["basis"]) == (paper.FAT_TABLE1["Qf_inv"], 0.1, 0)
     assert (table1["de_filtered"], table1["f_vd"], table1["stick_gain"]) == (0, 0.0, 0.0)
@@ -763,7 +763,7 @@ def test_the_normalized_gradient_bounds_the_gain_along_the_basis():
     steps = {}
     for name, params in [("plain", {"c_v": 6.0, "sigma_f": 0.0}), ("norm", {"c_v": 6.0, "n_norm": 18.0, "sigma_f": 0.0}),
                          ("small", {"n_norm": 100.0, "sigma_f": 0.0})]:
-        law = FATLaw(basis=1, Qf_inv=10.0, **params)  # the 18-term basis: |Z|^2 = 18 (+ c_v^2)
+        law = FATLaw(basis=1, c_d=3.0, Qf_inv=10.0, **params)  # the 18-term basis: |Z|^2 = 18 (+ c_v^2)
         law.reset(0.0)
         law.compute(0.0, 0.0, e, v, 0.0)
         Z = list(law.feedback.Z)

@@ -36,7 +36,7 @@ REFUSALS = [
     # the FAT's basis
     *[("FAT", {"basis": 0, name: value}, rf"parameter {name}: has no effect with basis = 0 \(paper\); "
       rf"expected {expected} \(its default\), got {value!r}")
-      for name, value, expected in (("c_v", 6.0, "0"), ("v_dir", 1e-4, "0.0002"), ("c_d", 2.0, "3"),
+      for name, value, expected in (("c_v", 6.0, "0"), ("v_dir", 1e-4, "0.0002"), ("c_d", 2.0, "1"),
                                     ("v_nom", 1e-3, "0.005"))],
     ("FAT", {"c_v": 0.0, "v_nom": 1e-3}, r"parameter v_nom: has no effect with c_v = 0 \(no velocity terms\); "
      r"expected 0.005 \(its default\), got 0.001"),

@@ -34,7 +34,7 @@ import math
 from fmu_common import paper
 from .base import Choice, NoState, positive
 from .observer import LUGRE
-from .velocity import VelocityFilter
+from .velocity import OwnFilter
 
 N_BASIS = paper.FAT_TABLE1["n_basis"]  # 17 = 1 + 2 * 8: the time basis F(t)
 N_HARMONICS = (N_BASIS - 1) // 2
@@ -240,24 +240,15 @@ class ControlVelocityError(NoState):
         pass
 
 
-class FilteredReferenceError(ControlVelocityError):
+class FilteredReferenceError(OwnFilter):
     """de_filtered = 1: E = [e, v_ref_hat - v_hat], the reference through the shared filter's bandwidth f_v:
     lag against lag."""
 
     def __init__(self, p):
-        self.filter = VelocityFilter(p["f_v"])
+        super().__init__(p["f_v"])
 
     def __call__(self, read, x_ref, v_hat, de):
         return read(self.filter, x_ref)[1] - v_hat  # the error's velocity as the filter sees it
-
-    def advance(self, h):
-        self.filter.advance(h)
-
-    def get_state(self):
-        return self.filter.get_state()
-
-    def set_state(self, s):
-        self.filter.set_state(s)
 
 
 UPDATE_ERROR = Choice("de_filtered", {0: ControlVelocityError, 1: FilteredReferenceError})

@@ -107,14 +107,12 @@ class SharedDamping(NoState):
         pass
 
 
-class OwnDamping(SharedDamping):
-    """f_vd > 0: the damping term reads its own estimate of bandwidth f_vd, de_d = v_ref - v_hat(f_vd)."""
+class OwnFilter:
+    """A part that reads its own VelocityFilter of bandwidth f: its advance and its state are the filter's
+    (the damping term's estimate here, the FAT update law's reference, adaptation.py)."""
 
-    def __init__(self, p):
-        self.filter = VelocityFilter(p["f_vd"])
-
-    def error(self, read, x_meas, v_ref, de):
-        return v_ref - read(self.filter, x_meas)[1]
+    def __init__(self, f):
+        self.filter = VelocityFilter(f)
 
     def advance(self, h):
         self.filter.advance(h)
@@ -124,6 +122,16 @@ class OwnDamping(SharedDamping):
 
     def set_state(self, s):
         self.filter.set_state(s)
+
+
+class OwnDamping(OwnFilter):
+    """f_vd > 0: the damping term reads its own estimate of bandwidth f_vd, de_d = v_ref - v_hat(f_vd)."""
+
+    def __init__(self, p):
+        super().__init__(p["f_vd"])
+
+    def error(self, read, x_meas, v_ref, de):
+        return v_ref - read(self.filter, x_meas)[1]
 
 
 DAMPING = Choice("f_vd", {False: SharedDamping, True: OwnDamping}, key=positive)

@@ -23,19 +23,11 @@ from multiprocessing import Pool
 import pztsim
 from pztsim.scenario import scenario_from_document
 
+from experiments.honest_comparisons.cases import parse_overrides as parse
+
 from .cases import BASE, SETS
 
 UM = 1e-6
-INTEGER = ("basis", "friction_model", "friction_velocity", "de_filtered", "breakaway_release",
-           "delay_compensation")
-
-
-def parse(items):
-    out = {}
-    for item in items or ():
-        k, _, v = item.partition("=")
-        out[k] = int(v) if k in INTEGER else float(v)
-    return out
 
 
 def law_entry(label, fat, shared):
