@@ -18,6 +18,14 @@ plant's static friction can be against the identified one: a 12 % model error, t
 travel and the drift of a run (1.16-1.17 x), and the committed 15 % files (1.15 x 1.035 = 1.19).
 The paper's published laws (the controllers' ``preset = "paper"``) keep eq (8) as written: f_max = the larger
 identified Fs (``paper_model``).
+
+The observer's bristles (sigma0, sigma1; the paper identifies neither): the controllers' nominal sigma0 = 2.5e5 N/m
+is a presliding range Fs/sigma0 of about 3.1 um at the larger static friction of x (0.77 N, pztctl/observer.py).
+The same rule for every axis: sigma0 = max(Fs) / PRESLIDING_RANGE, to 2 significant digits (the range is "about
+3 um"), and sigma1 = sqrt(sigma0 m) with Table 1's m, to 3: on x that is the nominal 2.5e5 and 189 exactly; on y
+(Fs 2.0 N) 6.5e5 and 304, where x's 2.5e5 is a range of 8 um, 2.5 x y's.  A held force is swung by the
+reference-led observer over the displacement 2 Fs/sigma0, so with 8 um every y start and reversal lagged the
+slide's 3.6 um: docs/controllers.md, "The y break-away floor".
 """
 
 from __future__ import annotations
@@ -26,16 +34,21 @@ import json
 import math
 from pathlib import Path
 
+from fmu_common import paper
+
 from .errors import ScenarioError
 from .fmu.sources import project_file
 
 DIRECTIONS = ("pos", "neg")
-FRICTION_PARAMETERS = ("Fc_pos", "Fs_pos", "vs_pos", "sigma2_pos", "Fc_neg", "Fs_neg", "vs_neg", "sigma2_neg", "f_max")
+FRICTION_PARAMETERS = ("Fc_pos", "Fs_pos", "vs_pos", "sigma2_pos", "Fc_neg", "Fs_neg", "vs_neg", "sigma2_neg", "f_max",
+                       "sigma0", "sigma1")
 DATA_ROOT = project_file("data").parent  # the folder holding data/identified/ (the checkout, or the package's files)
 IDENTIFIED = project_file("data/identified")
 
 
 F_MAX_MARGIN = 1.2
+PRESLIDING_RANGE = 3.1e-6  # m, the observer's Fs/sigma0 at the larger static friction (the module docstring)
+MASS = paper.FAT_TABLE1["m"]  # kg, Table 1's m: sigma1 = sqrt(sigma0 m)
 
 
 def _digits(value: float) -> float:
@@ -51,7 +64,10 @@ def controller_model(summary: dict) -> dict:
         p = summary[d]
         out.update({f"Fc_{d}": _digits(p["alpha0"]), f"Fs_{d}": _digits(p["alpha0"] + p["alpha1"]),
                     f"vs_{d}": _digits(p["vs"]), f"sigma2_{d}": _digits(p["sigma2"])})
-    out["f_max"] = _digits(F_MAX_MARGIN * max(out["Fs_pos"], out["Fs_neg"]))
+    fs = max(out["Fs_pos"], out["Fs_neg"])
+    out["f_max"] = _digits(F_MAX_MARGIN * fs)
+    out["sigma0"] = float(f"{fs / PRESLIDING_RANGE:.2g}")
+    out["sigma1"] = float(f"{math.sqrt(out['sigma0'] * MASS):.3g}")
     return out
 
 

@@ -4,6 +4,7 @@ The paper's numbers (real hardware) are upper bounds here; the simulated rig sho
 """
 
 import json
+import math
 import tomllib
 
 import numpy as np
@@ -187,6 +188,10 @@ def test_controllers_use_the_identified_model_of_their_axis(path):
             expected.update({f"Fc_{d}": p["alpha0"], f"Fs_{d}": p["alpha0"] + p["alpha1"], f"vs_{d}": p["vs"],
                              f"sigma2_{d}": p["sigma2"]})
         fs = max(expected["Fs_pos"], expected["Fs_neg"])
+        # the observer's bristles: a presliding range Fs/sigma0 of 3.1 um at the larger Fs (2 digits), sigma1 =
+        # sqrt(sigma0 m) with Table 1's m (3 digits): x's nominal 2.5e5 / 189, y's 6.5e5 / 304
+        expected["sigma0"] = float(f"{fs / 3.1e-6:.2g}")
+        expected["sigma1"] = float(f"{math.sqrt(expected['sigma0'] * 0.1425):.3g}")
         paper = {ct["label"] for ct in scn.raw["controller"] if ct.get("preset") == "paper"}
         for c in scn.controllers:
             if c.fmu not in ("PIDController", "FATController"):
