@@ -8,7 +8,7 @@ the time and of the reference:
                            planned motion: sgn(v_ref) once |v_ref| > v_dir, held through dwells and reversals
                            until the reference moves the other way faster than v_dir (0 before the first move)
     basis 2 "direction" ``DirectionBasis``, the default: Z = [1, c_d d(t)] (2 terms): a common mode and the
-                           direction term, constant within a move (c_d = 3, v_dir = 0.2 mm/s)
+                           direction term, constant within a move (c_d = 1: a memory per direction, v_dir = 0.2 mm/s)
     velocity terms (directional basis, c_v > 0, opt-in) ``VelocityTerms``: Z = [F(t), c_d d(t), c_v r+, c_v r-]
                            (20 terms), r = v_ref / v_nom clipped to [-1, 1], r+ = max(r, 0), r- = min(r, 0): one
                            term per direction, so a speed-dependent model error (the y driver's droop) is learned
@@ -179,7 +179,8 @@ class DirectionBasis(DirectionalBasis):
     constant vector, |F|^2 = 9), which takes half of a lesson learned in one direction into the common mode, so
     the opposite move starts at f_hat = 0.  With Z = [1, c_d d] a lesson L at d = +1 goes L/(1 + c_d^2) into the
     common weight and c_d^2 L/(1 + c_d^2) into the direction's: at d = -1 the weights predict -rho L, rho =
-    (c_d^2 - 1)/(c_d^2 + 1) = 0.8 at c_d = 3 (docs/controllers.md, "The direction basis")."""
+    (c_d^2 - 1)/(c_d^2 + 1): 0 at the default c_d = 1, each direction its own memory (0.8 at c_d = 3; docs/controllers.md,
+    "The direction basis")."""
 
     NAME = "direction"
     USES = ("v_dir", "c_d", "c_v", "v_nom")
