@@ -182,8 +182,9 @@ def test_directional_basis_learns_a_force_that_flips_with_the_direction():
     0.75 s): its error does not fall, and the sign it learned in one move is wrong in the next."""
     F0 = 0.05
     new, law = _direction_run(FATLaw(friction_model=0, sigma_f=0.001, **DIRECTIONAL))
-    # the paper's law without friction compensation: its eq (8) stuck step (stick_gain) has nothing to act on
-    old, _ = _direction_run(FATLaw(friction_model=0, **{k: v for k, v in PAPER_PRESET.items() if k != "stick_gain"}))
+    # the paper's law without friction compensation: its eq (8) stuck step and stuck test have nothing to act on
+    old, _ = _direction_run(FATLaw(friction_model=0, **{k: v for k, v in PAPER_PRESET.items()
+                                                        if k not in ("stick_gain", "stuck_velocity")}))
     still, _ = _direction_run(FATLaw(friction_model=0, Qf_inv=0.0))
     assert old[0] == pytest.approx(new[0], rel=0.05)  # move 1: nothing learned yet
     assert still[-1] == pytest.approx(still[1], rel=1e-3)  # without adaptation every reversal costs the same

@@ -199,14 +199,16 @@ def test_the_fat_paper_preset_is_table_1():
 
 
 def test_the_pid_paper_preset_is_eqs_7_8_as_published():
-    """Eq (7) with eq (8) as written: the LuGre estimate of v_hat, eq (8)'s own integration, the shared velocity
-    estimate in the damping term; the default (the fair baseline) differs from it in exactly these parts."""
+    """Eq (7) with eq (8) as written: the LuGre estimate of v_hat, eq (8)'s own integration and stuck test |v_hat|,
+    the shared velocity estimate in the damping term; the default (the fair baseline) differs from it in exactly
+    these parts."""
     p = PIDLaw.preset("paper").p
-    assert (p["friction_model"], p["friction_velocity"], p["stick_gain"], p["breakaway_release"], p["f_vd"]) == \
-        (2, 0, 0.0, 0, 0.0)
+    assert (p["friction_model"], p["friction_velocity"], p["stick_gain"], p["breakaway_release"], p["f_vd"],
+            p["stuck_velocity"]) == (2, 0, 0.0, 0, 0.0, 0)
     fair = PIDLaw().p
-    assert {k for k in p if p[k] != fair[k]} == {"friction_velocity", "stick_gain", "f_vd"}
-    assert _run(PIDLaw.preset("paper")) == _run(PIDLaw(friction_velocity=0, stick_gain=0.0, f_vd=0.0))
+    assert {k for k in p if p[k] != fair[k]} == {"friction_velocity", "stick_gain", "f_vd", "stuck_velocity"}
+    assert _run(PIDLaw.preset("paper")) == _run(PIDLaw(friction_velocity=0, stick_gain=0.0, f_vd=0.0,
+                                                       stuck_velocity=0))
     assert _run(PIDLaw.preset("paper")) != _run(PIDLaw())
 
 

@@ -179,8 +179,8 @@ class DirectionBasis(DirectionalBasis):
     constant vector, |F|^2 = 9), which takes half of a lesson learned in one direction into the common mode, so
     the opposite move starts at f_hat = 0.  With Z = [1, c_d d] a lesson L at d = +1 goes L/(1 + c_d^2) into the
     common weight and c_d^2 L/(1 + c_d^2) into the direction's: at d = -1 the weights predict -rho L, rho =
-    (c_d^2 - 1)/(c_d^2 + 1): 0 at the default c_d = 1, each direction its own memory (0.8 at c_d = 3; docs/controllers.md,
-    "The direction basis")."""
+    (c_d^2 - 1)/(c_d^2 + 1): 0 at the default c_d = 1, each direction its own memory (0.8 at c_d = 3;
+    docs/controllers.md, "The direction basis")."""
 
     NAME = "direction"
     USES = ("v_dir", "c_d", "c_v", "v_nom")

@@ -12,7 +12,9 @@ Command, for both laws:   Kc u = u_fb + F_hat - f_hat          (clipped to |u| <
            FAT  m a_ref + k0 e + k1 de
     f_hat  the FAT's learned model error (0 for the PID)
     F_hat  the friction estimate (friction.py: friction_model 0 none, 1 LuGre observer, 2 eq (8) over it)
-e = x_ref - x_meas [m]; de = v_ref - v_hat [m/s], v_hat from the shared velocity filter (bandwidth f_v); the
+e = x_ref - x_meas [m]; de = v_ref - v_hat [m/s], v_hat from the shared velocity filter (bandwidth f_v), and
+v_ref_hat, the integral of v_ref (v_ref + a_ref h/2 over each step) through a filter like it (eq (8)'s stuck test,
+friction.py, reads v_ref + v_hat - v_ref_hat); the
 damping term (k1 de, KD de) reads de_d, its own estimate's with f_vd > 0 (velocity.py); the FAT's update
 law reads its own velocity error (de_filtered, adaptation.py), recorded as the sample's ``de``.
 
@@ -132,6 +134,8 @@ class SampledLaw:
         self._Kc = float(p["Kc"])
         self._umax = float(p["u_max"])
         self.vf = VelocityFilter(p["f_v"])  # the shared estimate v_hat
+        self.vf_ref = VelocityFilter(p["f_v"])  # the reference velocity through the same filter: v_ref_hat
+        self.x_int = 0.0  # m, the integral of v_ref that the filter reads (a step of x_ref alone is no motion)
         self.damping = DAMPING.part(p)(p)
         self.predictor = PREDICTOR.part(p)(p)
         self.friction = FRICTION.part(p)(p, self.predictor.LATE)
@@ -164,12 +168,13 @@ class SampledLaw:
 
     def _sample(self, t, x_meas, x_ref, v_ref, a_ref, read):
         _, v_hat = read(self.vf, x_meas)
+        _, v_ref_hat = read(self.vf_ref, self.x_int)
         e = x_ref - x_meas
         de = v_ref - v_hat  # the damping term's (with f_vd = 0)
         de_d = self.damping.error(read, x_meas, v_ref, de)  # for the damping term
         de = self.feedback.velocity_error(read, x_ref, v_hat, de)  # for the update law
         u_fb, f_hat = self.feedback.force(t, e, de_d, v_ref, a_ref)
-        c = self.friction.compensate(e, v_hat, v_ref, u_fb, f_hat, self._Kc * self.u_prev)
+        c = self.friction.compensate(e, v_hat, v_ref, v_hat - v_ref_hat, u_fb, f_hat, self._Kc * self.u_prev)
         u = clip((c.u_fb + c.F_hat - f_hat) / self._Kc, self._umax)
         self.e, self.de, self.de_d, self.v_hat, self.F_hat, self.f_hat, self.u, self.branch = (
             e, de, de_d, v_hat, c.F_hat, f_hat, u, c.branch)
@@ -184,6 +189,8 @@ class SampledLaw:
         self.feedback.commit(h, s)
         self.friction.commit(s, h)
         self.vf.advance(h)
+        self.vf_ref.advance(h)
+        self.x_int += h * (s.v_ref + 0.5 * h * s.a_ref)
         self.damping.advance(h)
         self.u_prev = self.predictor.applied(s.u)
         self.pending = None
@@ -195,6 +202,7 @@ class SampledLaw:
         if not self._ready:
             raise NotComputedError(f"{self.NAME}.get_state: call reset(t0) first")
         return {"params": dict(self.p), "t0": self.t0, "u_prev": self.u_prev, "filter": self.vf.get_state(),
+                "filter_ref": self.vf_ref.get_state(), "x_int": self.x_int,
                 "filter_d": self.damping.get_state(), "de_d": self.de_d, "friction": self.friction.get_state(),
                 "predictor": self.predictor.get_state(), **self.feedback.get_state(),
                 "pending": self.pending._asdict() if self.pending is not None else None,
@@ -205,6 +213,8 @@ class SampledLaw:
         self.reset(s["t0"])
         self.u_prev = s["u_prev"]
         self.vf.set_state(s["filter"])
+        self.vf_ref.set_state(s["filter_ref"])
+        self.x_int = s["x_int"]
         self.damping.set_state(s["filter_d"])
         self.de_d = s["de_d"]
         self.friction.set_state(s["friction"])

@@ -104,6 +104,20 @@ class PreslidingStep(PublishedStep):
 STUCK_STEP = Choice("stick_gain", {False: PublishedStep, True: PreslidingStep}, key=positive)
 
 
+def estimate_speed(v_hat, v_ref, dv):
+    """stuck_velocity = 0: |v_hat|, eq (8) as published."""
+    return abs(v_hat)
+
+
+def lag_matched_speed(v_hat, v_ref, dv):
+    """stuck_velocity = 1: |v_ref + v_hat - v_ref_hat|, the slide's speed with the filter's lag on the reference
+    removed (dv = v_hat - v_ref_hat: the velocity error through the filter)."""
+    return abs(v_ref + dv)
+
+
+STUCK_VELOCITY = Choice("stuck_velocity", {0: estimate_speed, 1: lag_matched_speed})
+
+
 class KeepHeld:
     """breakaway_release = 0: the held compensation is kept through a break-away."""
 
@@ -167,7 +181,7 @@ class NoCompensation(NoState):
     NAME = "none"
     USES = ()
 
-    def compensate(self, e, v_hat, v_ref, u_fb, f_hat, u_act):
+    def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act):
         return Compensation(0.0, u_fb, LUGRE, 0.0, 0, False)
 
     def commit(self, s, h):
@@ -184,7 +198,7 @@ class LuGreCompensation(NoCompensation):
         self.observer = LuGreObserver(p)
         self.velocity = FRICTION_VELOCITY.part(p)
 
-    def compensate(self, e, v_hat, v_ref, u_fb, f_hat, u_act):
+    def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act):
         v_f = self.velocity(v_hat, v_ref)
         return Compensation(self.observer.force(v_f)[0], u_fb, LUGRE, v_f, 0, False)
 
@@ -209,12 +223,14 @@ class KarnoppCompensation(LuGreCompensation):
         self.delta, self.phi, self.f_max = float(p["delta"]), float(p["phi"]), float(p["f_max"])
         self.stuck_step = STUCK_STEP.part(p)(p, self.observer, late)
         self.release = RELEASE.part(p)(p, self.observer)
+        self.stuck_velocity = STUCK_VELOCITY.part(p)
 
-    def compensate(self, e, v_hat, v_ref, u_fb, f_hat, u_act):
+    def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act):
         v_f = self.velocity(v_hat, v_ref)
         F = self.observer.force(v_f)[0]
         rest = self.release.reference_at_rest(v_ref)
-        v_stick = abs(v_f) if abs(v_f) > abs(v_hat) else abs(v_hat)
+        v_s = self.stuck_velocity(v_hat, v_ref, dv)
+        v_stick = abs(v_f) if abs(v_f) > v_s else v_s
         C, branch = karnopp(F, u_act, v_stick, e, self.delta, self.phi, self.f_max)
         if branch != LUGRE:
             # the total compensation F_hat - f_hat is the stuck friction C

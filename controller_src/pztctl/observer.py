@@ -83,6 +83,11 @@ KARNOPP_PARAMS = {
     # it (docs/controllers.md, "The stuck step of eq (8)"); the paper's presets keep eq (8) as published (0)
     "stick_gain": Param(0.5, "1", "Stuck branch of eq (8): fraction of the way to the observer's presliding force "
                         "for the error e taken per sample (0 = eq (8) as published)", "nonneg"),
+    # 1, both laws: eq (8)'s |v| < delta reads the slide's speed as v_ref + v_hat - v_ref_hat, v_ref_hat the reference
+    # through the same filter as the encoder, so the filter's lag after a stop is not read as motion
+    # (docs/controllers.md, "Eq (8)'s stuck test, lag against lag"); 0: |v_hat| (eq (8) as published)
+    "stuck_velocity": Param(1, "", "Eq (8)'s stuck test |v| < delta: 0 v = v_hat; 1 v = v_ref + v_hat - v_ref_hat, "
+                            "v_ref_hat the reference through the same velocity filter as the encoder", "flag"),
     # opt-in (0: off): docs/controllers.md, "Release after a break-away at rest"
     "breakaway_release": Param(0, "", "Eq (8): when the slide breaks away from the stuck branch while the reference "
                                "is at rest, limit the held friction compensation to the kinetic friction Fc of the "
