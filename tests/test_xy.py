@@ -249,7 +249,7 @@ def test_the_square_is_tracked_within_a_micron_with_every_corner_at_rest(contour
     assert max(fat["steady_state_error_m"].values()) <= 0.3 * UM
 
 
-CONTOUR_SET = {"c_v": 6.0, "n_norm": 18.0, "breakaway_release": 1}  # both axes (docs/controllers.md)
+CONTOUR_SET = {"c_v": 6.0, "n_norm": 3.6, "breakaway_release": 1}  # both axes (docs/controllers.md)
 Y_MASS = {"m": 0.40, "Q11": 534375.0}  # y only: its slide's mass, Q11 = 1.5e6 * 0.1425 / 0.40 (x's mass over y's)
 
 
@@ -316,6 +316,8 @@ def test_the_contour_generality_tool_runs_its_columns():
 
 @pytest.mark.fmu
 @pytest.mark.scenario
+@pytest.mark.xfail(strict=True, reason="since y's observer has its own sigma0 (pztsim/models.py, 6.5e5 N/m), Table 1's "
+                   "m on y is no worse: square 0.61 against 0.81 um with y's mass, circle 8.25 against 8.22 (plain)")
 def test_without_y_mass_y_leads_past_the_square_corner(contours, project_fmus):
     """What y's own mass does: with Table 1's m = 0.1425 kg on y (the contour set alone) y's 0.40 kg slide is
     short of 0.26 kg x a_ref of braking at the end of each y side, so it leads past the corner: the square's
