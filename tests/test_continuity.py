@@ -1,0 +1,40 @@
+"""Issue #29 part 2: results continuous in their inputs.  A 0.1-0.3 % change of the speed must not change a loop's
+max |e| by more than 15 % (the issue's target, max/min <= 1.15).  Before eq (8)'s stuck test read the slide's speed
+lag against lag (stuck_velocity = 1, docs/controllers.md), x_cubic_5mms_jacobi's max |e| moved between 1.97 and
+5.9 um (fat), 3.4 and 5.5 (pid-karnopp) over these scales: the shared filter's lag after a stop, read as motion,
+kept eq (8)'s stuck branch off for a scale-dependent number of samples while the slide crept past the end.
+Plain back end (the same components as the FMUs, tests/test_master.py)."""
+
+import pytest
+
+import pztsim
+from conftest import ROOT
+
+SCALES = (0.999, 0.9995, 1.0, 1.002)
+LAWS = ("fat", "fat-frozen", "pid-karnopp")
+
+
+def _spread(stem, scales=SCALES):
+    scn = pztsim.load_scenario(ROOT / "scenarios" / f"{stem}.toml")
+    speed = scn.raw["trajectory"]["speed"]
+    peaks = {law: [] for law in LAWS}
+    for k in scales:
+        runs = pztsim.run(scn.with_overrides(trajectory={"speed": speed * k}), backend="plain").runs
+        for law in LAWS:
+            peaks[law].append(runs[law].metrics["max_abs_error_m"])
+    return {law: max(p) / min(p) for law, p in peaks.items()}
+
+
+@pytest.mark.parametrize("stem", ["x_cubic_5mms_jacobi", "y_cubic_5mms"])
+def test_a_slightly_different_speed_gives_nearly_the_same_error(stem):
+    spread = _spread(stem)
+    assert all(s <= 1.15 for s in spread.values()), spread
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="x at 2 mm/s: stick-slip in the Stribeck range at the move ends (the slide's "
+                   "friction falls with speed faster than any law's damping, 0.86 (Fs - Fc)/vs ~ 600 N s/m against "
+                   "k1 = 4, KD = 7): fat 1.23, pid-karnopp 1.31 over 0.998-1.003 (experiments/learning/continuity)")
+def test_x_at_2mms_is_continuous_too():
+    spread = _spread("x_cubic_2mms", (0.998, 0.999, 1.0, 1.001, 1.003))
+    assert all(s <= 1.15 for s in spread.values()), spread
