@@ -183,8 +183,8 @@ def test_directional_basis_learns_a_force_that_flips_with_the_direction():
     F0 = 0.05
     new, law = _direction_run(FATLaw(friction_model=0, sigma_f=0.001, **DIRECTIONAL))
     # the paper's law without friction compensation: its eq (8) stuck step and stuck test have nothing to act on
-    old, _ = _direction_run(FATLaw(friction_model=0, **{k: v for k, v in PAPER_PRESET.items()
-                                                        if k not in ("stick_gain", "stuck_velocity")}))
+    eq8 = ("stick_gain", "stuck_velocity", "breakaway_release")
+    old, _ = _direction_run(FATLaw(friction_model=0, **{k: v for k, v in PAPER_PRESET.items() if k not in eq8}))
     still, _ = _direction_run(FATLaw(friction_model=0, Qf_inv=0.0))
     assert old[0] == pytest.approx(new[0], rel=0.05)  # move 1: nothing learned yet
     assert still[-1] == pytest.approx(still[1], rel=1e-3)  # without adaptation every reversal costs the same
@@ -458,7 +458,7 @@ def test_breakaway_release_limits_the_held_force_to_the_kinetic_level(Law):
     """breakaway_release = 1: when the slide breaks away from eq (8)'s stuck branch while the reference is at rest,
     the compensation holding more than the kinetic friction of the direction of motion is set to that kinetic
     friction (Fc_pos here), and held there; until the break-away every sample is the same as without it."""
-    off = _break_away(Law(friction_model=2), 0.68)
+    off = _break_away(Law(friction_model=2, breakaway_release=0), 0.68)
     on = _break_away(Law(friction_model=2, breakaway_release=1), 0.68)
     k = next(i for i, (_, b, _) in enumerate(on) if b == LUGRE)  # the break-away sample
     assert k >= 1 and all(b != LUGRE for _, b, _ in on[:k])
@@ -478,7 +478,7 @@ def test_breakaway_release_limits_the_held_force_to_the_kinetic_level(Law):
 def test_breakaway_release_keeps_what_it_does_not_release(held, x_ref, speed):
     for Law in (FATLaw, PIDLaw):
         assert (_break_away(Law(friction_model=2, breakaway_release=1), held, x_ref, speed)
-                == _break_away(Law(friction_model=2), held, x_ref, speed))
+                == _break_away(Law(friction_model=2, breakaway_release=0), held, x_ref, speed))
 
 
 def test_breakaway_release_needs_the_reference_at_rest():
@@ -492,7 +492,7 @@ def test_breakaway_release_needs_the_reference_at_rest():
             out.append(law.compute(t, x_meas, 2e-4 * t, 2e-4, 0.0))
             law.advance(h)
         return out
-    assert moving(FATLaw(breakaway_release=1)) == moving(FATLaw())
+    assert moving(FATLaw(breakaway_release=1)) == moving(FATLaw(breakaway_release=0))
 
 
 def test_breakaway_release_state_survives_a_json_round_trip():
@@ -524,7 +524,9 @@ def test_breakaway_release_state_survives_a_json_round_trip():
 def test_breakaway_release_is_a_switch():
     with pytest.raises(ControllerParameterError, match="breakaway_release"):
         FATLaw(breakaway_release=2).reset(0.0)
-    assert FATLaw().p["breakaway_release"] == 0 and PIDLaw().p["breakaway_release"] == 0  # opt-in
+    # on by default with the lag-matched stuck test (docs/controllers.md 3.5, 3.6); the paper presets keep eq (8)
+    assert FATLaw().p["breakaway_release"] == 1 and PIDLaw().p["breakaway_release"] == 1
+    assert FATLaw.preset("paper").p["breakaway_release"] == 0 and PIDLaw.preset("paper").p["breakaway_release"] == 0
 
 
 def test_observer_reproduces_the_plant_friction():

@@ -48,7 +48,8 @@ _T1 = paper.FAT_TABLE1
 # with the control law's v_ref - v_hat, the shared velocity estimate in the damping term, eq (8)'s own stuck step and
 # stuck test)
 PAPER_PRESET = {"basis": PAPER_BASIS, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": _T1["sigma_f"], "stick_gain": 0.0,
-                "Qf_inv": _T1["Qf_inv"], "de_filtered": 0, "f_vd": 0.0, "stuck_velocity": 0}
+                "Qf_inv": _T1["Qf_inv"], "de_filtered": 0, "f_vd": 0.0, "stuck_velocity": 0,
+                "breakaway_release": 0}
 # named compositions (FATLaw.preset(name, **more)); a new one is one entry here
 PRESETS = {"paper": PAPER_PRESET}
 

@@ -88,8 +88,10 @@ KARNOPP_PARAMS = {
     # (docs/controllers.md, "Eq (8)'s stuck test, lag against lag"); 0: |v_hat| (eq (8) as published)
     "stuck_velocity": Param(1, "", "Eq (8)'s stuck test |v| < delta: 0 v = v_hat; 1 v = v_ref + v_hat - v_ref_hat, "
                             "v_ref_hat the reference through the same velocity filter as the encoder", "flag"),
-    # opt-in (0: off): docs/controllers.md, "Release after a break-away at rest"
-    "breakaway_release": Param(0, "", "Eq (8): when the slide breaks away from the stuck branch while the reference "
+    # 1, both laws, since eq (8)'s stuck test reads the slide's speed lag against lag (stuck_velocity = 1): the stuck
+    # branch now takes a slide that stops short at once and integrates its force past the kinetic level before it
+    # breaks away (docs/controllers.md, 3.5); the paper presets keep 0
+    "breakaway_release": Param(1, "", "Eq (8): when the slide breaks away from the stuck branch while the reference "
                                "is at rest, limit the held friction compensation to the kinetic friction Fc of the "
                                "direction of motion (0 = off)", "flag"),
 }
