@@ -14,7 +14,9 @@ Friction velocity (``friction_velocity``, parts 1 and 2): the velocity v_f that 
        (|v_hat| > |v_ref|, same sign).  While the slide lags (starting, stuck) the estimate is a
        feedforward along the reference; while it outruns the reference (a slip in the Stribeck band)
        it follows the measured motion and cancels the Stribeck drop.  docs/controllers.md says why.
-Eq (8)'s "stuck" test is |v| < delta for both v_hat and v_f (for mode 0 they are the same).
+Eq (8)'s "stuck" test is |v| < delta for both v_f and the slide's speed (``stuck_velocity``): 0 ``estimate_speed``,
+|v_hat| (eq (8) as published); 1 ``lag_matched_speed``, |v_ref + v_hat - v_ref_hat|, v_ref_hat the integral of v_ref
+through the same filter, so the filter's lag after a stop is not read as motion (docs/controllers.md 3.6).
 In the stuck branches the total friction compensation F_hat - f_hat is set to the actuating force
 Kc u(t_k-1) that static friction is currently balancing (clipped to f_max), see observer.py, and the
 step added to it is the stuck-step policy's (``stick_gain``): 0 ``PublishedStep``, the law's feedback
