@@ -245,8 +245,8 @@ def test_the_square_is_tracked_within_a_micron_with_every_corner_at_rest(contour
     fat, frozen = runs["fat"].metrics, runs["fat-frozen"].metrics
     assert fat["max_contour_error_m"] <= 1 * UM
     assert fat["max_contour_error_m"] <= frozen["max_contour_error_m"]
-    assert max(fat["corner_steady_state_m"].values()) <= 0.3 * UM
-    assert max(fat["steady_state_error_m"].values()) <= 0.3 * UM
+    assert fat["corner_steady_state_m"] <= 0.3 * UM  # the worse axis's (whole-run key)
+    assert fat["steady_state_error_m"] <= 0.3 * UM
 
 
 CONTOUR_SET = {"c_v": 6.0, "n_norm": 3.6, "breakaway_release": 1}  # both axes (docs/controllers.md)
@@ -329,7 +329,7 @@ def test_without_y_mass_y_leads_past_the_square_corner(contours, project_fmus):
         assert table1["max_contour_error_m"] > own["max_contour_error_m"] + 1e-7, key  # one encoder count
         if path == SQUARE:
             assert table1["max_contour_error_m"] > 1 * UM
-            assert max(table1["corner_steady_state_m"].values()) <= 0.3 * UM
+            assert table1["corner_steady_state_m"] <= 0.3 * UM
 
 
 @pytest.mark.fmu
