@@ -125,7 +125,7 @@ def reference_table(c: Checker, doc: dict, section: str) -> tuple[str, dict, obj
     if not table:
         c.fail(f"[{section}]", f"a table with kind = one of {sorted(kinds)}", None)
     name = table.get("kind")
-    if name not in kinds:
+    if not isinstance(name, str) or name not in kinds:
         c.fail(f"[{section}] kind", f"one of {sorted(kinds)}", name)
     kind = kinds[name]
     c.keys(table, set(kind.keys), f"[{section}] ")

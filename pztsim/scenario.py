@@ -215,7 +215,7 @@ def plant_parameters(doc: dict, path: Path, *, key: str = "plant", default_prese
     if not isinstance(plant, dict):
         c.fail(where, "a table", plant)
     preset = plant.get("preset", default_preset)
-    if preset not in PRESETS:
+    if not isinstance(preset, str) or preset not in PRESETS:
         c.fail(f"{where} preset", f"one of {sorted(PRESETS)}", preset)
     overrides = {}
     for k, v in plant.items():
@@ -238,7 +238,7 @@ def _run_table(doc: dict, c: Checker) -> tuple[dict, float, str, int]:
     c.keys(run, RUN_KEYS, "[run] ")
     step = c.number(run.get("step", 0.0025), "[run] step", positive=True)
     coupling = run.get("coupling", "feedthrough")
-    if coupling not in COUPLINGS:
+    if not isinstance(coupling, str) or coupling not in COUPLINGS:
         c.fail("[run] coupling", f"one of {list(COUPLINGS)}", coupling)
     delay = c.whole(run.get("delay_steps", 0), "[run] delay_steps", minimum=0)
     if delay * step > MAX_DELAY_S:  # checked before the master allocates its delay line

@@ -109,7 +109,7 @@ def _controller_entries(doc, c: Checker) -> list:
         preset = ct.get("preset")
         if preset is not None:
             presets = law_presets(fmu) if fmu in CONTROLLERS else {}
-            if preset not in presets:
+            if not isinstance(preset, str) or preset not in presets:
                 c.fail(f"[[controller]] {label} preset", f"a preset of {fmu} ({sorted(presets) or 'it has none'})",
                        preset)
         params = ct.get("parameters", {})

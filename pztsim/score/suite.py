@@ -50,7 +50,7 @@ def _case(c: Checker, entry: dict, n: int, base: Path) -> Case:
     c.keys(entry, CASE_KEYS, f"{where} ")
     name = c.case_name(entry.get("name"), f"{where} name")
     kind = entry.get("kind", "nominal")
-    if kind not in KINDS:
+    if not isinstance(kind, str) or kind not in KINDS:
         c.fail(f"[[case]] {name} kind", f"one of {list(KINDS)}", kind)
     sc = entry.get("scenario")
     if not isinstance(sc, str) or not (base / sc).is_file():
