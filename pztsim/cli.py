@@ -1,9 +1,9 @@
 """The ``pztsim`` command: a thin layer over the library (``pztsim/__init__.py``).
 
 Each subcommand is registered here explicitly with ``set_defaults(execute=...)``; its function (in
-pztsim/commands.py) maps the arguments onto one library call, prints, and returns an exit code.
-``main(argv) -> int`` is testable in-process.  Only the command line (this module and commands.py) prints,
-shows progress bars and exits.
+pztsim/commands.py, or pztsim/commands_fmu.py for the commands on the FMUs themselves) maps the arguments onto
+one library call, prints, and returns an exit code.  ``main(argv) -> int`` is testable in-process.  Only the
+command line (this module and those two) prints, shows progress bars and exits.
 
 Exit codes: 0 success; 1 a failure of the software, a simulation, a check (validate) or of writing a
 result (a full disk, say); 2 a user mistake (a bad scenario file, a missing FMU, an unknown label, a
@@ -16,9 +16,10 @@ import os
 import sys
 
 from .argtypes import positive_int
-from .commands import (cmd_bench, cmd_scenarios, cmd_build, cmd_compare, cmd_export_cross_check, cmd_export_ssp,
-                       cmd_identify, cmd_new_controller, cmd_report, cmd_run, cmd_run_ssp, cmd_score, cmd_sweep,
-                       cmd_tables, cmd_tune, cmd_validate, err)
+from .commands import (cmd_bench, cmd_compare, cmd_identify, cmd_report, cmd_run, cmd_scenarios, cmd_score, cmd_sweep,
+                       cmd_tune, err)
+from .commands_fmu import (cmd_build, cmd_export_cross_check, cmd_export_ssp, cmd_new_controller, cmd_run_ssp,
+                           cmd_tables, cmd_validate)
 from .errors import BuildError, FmuError, UserError
 
 
