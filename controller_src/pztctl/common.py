@@ -9,7 +9,7 @@ the command predicted for the coming step (delay.py).
 
 Command, for both laws:   Kc u = u_fb + F_hat - f_hat          (clipped to |u| <= u_max)
     u_fb   the law's own force (its ``FEEDBACK`` part): PID  Kc (Kp e + KD de + KI int e);
-           FAT  m a_ref + k0 e + k1 de
+           FAT  m a_ref + k0 e + k1 de + ki int e  (ki = 0 by default); int e: ``IntegralAction``, shared
     f_hat  the FAT's learned model error (0 for the PID)
     F_hat  the friction estimate (friction.py: friction_model 0 none, 1 LuGre observer, 2 eq (8) over it)
 e = x_ref - x_meas [m]; de = v_ref - v_hat [m/s], v_hat from the shared velocity filter (bandwidth f_v), and
@@ -52,6 +52,20 @@ COMMON_PARAMS = {
     **KARNOPP_PARAMS,
     **OBSERVER_PARAMS,
 }
+
+
+class IntegralAction:
+    """int e dt of both laws' integral term: the rectangle rule over each step, frozen while the command is
+    pinned at the limit u_max in the direction of e (anti-windup)."""
+
+    def __init__(self, umax):
+        self.umax = float(umax)
+        self.value = 0.0  # m s
+
+    def commit(self, h, s):
+        if abs(s.u) >= self.umax and s.u * s.e > 0.0:
+            return
+        self.value += s.e * h
 
 
 class NotComputedError(RuntimeError):

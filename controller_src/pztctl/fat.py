@@ -34,7 +34,7 @@ from fmu_common import paper
 from .adaptation import (BASIS, DIRECTION_BASIS, GRADIENT, N_BASIS, PAPER_BASIS, UPDATE_ERROR, VELOCITY_TERMS,
                          direction, directional_basis, fourier_basis, velocity_terms)
 from .base import Param
-from .common import COMMON_PARAMS, SampledLaw
+from .common import COMMON_PARAMS, IntegralAction, SampledLaw
 from .delay import DELAY_PARAMS
 from .friction import KARNOPP_MODEL
 
@@ -57,6 +57,9 @@ FAT_PARAMS = {
     "m": Param(_T1["m"], "kg", "Moving mass assumed by the controller", "positive"),
     "k0": Param(_T1["k0"], "N/m", "Position error gain k0 (A = [[0, 1], [-k0/m, -k1/m]])", "positive"),
     "k1": Param(_T1["k1"], "N.s/m", "Velocity error gain k1", "positive"),
+    # 0: no integral action (the paper's law (10)); > 0 adds ki int e to the feedback, the PID's integral with its
+    # anti-windup (common.py, IntegralAction); docs/controllers.md, "The integral action"
+    "ki": Param(0.0, "N/(m.s)", "Integral gain ki: the feedback k0 e + k1 de + ki integral(e)", "nonneg"),
     # 100 (Table 1: 10): with the direction basis a learning rate per direction lambda = Qf_inv (1 + c_d^2) Kc Q11 /
     # (2 k0^2) = 2.3 /s at c_d = 1, which leaves the y loop mode 70 % of its damping (docs/controllers.md, "The rate")
     "Qf_inv": Param(100.0, "1", "Adaptation gain Qf^-1 (times the identity)", "nonneg"),
@@ -128,7 +131,8 @@ class FATFeedback:
         self.P = lyapunov_P(p["m"], p["k0"], p["k1"], p["Q11"], p["Q12"], p["Q22"])
         (_, P12), (_, P22) = self.P
         self.bP = [p["Kc"] / p["m"] * P12, p["Kc"] / p["m"] * P22]  # b'P: s = bP[0] e + bP[1] de
-        self.m, self.k0, self.k1 = float(p["m"]), float(p["k0"]), float(p["k1"])
+        self.m, self.k0, self.k1, self.ki = float(p["m"]), float(p["k0"]), float(p["k1"]), float(p["ki"])
+        self.integ = IntegralAction(p["u_max"])
         self.gamma = float(p["Qf_inv"])
         self.sigma = float(p["sigma_f"])
         self.basis = BASIS.part(p)(p)
@@ -152,7 +156,7 @@ class FATFeedback:
         for i in range(self.n):
             f_hat += W[i] * Z[i]
         self.Z = Z
-        return self.m * a_ref + self.k0 * e + self.k1 * de_d, f_hat
+        return self.m * a_ref + self.k0 * e + self.k1 * de_d + self.ki * self.integ.value, f_hat
 
     def commit(self, h, s):
         Z = self.Z if self.Z is not None else self.basis(s.t - self.t0, self.d_k, s.v_ref)  # after set_state
@@ -165,9 +169,11 @@ class FATFeedback:
             W[i] = decay * W[i] - g * Z[i]
         self.d = self.d_k
         self.error.advance(h)
+        self.integ.commit(h, s)
 
     def get_state(self):
-        return {"law": {"W": list(self.W), "s": self.s, "d": self.d, "d_k": self.d_k},
+        return {"law": {"W": list(self.W), "s": self.s, "d": self.d, "d_k": self.d_k,
+                        "integral": self.integ.value},
                 "filter_r": self.error.get_state()}
 
     def set_state(self, state):
@@ -176,6 +182,7 @@ class FATFeedback:
         self.s = s["s"]
         self.d = float(s["d"])
         self.d_k = float(s["d_k"])
+        self.integ.value = float(s["integral"])
         self.error.set_state(state["filter_r"])
         self.Z = None
 

@@ -4,8 +4,8 @@
 
 F_hat by ``friction_model``: 0 none, 1 the LuGre observer, 2 the Karnopp-modified LuGre of eq (8)
 (observer.py, friction.py); v_hat from the velocity filter (velocity.py).  The integral is a plain rectangle
-rule over each step, frozen while the command is saturated in the direction of e (anti-windup): the part
-``PIDFeedback``.  Gains default to the paper's (paper.PID_GAINS: 1e4 V/m, 7 V s/m, 0.2 V/(m s)).
+rule over each step, frozen while the command is saturated in the direction of e (anti-windup: common.py's
+``IntegralAction``, which the FAT's optional ki shares): the part ``PIDFeedback``.  Gains default to the paper's (paper.PID_GAINS: 1e4 V/m, 7 V s/m, 0.2 V/(m s)).
 
 The law as a composition (common.py): ``PIDFeedback`` over the shared parts.  ``PRESETS["paper"]`` is
 eqs (7)-(8) as published: eq (8) over the observer driven by v_hat, its stuck step the law's feedback, no
@@ -14,7 +14,7 @@ release (today's defaults, written out so that it stays the paper's when a defau
 
 from fmu_common import paper
 from .base import Param
-from .common import COMMON_PARAMS, SampledLaw
+from .common import COMMON_PARAMS, IntegralAction, SampledLaw
 from .delay import DELAY_PARAMS
 from .friction import KARNOPP_MODEL, V_ESTIMATE
 
@@ -48,28 +48,24 @@ class PIDFeedback:
 
     def __init__(self, p, t0):
         self.Kc = float(p["Kc"])
-        self.umax = float(p["u_max"])
         self.gains = (float(p["Kp"]), float(p["KD"]), float(p["KI"]))
-        self.integral = 0.0  # integral of e  [m s]
+        self.integ = IntegralAction(p["u_max"])  # integral of e  [m s]
 
     def velocity_error(self, read, x_ref, v_hat, de):
         return de
 
     def force(self, t, e, de_d, v_ref, a_ref):
         Kp, KD, KI = self.gains
-        return self.Kc * (Kp * e + KD * de_d + KI * self.integral), 0.0
+        return self.Kc * (Kp * e + KD * de_d + KI * self.integ.value), 0.0
 
     def commit(self, h, s):
-        # anti-windup: no integration while the command is pinned at the limit in the direction of e
-        if abs(s.u) >= self.umax and s.u * s.e > 0.0:
-            return
-        self.integral += s.e * h
+        self.integ.commit(h, s)
 
     def get_state(self):
-        return {"law": {"integral": self.integral}}
+        return {"law": {"integral": self.integ.value}}
 
     def set_state(self, state):
-        self.integral = state["law"]["integral"]
+        self.integ.value = state["law"]["integral"]
 
 
 class PIDLaw(SampledLaw):

@@ -1,13 +1,13 @@
 """Score FAT variants against their frozen twins and the fair PID on the alternating 8-move cases (cases.py).
 
     python -m experiments.learning.evaluate --set tuning --jobs 2 [--fat NAME=VALUE ...] [--shared NAME=VALUE ...]
-        [--laws fat,fat-frozen,pid-karnopp] [--out FILE.json]
+        [--laws fat,fat-frozen,pid-karnopp[,pid-tuned]] [--out FILE.json]
 
 ``--fat`` goes to the FAT and its frozen twin (which also gets Qf_inv = 0), ``--shared`` to every law (the shared
 parts).  Per case and law: move 1, the first move back (move 2), the repeats (the max over moves 3+), the whole
 run's max and the rest error (the last 0.25 s), in um.  The tables: per family the ratios fat/fat-frozen of the
 first move back and of the repeats (median, worst, and the counts against issue #28's targets: back <= 1.1x,
-repeats <= 0.5x), repeats fat/pid-karnopp, and the nominal runs' fat - fat-frozen.  Each run is
+repeats <= 0.5x), repeats fat/pid-tuned (the base file's row, when among --laws; else fat/pid-karnopp), and the nominal runs' fat - fat-frozen.  Each run is
 ``pztsim.run(scenario, backend="plain")``.
 """
 
@@ -28,11 +28,16 @@ from experiments.honest_comparisons.cases import parse_overrides as parse
 from .cases import BASE, SETS
 
 UM = 1e-6
+PID = "pid-tuned"  # the baseline of the rep/pid column when it is among --laws (else pid-karnopp)
 
 
-def law_entry(label, fat, shared):
+def law_entry(label, fat, shared, rows=()):
     if label == "pid-karnopp":
         return {"label": label, "fmu": "PIDController", "parameters": {"friction_model": 2, **shared}}
+    if label == "pid-tuned":  # the base file's row: its axis's tuned gains
+        row = copy.deepcopy(next(r for r in rows if r["label"] == label))
+        row["parameters"] = {**row.get("parameters", {}), **shared}
+        return row
     params = {**shared, **fat}
     if label == "fat-frozen":
         params["Qf_inv"] = 0.0
@@ -43,7 +48,7 @@ def run_case(args):
     case, label, fat, shared = args
     base = pztsim.load_scenario(BASE[case.axis])
     doc = copy.deepcopy(base.raw)
-    doc["controller"] = [law_entry(label, fat, shared)]
+    doc["controller"] = [law_entry(label, fat, shared, base.raw["controller"])]
     scn = scenario_from_document(doc, BASE[case.axis])
     scn = scn.with_overrides(plant=case.plant(base.plant), trajectory=case.trajectory())
     try:
@@ -89,7 +94,7 @@ def report(cases, res, file=sys.stdout):
                 p(f"  {c.name}: {x}")
                 continue
             f, z = x["fat"], x.get("fat-frozen")
-            k = x.get("pid-karnopp")
+            k = x.get(PID) or x.get("pid-karnopp")
             rest.append(max(v["rest"] for v in x.values()))
             if z:
                 b.append(f["back"] / z["back"])
@@ -113,7 +118,7 @@ def report(cases, res, file=sys.stdout):
           f" | {_med(allr):8.2f} {max(allr):6.2f} {sum(v <= 0.5 for v in allr):3d}/{len(allr):<3d}"
           f" ({100 * sum(v <= 0.5 for v in allr) / len(allr):3.0f} %) | {_med(allp):6.2f} "
           f"{sum(v <= 0.75 for v in allp):3d}/{len(allp):<3d}")
-    p("per case: move1 / back / repeats (um), fat | fat-frozen | pid-karnopp")
+    p("per case: move1 / back / repeats (um), " + " | ".join(next(iter(res.values()), {})))
     for c in cases:
         x = res[c.name]
         cells = " | ".join(f"{v['m1']:5.2f} {v['back']:5.2f} {v['rep']:5.2f}" if "m1" in v else "error"
