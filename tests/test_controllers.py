@@ -781,3 +781,31 @@ def test_the_normalized_gradient_bounds_the_gain_along_the_basis():
     assert df == pytest.approx(-h * 10.0 * 18.0 * s, rel=1e-9)
     df, zz, s = steps["small"]  # |Z|^2 = 18 < n_norm: the plain gradient
     assert df == pytest.approx(-h * 10.0 * zz * s, rel=1e-9)
+
+
+@pytest.mark.parametrize("law_cls, gains", [(FATLaw, {"ki": 2.0e5, "Qf_inv": 0.0}), (PIDLaw, {"KI": 2.0e5})])
+def test_the_fat_integral_is_the_pids_with_its_anti_windup(law_cls, gains):
+    """The FAT's optional ki adds ki int e to its feedback: the rectangle rule over each step, frozen while the
+    command is pinned at u_max in the direction of e (the PID's integral, common.IntegralAction).  A constant
+    error of 2 um without friction compensation or learning: the command grows by ki e h per step (0.001 V) until
+    it reaches u_max = 10 V, and the integral holds there; the sign of e reversed, it integrates again."""
+    law = law_cls(friction_model=0, **gains)
+    law.reset(0.0)
+    h, e = 0.0025, 2e-6
+    k = 8000.0 if law_cls is FATLaw else 1e4  # k0 [N/m] / Kp [V/m], Kc = 1 N/V
+    u = []
+    for i in range(3):
+        u.append(law.compute(i * h, 0.0, e, 0.0, 0.0))
+        law.advance(h)
+    assert u == pytest.approx([k * e + 2.0e5 * e * h * i for i in range(3)], rel=1e-12)
+    law.feedback.integ.value = 10.0 / 2.0e5  # the command beyond u_max: saturated in the direction of e
+    law.compute(3 * h, 0.0, e, 0.0, 0.0)
+    law.advance(h)
+    assert law.feedback.integ.value == 10.0 / 2.0e5
+    law.compute(4 * h, 0.0, -e, 0.0, 0.0)  # e < 0 against the saturated command: integrates
+    law.advance(h)
+    assert law.feedback.integ.value == pytest.approx(10.0 / 2.0e5 - e * h, rel=1e-12)
+
+
+def test_the_fat_integral_is_off_by_default():
+    assert FATLaw().p["ki"] == 0.0 and PAPER_PRESET.get("ki", 0.0) == 0.0
