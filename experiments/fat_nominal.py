@@ -1,0 +1,56 @@
+"""The FAT variant KEY=VALUE ... against the default FAT, their frozen twins (Qf_inv = 0) and pid-tuned on the
+committed nominal runs, plain back end: max |e| of the run and of each move, and the rest error, in um.
+
+    python -m experiments.fat_nominal ki=4.795e5 k0=17480 k1=43.6
+
+(docs/controllers.md 4.9.)  Each file keeps its plant, reference and pid-tuned row; the rows are replaced.
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+
+import pztsim
+from pztsim.scenario import scenario_from_document
+
+from experiments.honest_comparisons.cases import parse_overrides
+
+from .learning.cases import ROOT
+
+CASES = ("x_cubic_5mms", "x_cubic_2mms", "x_sine_1mm_0p5hz", "y_cubic_5mms")
+UM = 1e-6
+
+
+def rows(variant: dict, pid: dict) -> list:
+    fat = {"fmu": "FATController"}
+    return [pid, {**fat, "label": "fat"}, {**fat, "label": "fat-frozen", "parameters": {"Qf_inv": 0.0}},
+            {**fat, "label": "variant", "parameters": dict(variant)},
+            {**fat, "label": "variant-frozen", "parameters": {**variant, "Qf_inv": 0.0}}]
+
+
+def measure(variant: dict) -> dict:
+    """{case: {label: {"max": um, "moves": [um], "rest": um}}}."""
+    out = {}
+    for name in CASES:
+        path = ROOT / "scenarios" / f"{name}.toml"
+        base = pztsim.load_scenario(path)
+        doc = copy.deepcopy(base.raw)
+        doc["controller"] = rows(variant, next(c for c in doc["controller"] if c["label"] == "pid-tuned"))
+        res = pztsim.run(scenario_from_document(doc, path), backend="plain")
+        out[name] = {lab: {"max": r.metrics["max_abs_error_m"] / UM,
+                           "moves": [m["max_abs_error_m"] / UM for m in r.metrics["moves"]],
+                           "rest": r.metrics["steady_state_error_m"] / UM} for lab, r in res.runs.items()}
+    return out
+
+
+def main(argv=None):
+    res = measure(parse_overrides(sys.argv[1:] if argv is None else argv))
+    for name, runs in res.items():
+        for lab, r in runs.items():
+            print(f"{name:18s} {lab:15s} max {r['max']:6.2f} moves " + " ".join(f"{v:5.2f}" for v in r["moves"])
+                  + f"  rest {r['rest']:5.2f}")
+
+
+if __name__ == "__main__":
+    main()
