@@ -4,6 +4,7 @@ Not part of the installed library; run them from the repository root (each also 
 ``python experiments/<name>.py``):
 
     python -m experiments.fat_targets          issue #10's FAT targets over 92 cases (docs/controllers.md)
+    python -m experiments.fat_nominal          a FAT variant (e.g. with ki) on the nominal runs (docs/controllers.md)
     python -m experiments.contour_generality   X-Y contours not in the repository (README, docs/controllers.md)
     python -m experiments.loop_damping         the damping of the sampled position loop's mode (docs/controllers.md)
     python -m experiments.stuck_step_plants    eq (8)'s stick_gain over the committed plant spread (docs/controllers.md)

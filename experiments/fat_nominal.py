@@ -3,13 +3,14 @@ committed nominal runs, plain back end: max |e| of the run and of each move, and
 
     python -m experiments.fat_nominal ki=4.795e5 k0=17480 k1=43.6
 
-(docs/controllers.md 4.9.)  Each file keeps its plant, reference and pid-tuned row; the rows are replaced.
+Each file keeps its plant, reference and pid-tuned row; the rows are replaced.  Quoted in docs/controllers.md
+("The integral action", the nominal columns).
 """
 
 from __future__ import annotations
 
+import argparse
 import copy
-import sys
 
 import pztsim
 from pztsim.scenario import scenario_from_document
@@ -44,13 +45,16 @@ def measure(variant: dict) -> dict:
     return out
 
 
-def main(argv=None):
-    res = measure(parse_overrides(sys.argv[1:] if argv is None else argv))
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m experiments.fat_nominal", description=__doc__.splitlines()[0])
+    ap.add_argument("params", nargs="*", metavar="KEY=VALUE", help="the variant's FAT parameters (SI)")
+    res = measure(parse_overrides(ap.parse_args(argv).params))
     for name, runs in res.items():
         for lab, r in runs.items():
             print(f"{name:18s} {lab:15s} max {r['max']:6.2f} moves " + " ".join(f"{v:5.2f}" for v in r["moves"])
                   + f"  rest {r['rest']:5.2f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

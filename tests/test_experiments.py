@@ -15,7 +15,8 @@ EXPERIMENTS = sorted(p.stem for p in (ROOT / "experiments").glob("*.py") if not 
 
 
 def test_every_experiment_is_listed():
-    assert EXPERIMENTS == ["contour_generality", "fat_targets", "loop_damping", "stuck_step_plants", "sweep_reading"]
+    assert EXPERIMENTS == ["contour_generality", "fat_nominal", "fat_targets", "loop_damping", "stuck_step_plants",
+                           "sweep_reading"]
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
