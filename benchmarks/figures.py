@@ -1,11 +1,14 @@
 """The figures' cost: the main job with figures against the same job with ``--no-plots`` (`pztsim bench --figures`).
 
 ``bench_figures(fmu_dir, scenario, repeats)`` runs ``pztsim run SCENARIO --no-progress`` as a fresh process
-twice per turn, once with the PNG figures and once with ``--no-plots``, alternating (so a change of the
+four times per turn, with the PNG figures (drawn by the default --figure-workers, again drawn in the
+process itself, --figure-workers 0, and by two workers, --figure-workers 2) and with ``--no-plots``,
+alternating (so a change of the
 machine's load hits both alike), into temporary folders, after one untimed warm-up run of each (FMU build,
 matplotlib's font cache, the OS file cache).  Each figure is the best of ``repeats`` turns, wall time of the
-whole process (imports included: that is what a user waits for).  The issue's target: with figures at most
-1.5x the ``--no-plots`` run.
+whole process (imports included: that is what a user waits for); the medians, and the median of the turns'
+own ratios (each turn's runs a few seconds apart: the least hit by the shared machine's load), below.  The
+issue's target: with figures at most 1.5x the ``--no-plots`` run.
 
     python -m benchmarks.figures [--scenario FILE] [--repeats N] [--fmu-dir DIR]
 """
@@ -13,6 +16,7 @@ whole process (imports included: that is what a user waits for).  The issue's ta
 from __future__ import annotations
 
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -27,11 +31,13 @@ DEFAULT_SCENARIO = ROOT / "scenarios" / "x_cubic_5mms.toml"
 TARGET_RATIO = 1.5
 
 
-def _run_once(scenario: Path, fmu_dir: Path, plots: bool) -> float:
-    """Wall seconds of one ``pztsim run`` process (raises RuntimeError naming the run if it fails)."""
+def _run_once(scenario: Path, fmu_dir: Path, plots: bool, workers: int | None = None) -> float:
+    """Wall seconds of one ``pztsim run`` process (raises RuntimeError naming the run if it fails);
+    ``workers``: its --figure-workers (None: the default)."""
     with tempfile.TemporaryDirectory(prefix="pztsim-bench-figures-") as out:
         cmd = [sys.executable, "-m", "pztsim.cli", "run", str(scenario), "--out", out, "--fmu-dir", str(fmu_dir),
-               "--no-progress", *([] if plots else ["--no-plots"])]
+               "--no-progress", *([] if plots else ["--no-plots"]),
+               *([] if workers is None else ["--figure-workers", str(workers)])]
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
         begin = time.perf_counter()
         proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
@@ -50,13 +56,22 @@ def bench_figures(fmu_dir: Path, scenario: Path = DEFAULT_SCENARIO, repeats: int
         raise ValueError(f"bench_figures: expected repeats >= 1, got {repeats}")
     scenario, fmu_dir = Path(scenario).resolve(), Path(fmu_dir).resolve()
     _run_once(scenario, fmu_dir, True), _run_once(scenario, fmu_dir, False)  # warm-up, not timed
-    with_plots, without = [], []
+    with_plots, in_process, pooled, without = [], [], [], []
     for _ in range(repeats):
         with_plots.append(_run_once(scenario, fmu_dir, True))
+        in_process.append(_run_once(scenario, fmu_dir, True, 0))
+        pooled.append(_run_once(scenario, fmu_dir, True, 2))
         without.append(_run_once(scenario, fmu_dir, False))
     best_with, best_without = min(with_plots), min(without)
+    turns = sorted(a / b for a, b in zip(with_plots, without))
     return {"scenario": scenario.name, "repeats": repeats, "with_plots_s": best_with, "no_plots_s": best_without,
-            "ratio": best_with / best_without, "target_ratio": TARGET_RATIO}
+            "ratio": best_with / best_without, "target_ratio": TARGET_RATIO,
+            "median_with_plots_s": statistics.median(with_plots), "median_no_plots_s": statistics.median(without),
+            "median_turn_ratio": statistics.median(turns), "in_process_s": min(in_process),
+            "median_in_process_s": statistics.median(in_process),
+            "median_turn_ratio_in_process": statistics.median(a / b for a, b in zip(in_process, without)),
+            "pooled_s": min(pooled), "median_pooled_s": statistics.median(pooled),
+            "median_turn_ratio_pooled": statistics.median(a / b for a, b in zip(pooled, without))}
 
 
 def format_figures(r: dict) -> str:
@@ -66,6 +81,14 @@ def format_figures(r: dict) -> str:
         f"  with figures      {r['with_plots_s']:7.2f} s",
         f"  --no-plots        {r['no_plots_s']:7.2f} s",
         f"  ratio             {r['ratio']:7.2f}x   (target <= {r['target_ratio']:g}x: {verdict})",
+        f"  medians           {r['median_with_plots_s']:7.2f} s / {r['median_no_plots_s']:.2f} s; "
+        f"median turn's ratio {r['median_turn_ratio']:.2f}x",
+        f"  figures drawn in-process (--figure-workers 0): {r['in_process_s']:.2f} s, "
+        f"{r['in_process_s'] / r['no_plots_s']:.2f}x; median {r['median_in_process_s']:.2f} s, "
+        f"median turn's ratio {r['median_turn_ratio_in_process']:.2f}x",
+        f"  figures drawn by 2 workers (--figure-workers 2): {r['pooled_s']:.2f} s, "
+        f"{r['pooled_s'] / r['no_plots_s']:.2f}x; median {r['median_pooled_s']:.2f} s, "
+        f"median turn's ratio {r['median_turn_ratio_pooled']:.2f}x",
     ])
 
 

@@ -15,7 +15,7 @@ import argparse
 import os
 import sys
 
-from .argtypes import positive_int
+from .argtypes import non_negative_int, positive_int
 from .commands import (cmd_bench, cmd_compare, cmd_identify, cmd_report, cmd_run, cmd_scenarios, cmd_score, cmd_sweep,
                        cmd_tune, err)
 from .commands_fmu import (cmd_build, cmd_export_cross_check, cmd_export_ssp, cmd_new_controller, cmd_run_ssp,
@@ -74,6 +74,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="override one value of the scenario: plant.M=0.2, trajectory.speed=0.004, run.stop=2, "
                         "LABEL.PARAM=VALUE, axes.y.plant.M=0.5 (repeatable; SI units)")
     p.add_argument("--show", action="store_true", help="open the figures when they are written")
+    p.add_argument("--figure-workers", type=non_negative_int, default=None, metavar="N",
+                   help="processes that draw the figures while the runs go on (default: as many cores as were idle "
+                        "over the last minute, at most 2); 0 draws them in this process after the runs")
 
     _add(sub, "scenarios", cmd_scenarios, "List the bundled scenarios: `pztsim run NAME` runs one from any folder.")
 

@@ -91,6 +91,9 @@ def scenario_overrides(scn, items) -> dict:
 
 
 def cmd_run(args) -> int:
+    from contextlib import ExitStack
+
+    from .figure_pool import FigurePool, workers_available
     from .runner import prepare, run_prepared, writable_dir
     from .scenario import load_scenario
 
@@ -102,25 +105,30 @@ def cmd_run(args) -> int:
         if args.set:
             scn = scn.with_overrides(**scenario_overrides(scn, args.set))
         scenarios.append(scn)
-    preps = prepare(scenarios, Path(args.fmu_dir), log=lambda m: err(f"pztsim: {m}"))
-    for prep in preps:  # every FMU loads here, or nothing is written (not even --out)
-        prep.check_loads()
-    writable_dir(Path(args.out), "--out")
-    for prep in preps:
-        for line in prep.scn.warnings:
-            err(f"pztsim run: warning: {line}")
-        result = run_prepared(prep, progress=_progress_bar(not args.no_progress))
-        folder = result.write(Path(args.out), plots=not args.no_plots)
-        for label, r in result.runs.items():
-            for line in r.warnings:
-                err(f"pztsim: {prep.scn.name}/{label}: {line}")
-        print(result.table())
-        print(f"results: {folder}\n")
-        if args.show and not args.no_plots:
-            import webbrowser
+    plots = not args.no_plots
+    with ExitStack() as stack:  # the figures are drawn in worker processes while the runs go on
+        workers = (workers_available() if args.figure_workers is None else args.figure_workers) if plots else 0
+        pool = stack.enter_context(FigurePool(workers)) if workers else None
+        preps = prepare(scenarios, Path(args.fmu_dir), log=lambda m: err(f"pztsim: {m}"))
+        for prep in preps:  # every FMU loads here, or nothing is written (not even --out)
+            prep.check_loads()
+        writable_dir(Path(args.out), "--out")
+        for prep in preps:
+            for line in prep.scn.warnings:
+                err(f"pztsim run: warning: {line}")
+            result = run_prepared(prep, progress=_progress_bar(not args.no_progress),
+                                  on_run=pool.add_run if pool else None)
+            folder = result.write(Path(args.out), plots=plots, figures=pool.figures_of(prep.scn) if pool else None)
+            for label, r in result.runs.items():
+                for line in r.warnings:
+                    err(f"pztsim: {prep.scn.name}/{label}: {line}")
+            print(result.table())
+            print(f"results: {folder}\n")
+            if args.show and plots:
+                import webbrowser
 
-            for png in sorted(folder.glob("*.png")):
-                webbrowser.open(png.resolve().as_uri())
+                for png in sorted(folder.glob("*.png")):
+                    webbrowser.open(png.resolve().as_uri())
     return 0
 
 

@@ -143,34 +143,61 @@ class ScenarioResult:
         quanta = {a.plant.get("encoder_resolution") for a in self.scenario.axes.values()}
         return format_table(self.scenario.name, self.runs, quanta.pop() if len(quanta) == 1 else None)
 
-    def write(self, out, plots: bool = True) -> Path:
-        """Write ``out/<scenario name>/`` atomically (the module docstring's files); return the folder."""
+    def write(self, out, plots: bool = True, figures=None) -> Path:
+        """Write ``out/<scenario name>/`` atomically (the module docstring's files); return the folder.
+        ``figures``: {file name: PNG bytes} drawn elsewhere (pztsim/figure_pool.py: in worker processes
+        while the runs went on), or a callable returning them (called once the CSVs are written), written
+        instead of drawing them here; with ``plots`` False it is ignored."""
         with atomic_folder(Path(out), self.scenario.name) as tmp:
             for label, r in self.runs.items():
                 r.trace.write_csv(tmp / f"{label}.csv")
             (tmp / "summary.json").write_text(json.dumps(self.summary(), indent=2) + "\n")
-            if plots:
+            if plots and figures is not None:
+                for name, png in (figures() if callable(figures) else figures).items():
+                    (tmp / name).write_bytes(png)
+            elif plots:
                 self._figures(tmp)
         self.folder = Path(out) / self.scenario.name
         return self.folder
 
     def _figures(self, folder: Path) -> None:
-        from .plots import controller_colors, plot_learning, plot_run, plot_xy
+        from .plots import controller_colors
 
-        scn = self.scenario
-        ref = scn.make_reference()
         colors = controller_colors(self.runs)  # each run keeps its colour of comparison.png
         for label, r in self.runs.items():
-            if scn.two_axes:
-                plot_xy({label: r}, ref, f"{scn.name}: {label}", folder / f"{label}.png", colors=colors)
-            else:
-                plot_run(r, f"{scn.name}: {label}", folder / f"{label}.png", reference=ref, colors=colors)
-        self.plot(folder / "comparison.png")
-        if scn.two_axes:
-            return
-        moves = {k: r.metrics["moves"] for k, r in self.runs.items()}
-        if max(len(m) for m in moves.values()) > 2:
-            plot_learning(moves, f"{scn.name}: error per move", folder / "learning.png", kind=scn.reference_kind)
+            run_figure(self.scenario, label, r, colors, folder / f"{label}.png")
+        for name in scenario_figure_names(self.scenario, self.runs):
+            scenario_figure(self.scenario, self.runs, name, folder / name)
+
+
+def run_figure(scn, label: str, r: RunData, colors: dict, path=None):
+    """The figure of one run (``<label>.png``): the X-Y contours of a two-axis run, else plot_run."""
+    from .plots import plot_run, plot_xy
+
+    ref = scn.make_reference()
+    if scn.two_axes:
+        return plot_xy({label: r}, ref, f"{scn.name}: {label}", path, colors=colors)
+    return plot_run(r, f"{scn.name}: {label}", path, reference=ref, colors=colors)
+
+
+def scenario_figure_names(scn, runs: dict) -> list:
+    """The file names of the figures of all runs together: comparison.png, and learning.png for one axis
+    and more than two moves."""
+    if scn.two_axes or max(len(r.metrics["moves"]) for r in runs.values()) <= 2:
+        return ["comparison.png"]
+    return ["comparison.png", "learning.png"]
+
+
+def scenario_figure(scn, runs: dict, name: str, path=None):
+    """One of ``scenario_figure_names``: the controllers compared, or the error per move."""
+    from .plots import plot_learning
+
+    if name == "comparison.png":
+        return ScenarioResult(scn, runs).plot(path)
+    if name == "learning.png":
+        moves = {k: r.metrics["moves"] for k, r in runs.items()}
+        return plot_learning(moves, f"{scn.name}: error per move", path, kind=scn.reference_kind)
+    raise ValueError(f"scenario_figure: expected one of {scenario_figure_names(scn, runs)}, got {name!r}")
 
 
 def _um(v, digits=2):

@@ -144,8 +144,9 @@ def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True
     return [Prepared(s, fmu_dir, backend) for s in scenarios]
 
 
-def run_prepared(prep: Prepared, progress=None) -> ScenarioResult:
-    """Run every controller of a prepared scenario.  ``progress(desc=..., total=...)`` makes a bar."""
+def run_prepared(prep: Prepared, progress=None, on_run=None) -> ScenarioResult:
+    """Run every controller of a prepared scenario.  ``progress(desc=..., total=...)`` makes a bar;
+    ``on_run(scenario, run)`` is called with each RunData as it is done (the CLI starts its figure then)."""
     scn = prep.scn
     result = ScenarioResult(scn, Runs())
     for spec in scn.controllers:
@@ -157,6 +158,8 @@ def run_prepared(prep: Prepared, progress=None) -> ScenarioResult:
             if bar is not None:
                 bar.close()
         result.runs[spec.label] = evaluate(scn, system, spec.label, trace, stepped)
+        if on_run is not None:
+            on_run(scn, result.runs[spec.label])
     return result
 
 

@@ -1,0 +1,56 @@
+"""The figures drawn in worker processes (pztsim/figure_pool.py): the same PNG bytes as drawn in-process,
+a worker's failure raised in the caller with no result folder written, and the CLI's run with figures.
+
+A short run on the plain back end (no FMUs)."""
+
+from pathlib import Path
+
+import pytest
+
+import pztsim
+from pztsim.figure_pool import FigurePool, portable
+from pztsim.results import RunData
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def cubic():
+    scn = pztsim.load_scenario(ROOT / "scenarios" / "x_cubic_5mms.toml").only("pid-karnopp", "fat")
+    return pztsim.run(scn.with_overrides(run={"stop": 1.2}), backend="plain")
+
+
+def test_the_workers_figures_are_the_in_process_figures_byte_for_byte(cubic, tmp_path):
+    cubic.write(tmp_path / "here", plots=True)
+    with FigurePool(2) as pool:
+        for r in cubic.runs.values():
+            pool.add_run(cubic.scenario, r)
+        figures = pool.figures(cubic.scenario)
+    assert sorted(figures) == ["comparison.png", "fat.png", "pid-karnopp.png"]
+    folder = cubic.write(tmp_path / "pool", plots=True, figures=figures)
+    here = tmp_path / "here" / cubic.scenario.name
+    assert sorted(p.name for p in folder.iterdir()) == sorted(p.name for p in here.iterdir())
+    for name, png in figures.items():
+        assert png == (here / name).read_bytes(), name
+
+
+def test_a_workers_failure_is_raised_here_and_writes_no_result(cubic, tmp_path):
+    r = cubic.runs["fat"]
+    broken = RunData(r.label, {**r.metrics, "axes": {"q": r.metrics["axes"]["x"]}}, portable(r).trace, [])
+    with FigurePool(1) as pool:
+        pool.add_run(cubic.scenario, broken)
+        with pytest.raises(KeyError, match="q_x_ref|no column"):
+            cubic.write(tmp_path, plots=True, figures=pool.figures_of(cubic.scenario))
+    assert not (tmp_path / cubic.scenario.name).exists()
+    assert [p.name for p in tmp_path.iterdir()] == []  # no hidden partial folder either
+
+
+def test_pztsim_run_writes_every_figure(project_fmus, tmp_path, capsys):
+    from pztsim.cli import main
+
+    scn = ROOT / "scenarios" / "x_cubic_5mms.toml"
+    assert main(["run", str(scn), "--out", str(tmp_path), "--fmu-dir", str(project_fmus), "--no-progress",
+                 "--only", "pid-karnopp", "--only", "fat", "--set", "run.stop=1.2"]) == 0
+    folder = tmp_path / "x_cubic_5mms"
+    assert sorted(p.name for p in folder.glob("*.png")) == ["comparison.png", "fat.png", "pid-karnopp.png"]
+    assert all(p.stat().st_size > 10_000 for p in folder.glob("*.png"))
