@@ -63,10 +63,13 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
+_REUSE: dict = {}  # a worker's Figures kept for its next run of the same scenario (plots.axis.RunFigures)
+
+
 def _draw_run(scn, labels, r) -> bytes:
     from .plots import controller_colors
 
-    return _png(run_figure(scn, r.label, r, controller_colors(labels)))
+    return _png(run_figure(scn, r.label, r, controller_colors(labels), reuse=_REUSE))
 
 
 def _draw_scenario(scn, runs, name) -> bytes:

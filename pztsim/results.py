@@ -164,20 +164,26 @@ class ScenarioResult:
         from .plots import controller_colors
 
         colors = controller_colors(self.runs)  # each run keeps its colour of comparison.png
+        reuse = {}  # one Figure for every run's figure (plots.axis.RunFigures)
         for label, r in self.runs.items():
-            run_figure(self.scenario, label, r, colors, folder / f"{label}.png")
+            run_figure(self.scenario, label, r, colors, folder / f"{label}.png", reuse=reuse)
         for name in scenario_figure_names(self.scenario, self.runs):
             scenario_figure(self.scenario, self.runs, name, folder / name)
 
 
-def run_figure(scn, label: str, r: RunData, colors: dict, path=None):
-    """The figure of one run (``<label>.png``): the X-Y contours of a two-axis run, else plot_run."""
-    from .plots import plot_run, plot_xy
+def run_figure(scn, label: str, r: RunData, colors: dict, path=None, reuse=None):
+    """The figure of one run (``<label>.png``): the X-Y contours of a two-axis run, else plot_run.
+    ``reuse``: a dict kept across the calls of one scenario's runs, in which a one-axis run's Figure is
+    kept for the next run (plots.axis.RunFigures: the same figure in less time)."""
+    from .plots import plot_xy
+    from .plots.axis import RunFigures
 
     ref = scn.make_reference()
     if scn.two_axes:
         return plot_xy({label: r}, ref, f"{scn.name}: {label}", path, colors=colors)
-    return plot_run(r, f"{scn.name}: {label}", path, reference=ref, colors=colors)
+    reuse = {} if reuse is None else reuse
+    figures = reuse.setdefault((scn.name, tuple(sorted(colors.items()))), RunFigures(ref, colors))
+    return figures.plot(r, f"{scn.name}: {label}", path)
 
 
 def scenario_figure_names(scn, runs: dict) -> list:

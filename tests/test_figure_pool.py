@@ -1,5 +1,6 @@
 """The figures drawn in worker processes (pztsim/figure_pool.py): the same PNG bytes as drawn in-process,
-a worker's failure raised in the caller with no result folder written, and the CLI's run with figures.
+a worker's failure raised in the caller with no result folder written, and the CLI's run with figures; one
+Figure reused for every run of a scenario (plots.axis.RunFigures) gives each run's fresh figure's bytes.
 
 A short run on the plain back end (no FMUs)."""
 
@@ -32,6 +33,24 @@ def test_the_workers_figures_are_the_in_process_figures_byte_for_byte(cubic, tmp
     assert sorted(p.name for p in folder.iterdir()) == sorted(p.name for p in here.iterdir())
     for name, png in figures.items():
         assert png == (here / name).read_bytes(), name
+
+
+def test_a_reused_figure_is_each_runs_fresh_figure_byte_for_byte(cubic):
+    import io
+
+    from pztsim.plots.axis import RunFigures, plot_run
+
+    def png(fig):
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        return buf.getvalue()
+
+    ref = cubic.scenario.make_reference()
+    colors = {"pid-karnopp": "#1f77b4", "fat": "#ff7f0e"}
+    reused = RunFigures(ref, colors)
+    for label in ("fat", "pid-karnopp", "fat"):  # F_hat and f_hat panels come and go
+        r = cubic.runs[label]
+        assert png(reused.plot(r, label)) == png(plot_run(r, label, reference=ref, colors=colors)), label
 
 
 def test_a_workers_failure_is_raised_here_and_writes_no_result(cubic, tmp_path):

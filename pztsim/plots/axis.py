@@ -57,39 +57,78 @@ def plot_run(run, title: str, path=None, *, reference=None, colors=None):
     """One controller's run: tracking error [µm], reference position [mm], command [V], friction [N].
     ``colors``: {label: colour} of the scenario's controllers (style.controller_colors), so that the run
     keeps its colour of the comparison."""
-    tr, m = run.trace, run.metrics
-    t = tr.column("time")
-    label = run.label
-    c = (colors or controller_colors([label]))[label]
-    sched = _schedule(run, reference)
-    fig = Figure(figsize=(11, 10))
-    ax = fig.subplots(4, 1, sharex=True, gridspec_kw={"height_ratios": (2.4, 1.0, 1.3, 1.3)})
-    e = _col(run, "x_ref") - _col(run, "x")
-    ax[0].plot(*thin(t, e / UM), color=c, lw=0.7, gid=label, label=_error_label(label, m))
-    ax[0].axhline(0.0, color="k", lw=0.5)
-    ax[0].set_ylabel("tracking error e = x_ref - x [µm]")
-    legend_right(ax[0], [ax[0].get_lines()[0], *style.window_handles(sched)], labelspacing=0.9)
-    _reference_panel(ax[1], t, _col(run, "x_ref"), sched)
-    u, u_plant = _col(run, "u"), _col(run, "u_plant")
-    tu, u_thin, u_plant_thin = thin(t, u, u_plant)
-    ax[2].plot(tu, u_thin, color=c, lw=0.8, gid=label, label="controller command u")
-    if np.any(u_plant != u):
-        ax[2].plot(tu, u_plant_thin, color="0.35", lw=0.8, ls="--", label="plant input (delayed)")
-    ax[2].set_ylabel("command [V]")
-    legend_right(ax[2])
-    names = {"F_hat": ("friction estimate F_hat", "-"), "f_hat": ("learned term f_hat", ":")}
-    names = {k: v for k, v in names.items() if column_name(next(iter(m["axes"])), k) in tr.columns}
-    tf, friction, *estimates = thin(t, _col(run, "F_friction"), *(_col(run, k) for k in names))
-    ax[3].plot(tf, friction, color="k", lw=0.9, label="plant friction F (truth)")
-    for (text, ls), y in zip(names.values(), estimates):
-        ax[3].plot(tf, y, color=c, lw=0.9, ls=ls, gid=label, label=f"controller {text}")
-    ax[3].set_ylabel("force [N]")
-    legend_right(ax[3])
-    _time_panels(ax, sched)
-    fig.suptitle(title)
-    style.column_layout(fig, ax)
-    style.save(fig, path)
-    return fig
+    return RunFigures(reference, colors).plot(run, title, path)
+
+
+class RunFigures:
+    """``plot_run`` for every run of one scenario on one Figure: the panels, the reference, the marks of the
+    time axis and their ticks are made once (they are the same for every run of a scenario); each run's
+    lines, legends and title replace the last run's, added in the state a fresh figure adds them in (its
+    data limits and layout), so that each PNG has a fresh ``plot_run``'s bytes (tests/test_figure_pool.py)
+    at about half its cost (no Axes, ticks or spans made again).  A run of another time axis, reference or
+    schedule gets a fresh Figure.  ``plot`` returns the Figure, which the next ``plot`` changes."""
+
+    def __init__(self, reference=None, colors=None):
+        self.reference, self.colors = reference, colors
+        self._fig, self._key, self._ax, self._drawn = None, None, None, []
+
+    def _panels(self, run, t, sched):
+        fig = Figure(figsize=(11, 10))
+        ax = fig.subplots(4, 1, sharex=True, gridspec_kw={"height_ratios": (2.4, 1.0, 1.3, 1.3)})
+        ax[0].set_ylabel("tracking error e = x_ref - x [µm]")
+        _reference_panel(ax[1], t, _col(run, "x_ref"), sched)
+        ax[2].set_ylabel("command [V]")
+        ax[3].set_ylabel("force [N]")
+        _time_panels(ax, sched)
+        self._fig, self._ax = fig, ax
+        self._static = [(a.dataLim.frozen(), a.ignore_existing_data_limits) for a in ax]
+        self._pars = {k: getattr(fig.subplotpars, k) for k in ("left", "right", "bottom", "top", "wspace", "hspace")}
+
+    def plot(self, run, title: str, path=None):
+        tr, m = run.trace, run.metrics
+        t = tr.column("time")
+        label = run.label
+        c = (self.colors or controller_colors([label]))[label]
+        sched = _schedule(run, self.reference)
+        x_ref = _col(run, "x_ref")
+        key = (t.tobytes(), x_ref.tobytes(), repr(sched))
+        fresh = key != self._key
+        if fresh:
+            self._panels(run, t, sched)
+            self._key, self._drawn = key, []
+        fig, ax = self._fig, self._ax
+        for artist in self._drawn:
+            artist.remove()
+        # The state a fresh figure adds its lines in: the data limits of the panels' own artists only, the
+        # default layout (axhline's data limit goes through the transforms; so do the spans': not relim)
+        for a, (lim, ignore) in zip(ax, self._static):
+            a.dataLim.set(lim.frozen())  # a copy: the limits are updated in place
+            a.ignore_existing_data_limits = ignore
+        fig.subplots_adjust(**self._pars)
+        e = x_ref - _col(run, "x")
+        drawn = [*ax[0].plot(*thin(t, e / UM), color=c, lw=0.7, gid=label, label=_error_label(label, m)),
+                 ax[0].axhline(0.0, color="k", lw=0.5)]
+        legend_right(ax[0], [drawn[0], *style.window_handles(sched)], labelspacing=0.9)
+        u, u_plant = _col(run, "u"), _col(run, "u_plant")
+        tu, u_thin, u_plant_thin = thin(t, u, u_plant)
+        drawn += ax[2].plot(tu, u_thin, color=c, lw=0.8, gid=label, label="controller command u")
+        if np.any(u_plant != u):
+            drawn += ax[2].plot(tu, u_plant_thin, color="0.35", lw=0.8, ls="--", label="plant input (delayed)")
+        legend_right(ax[2])
+        names = {"F_hat": ("friction estimate F_hat", "-"), "f_hat": ("learned term f_hat", ":")}
+        names = {k: v for k, v in names.items() if column_name(next(iter(m["axes"])), k) in tr.columns}
+        tf, friction, *estimates = thin(t, _col(run, "F_friction"), *(_col(run, k) for k in names))
+        drawn += ax[3].plot(tf, friction, color="k", lw=0.9, label="plant friction F (truth)")
+        for (text, ls), y in zip(names.values(), estimates):
+            drawn += ax[3].plot(tf, y, color=c, lw=0.9, ls=ls, gid=label, label=f"controller {text}")
+        legend_right(ax[3])
+        self._drawn = drawn
+        for a in ax:
+            a.autoscale()
+        fig.suptitle(title)
+        style.column_layout(fig, ax)
+        style.save(fig, path)
+        return fig
 
 
 OUTLIER_RATIO = 3.0  # a controller whose max |e| is this many times the others' median gets a panel of its own
