@@ -16,6 +16,7 @@ from __future__ import annotations
 import io
 import multiprocessing
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor
 
 from .results import RunData, Runs, run_figure, scenario_figure, scenario_figure_names
@@ -46,7 +47,9 @@ def portable(r: RunData) -> RunData:
 
 
 def _warm() -> None:
-    """Import what drawing needs (run in each worker as it starts, while the caller's runs go on)."""
+    """Import what drawing needs (run in each worker as it starts, while the caller's runs go on).  Ctrl-C
+    is the caller's to handle (it stops the pool): a worker ignores it instead of printing a traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -100,8 +103,16 @@ class FigurePool:
         self._pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_warm)
         self._pending: dict = {}  # scenario name -> {file name: future}
         self._runs: dict = {}  # scenario name -> Runs of portable runs
-        for _ in range(workers):  # start every worker now: its import overlaps the caller's runs
-            self._pool.submit(int)
+        try:  # the workers start with Ctrl-C ignored (inherited; Python keeps an ignored SIGINT ignored)
+            handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        except ValueError:  # not the main thread: no signal handlers there
+            handler = None
+        try:
+            for _ in range(workers):  # start every worker now: its import overlaps the caller's runs
+                self._pool.submit(int)
+        finally:
+            if handler is not None:
+                signal.signal(signal.SIGINT, handler)
 
     def add_run(self, scn, r: RunData) -> None:
         """Start drawing ``<label>.png`` of a finished run of scenario ``scn``."""

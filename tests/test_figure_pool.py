@@ -73,3 +73,23 @@ def test_pztsim_run_writes_every_figure(project_fmus, tmp_path, capsys):
     folder = tmp_path / "x_cubic_5mms"
     assert sorted(p.name for p in folder.glob("*.png")) == ["comparison.png", "fat.png", "pid-karnopp.png"]
     assert all(p.stat().st_size > 10_000 for p in folder.glob("*.png"))
+
+
+def test_ctrl_c_with_figure_workers_exits_130_with_one_line_and_leaves_nothing(project_fmus, tmp_path):
+    """The workers ignore Ctrl-C (the caller stops them): one line on stderr, no folder, no hidden one."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    scn = ROOT / "scenarios" / "x_cubic_5mms.toml"
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "pztsim.cli", "run", str(scn), "--out", str(out), "--fmu-dir",
+                             str(project_fmus), "--no-progress", "--figure-workers", "2", "--set", "run.stop=400"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # the workers started, the first run stepping
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, stderr[-3000:])
+    assert stderr.strip().splitlines() == ["pztsim run: interrupted"], stderr[-3000:]
+    assert not out.exists() or list(out.iterdir()) == []
