@@ -1,9 +1,8 @@
 """The figures' cost: the main job with figures against the same job with ``--no-plots`` (`pztsim bench --figures`).
 
 ``bench_figures(fmu_dir, scenario, repeats)`` runs ``pztsim run SCENARIO --no-progress`` as a fresh process
-four times per turn, with the PNG figures (drawn by the default --figure-workers, again drawn in the
-process itself, --figure-workers 0, and by two workers, --figure-workers 2) and with ``--no-plots``,
-alternating (so a change of the
+three times per turn, with the PNG figures (drawn in the process itself, the default, and by two worker
+processes, --figure-workers 2) and with ``--no-plots``, alternating (so a change of the
 machine's load hits both alike), into temporary folders, after one untimed warm-up run of each (FMU build,
 matplotlib's font cache, the OS file cache).  Each figure is the best of ``repeats`` turns, wall time of the
 whole process (imports included: that is what a user waits for); the medians, and the median of the turns'
@@ -56,10 +55,9 @@ def bench_figures(fmu_dir: Path, scenario: Path = DEFAULT_SCENARIO, repeats: int
         raise ValueError(f"bench_figures: expected repeats >= 1, got {repeats}")
     scenario, fmu_dir = Path(scenario).resolve(), Path(fmu_dir).resolve()
     _run_once(scenario, fmu_dir, True), _run_once(scenario, fmu_dir, False)  # warm-up, not timed
-    with_plots, in_process, pooled, without = [], [], [], []
+    with_plots, pooled, without = [], [], []
     for _ in range(repeats):
         with_plots.append(_run_once(scenario, fmu_dir, True))
-        in_process.append(_run_once(scenario, fmu_dir, True, 0))
         pooled.append(_run_once(scenario, fmu_dir, True, 2))
         without.append(_run_once(scenario, fmu_dir, False))
     best_with, best_without = min(with_plots), min(without)
@@ -67,10 +65,7 @@ def bench_figures(fmu_dir: Path, scenario: Path = DEFAULT_SCENARIO, repeats: int
     return {"scenario": scenario.name, "repeats": repeats, "with_plots_s": best_with, "no_plots_s": best_without,
             "ratio": best_with / best_without, "target_ratio": TARGET_RATIO,
             "median_with_plots_s": statistics.median(with_plots), "median_no_plots_s": statistics.median(without),
-            "median_turn_ratio": statistics.median(turns), "in_process_s": min(in_process),
-            "median_in_process_s": statistics.median(in_process),
-            "median_turn_ratio_in_process": statistics.median(a / b for a, b in zip(in_process, without)),
-            "pooled_s": min(pooled), "median_pooled_s": statistics.median(pooled),
+            "median_turn_ratio": statistics.median(turns), "pooled_s": min(pooled), "median_pooled_s": statistics.median(pooled),
             "median_turn_ratio_pooled": statistics.median(a / b for a, b in zip(pooled, without))}
 
 
@@ -83,9 +78,6 @@ def format_figures(r: dict) -> str:
         f"  ratio             {r['ratio']:7.2f}x   (target <= {r['target_ratio']:g}x: {verdict})",
         f"  medians           {r['median_with_plots_s']:7.2f} s / {r['median_no_plots_s']:.2f} s; "
         f"median turn's ratio {r['median_turn_ratio']:.2f}x",
-        f"  figures drawn in-process (--figure-workers 0): {r['in_process_s']:.2f} s, "
-        f"{r['in_process_s'] / r['no_plots_s']:.2f}x; median {r['median_in_process_s']:.2f} s, "
-        f"median turn's ratio {r['median_turn_ratio_in_process']:.2f}x",
         f"  figures drawn by 2 workers (--figure-workers 2): {r['pooled_s']:.2f} s, "
         f"{r['pooled_s'] / r['no_plots_s']:.2f}x; median {r['median_pooled_s']:.2f} s, "
         f"median turn's ratio {r['median_turn_ratio_pooled']:.2f}x",

@@ -74,9 +74,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="override one value of the scenario: plant.M=0.2, trajectory.speed=0.004, run.stop=2, "
                         "LABEL.PARAM=VALUE, axes.y.plant.M=0.5 (repeatable; SI units)")
     p.add_argument("--show", action="store_true", help="open the figures when they are written")
-    p.add_argument("--figure-workers", type=non_negative_int, default=None, metavar="N",
-                   help="processes that draw the figures while the runs go on (default: as many cores as were idle "
-                        "over the last minute, at most 2); 0 draws them in this process after the runs")
+    p.add_argument("--figure-workers", type=non_negative_int, default=0, metavar="N",
+                   help="processes that draw the figures while the runs go on (default 0: drawn in this process "
+                        "after the runs; workers pay only where cores are idle)")
 
     _add(sub, "scenarios", cmd_scenarios, "List the bundled scenarios: `pztsim run NAME` runs one from any folder.")
 

@@ -93,7 +93,7 @@ def scenario_overrides(scn, items) -> dict:
 def cmd_run(args) -> int:
     from contextlib import ExitStack
 
-    from .figure_pool import FigurePool, workers_available
+    from .figure_pool import FigurePool
     from .runner import prepare, run_prepared, writable_dir
     from .scenario import load_scenario
 
@@ -106,9 +106,8 @@ def cmd_run(args) -> int:
             scn = scn.with_overrides(**scenario_overrides(scn, args.set))
         scenarios.append(scn)
     plots = not args.no_plots
-    with ExitStack() as stack:  # the figures are drawn in worker processes while the runs go on
-        workers = (workers_available() if args.figure_workers is None else args.figure_workers) if plots else 0
-        pool = stack.enter_context(FigurePool(workers)) if workers else None
+    with ExitStack() as stack:  # --figure-workers N: the figures drawn by N processes while the runs go on
+        pool = stack.enter_context(FigurePool(args.figure_workers)) if plots and args.figure_workers else None
         preps = prepare(scenarios, Path(args.fmu_dir), log=lambda m: err(f"pztsim: {m}"))
         for prep in preps:  # every FMU loads here, or nothing is written (not even --out)
             prep.check_loads()

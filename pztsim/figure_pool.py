@@ -9,6 +9,11 @@ once the last run is in (``figures``).  The workers return PNG bytes; the caller
 atomic result folder (``ScenarioResult.write(..., figures=...)``), so a figure that fails leaves no file,
 and the worker's exception is raised here, in the caller.  The figures are the same functions' figures
 as drawn in-process (pztsim/results.py: ``run_figure``, ``scenario_figure``), byte for byte.
+
+Opt-in (``pztsim run --figure-workers N``): a worker costs about 1 s of CPU of its own (a fresh
+interpreter importing pztsim and matplotlib), and on the project's shared 2-core machine the runs with
+2 workers were slower than drawing in-process in every measurement (docs/performance.md); it pays only
+where cores are idle.
 """
 
 from __future__ import annotations
@@ -77,20 +82,6 @@ def _draw_run(scn, labels, r) -> bytes:
 
 def _draw_scenario(scn, runs, name) -> bytes:
     return _png(scenario_figure(scn, runs, name))
-
-
-def workers_available() -> int:
-    """How many workers a pool should start here: up to WORKERS, as many as cores were idle over the last
-    minute (the 1-minute load average), 0 (draw in-process) on a single core or a busy machine.  A worker
-    costs CPU of its own (a fresh interpreter importing pztsim and matplotlib: about 1 s): with no idle
-    core to run on it only slows the run down (measured: docs/performance.md)."""
-    cores = os.cpu_count() or 1
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):  # not on every platform
-        load = float(cores)
-    n = min(WORKERS, int(cores - load))
-    return n if cores > 1 and n >= 1 else 0
 
 
 class FigurePool:

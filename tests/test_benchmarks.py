@@ -188,13 +188,12 @@ def test_the_figures_benchmark_times_both_runs_alternately(project_fmus, monkeyp
 
     calls = []
     monkeypatch.setattr(figures, "_run_once", lambda scn, d, plots, workers=None: calls.append((plots, workers)) or
-                        (2.0 if not plots else 3.0 if workers is None else 4.0 if workers == 0 else 5.0))
+                        (2.0 if not plots else 3.0 if workers is None else 5.0))
     assert figures.main(["--repeats", "2", "--fmu-dir", str(project_fmus)]) == 0
-    assert calls == [(True, None), (False, None)] + [(True, None), (True, 0), (True, 2), (False, None)] * 2
+    assert calls == [(True, None), (False, None)] + [(True, None), (True, 2), (False, None)] * 2
     out = capsys.readouterr().out
     for text in ("figures: pztsim run x_cubic_5mms.toml", "with figures         3.00 s", "--no-plots           2.00 s",
                  "ratio                1.50x   (target <= 1.5x: met)",
                  "medians              3.00 s / 2.00 s; median turn's ratio 1.50x",
-                 "figures drawn in-process (--figure-workers 0): 4.00 s, 2.00x; median 4.00 s, median turn's ratio 2.00x",
                  "figures drawn by 2 workers (--figure-workers 2): 5.00 s, 2.50x; median 5.00 s, median turn's ratio 2.50x"):
         assert text in out, out

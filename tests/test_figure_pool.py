@@ -64,12 +64,13 @@ def test_a_workers_failure_is_raised_here_and_writes_no_result(cubic, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == []  # no hidden partial folder either
 
 
-def test_pztsim_run_writes_every_figure(project_fmus, tmp_path, capsys):
+@pytest.mark.parametrize("workers", ["0", "2"])
+def test_pztsim_run_writes_every_figure(project_fmus, tmp_path, capsys, workers):
     from pztsim.cli import main
 
     scn = ROOT / "scenarios" / "x_cubic_5mms.toml"
     assert main(["run", str(scn), "--out", str(tmp_path), "--fmu-dir", str(project_fmus), "--no-progress",
-                 "--only", "pid-karnopp", "--only", "fat", "--set", "run.stop=1.2"]) == 0
+                 "--only", "pid-karnopp", "--only", "fat", "--set", "run.stop=1.2", "--figure-workers", workers]) == 0
     folder = tmp_path / "x_cubic_5mms"
     assert sorted(p.name for p in folder.glob("*.png")) == ["comparison.png", "fat.png", "pid-karnopp.png"]
     assert all(p.stat().st_size > 10_000 for p in folder.glob("*.png"))
