@@ -27,7 +27,12 @@ def rows(variant: dict, pid: dict) -> list:
     fat = {"fmu": "FATController"}
     return [pid, {**fat, "label": "fat"}, {**fat, "label": "fat-frozen", "parameters": {"Qf_inv": 0.0}},
             {**fat, "label": "variant", "parameters": dict(variant)},
-            {**fat, "label": "variant-frozen", "parameters": {**variant, "Qf_inv": 0.0}}]
+            {**fat, "label": "variant-frozen", "parameters": {**frozen(variant)}}]
+
+
+def frozen(variant: dict) -> dict:
+    """The frozen twin: no learning, neither the update law nor the integral's handover (integral_to_memory)."""
+    return {k: v for k, v in {**variant, "Qf_inv": 0.0}.items() if k != "integral_to_memory"}
 
 
 def measure(variant: dict) -> dict:

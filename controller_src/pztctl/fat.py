@@ -37,6 +37,7 @@ from .base import Param
 from .common import COMMON_PARAMS, IntegralAction, SampledLaw
 from .delay import DELAY_PARAMS
 from .friction import KARNOPP_MODEL
+from .handover import IntegralToMemory
 
 __all__ = ["FATLaw", "FATFeedback", "FAT_PARAMS", "N_BASIS", "PAPER_PRESET", "PRESETS", "direction",
            "directional_basis", "fourier_basis", "lyapunov_P", "velocity_terms"]
@@ -60,6 +61,12 @@ FAT_PARAMS = {
     # 0: no integral action (the paper's law (10)); > 0 adds ki int e to the feedback, the PID's integral with its
     # anti-windup (common.py, IntegralAction); docs/controllers.md, "The integral action"
     "ki": Param(0.0, "N/(m.s)", "Integral gain ki: the feedback k0 e + k1 de + ki integral(e)", "nonneg"),
+    # 0: off (opt-in, measured, not adopted); > 0 (needs ki > 0 and basis 2): while the reference moves in the
+    # direction d, the integral's force ki int e is handed to that direction's memory f_hat(d) at this rate,
+    # bumplessly (docs/controllers.md, "Learning from the integral"; fat.IntegralToMemory)
+    "integral_to_memory": Param(0.0, "1/s", "Rate at which the integral's force is handed over to the moving "
+                                "direction's learned f_hat (0 = off; rate x step >= 1: all of it each step)",
+                                "nonneg"),
     # 100 (Table 1: 10): with the direction basis a learning rate per direction lambda = Qf_inv (1 + c_d^2) Kc Q11 /
     # (2 k0^2) = 2.3 /s at c_d = 1, which leaves the y loop mode 70 % of its damping (docs/controllers.md, "The rate")
     "Qf_inv": Param(100.0, "1", "Adaptation gain Qf^-1 (times the identity)", "nonneg"),
@@ -125,6 +132,7 @@ class FATFeedback:
     def check(p, require):
         det = p["Q11"] * p["Q22"] - p["Q12"] ** 2
         require(det >= 0.0, "Q12", f"Q positive semi-definite: Q12^2 <= Q11 Q22 = {p['Q11'] * p['Q22']!r}", p["Q12"])
+        IntegralToMemory.check(p, require)
 
     def __init__(self, p, t0):
         self.t0 = t0
@@ -133,6 +141,7 @@ class FATFeedback:
         self.bP = [p["Kc"] / p["m"] * P12, p["Kc"] / p["m"] * P22]  # b'P: s = bP[0] e + bP[1] de
         self.m, self.k0, self.k1, self.ki = float(p["m"]), float(p["k0"]), float(p["k1"]), float(p["ki"])
         self.integ = IntegralAction(p["u_max"])
+        self.handover = IntegralToMemory(p)
         self.gamma = float(p["Qf_inv"])
         self.sigma = float(p["sigma_f"])
         self.basis = BASIS.part(p)(p)
@@ -170,6 +179,7 @@ class FATFeedback:
         self.d = self.d_k
         self.error.advance(h)
         self.integ.commit(h, s)
+        self.handover(h, s, self.d_k, Z, self.integ, W)
 
     def get_state(self):
         return {"law": {"W": list(self.W), "s": self.s, "d": self.d, "d_k": self.d_k,

@@ -39,8 +39,9 @@ def law_entry(label, fat, shared, rows=()):
         row["parameters"] = {**row.get("parameters", {}), **shared}
         return row
     params = {**shared, **fat}
-    if label == "fat-frozen":
+    if label == "fat-frozen":  # no learning: neither the update law nor the integral's handover
         params["Qf_inv"] = 0.0
+        params.pop("integral_to_memory", None)
     return {"label": label, "fmu": "FATController", "parameters": params}
 
 
