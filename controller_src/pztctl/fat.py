@@ -37,7 +37,7 @@ from .base import Param
 from .common import COMMON_PARAMS, IntegralAction, SampledLaw
 from .delay import DELAY_PARAMS
 from .friction import KARNOPP_MODEL
-from .handover import IntegralToMemory
+from .handover import HANDOVER, INTEGRAL
 
 __all__ = ["FATLaw", "FATFeedback", "FAT_PARAMS", "N_BASIS", "PAPER_PRESET", "PRESETS", "direction",
            "directional_basis", "fourier_basis", "lyapunov_P", "velocity_terms"]
@@ -63,10 +63,14 @@ FAT_PARAMS = {
     "ki": Param(0.0, "N/(m.s)", "Integral gain ki: the feedback k0 e + k1 de + ki integral(e)", "nonneg"),
     # 0: off (opt-in, measured, not adopted); > 0 (needs ki > 0 and basis 2): while the reference moves in the
     # direction d, the integral's force ki int e is handed to that direction's memory f_hat(d) at this rate,
-    # bumplessly (docs/controllers.md, "Learning from the integral"; fat.IntegralToMemory)
+    # bumplessly (docs/controllers.md, "Learning from the integral"; handover.py)
     "integral_to_memory": Param(0.0, "1/s", "Rate at which the integral's force is handed over to the moving "
                                 "direction's learned f_hat (0 = off; rate x step >= 1: all of it each step)",
                                 "nonneg"),
+    # 1: the first move into a direction not yet travelled starts from the other direction's memory, where the
+    # frozen law (its integral carried through the reversal) starts it (handover.py)
+    "handover_carry": Param(1, "", "With integral_to_memory > 0: 1 the first move into a new direction starts from "
+                            "the other direction's memory (the frozen law's start), 0 from its own (zero)", "flag"),
     # 100 (Table 1: 10): with the direction basis a learning rate per direction lambda = Qf_inv (1 + c_d^2) Kc Q11 /
     # (2 k0^2) = 2.3 /s at c_d = 1, which leaves the y loop mode 70 % of its damping (docs/controllers.md, "The rate")
     "Qf_inv": Param(100.0, "1", "Adaptation gain Qf^-1 (times the identity)", "nonneg"),
@@ -126,13 +130,13 @@ def lyapunov_P(m, k0, k1, Q11, Q12, Q22):
 class FATFeedback:
     """Control law (10) with f_hat = W'Z, and update law (14): the FAT's own part of the composition."""
 
-    CHOICES = (BASIS, VELOCITY_TERMS, GRADIENT, UPDATE_ERROR)
+    CHOICES = (BASIS, VELOCITY_TERMS, GRADIENT, UPDATE_ERROR, INTEGRAL, HANDOVER)
 
     @staticmethod
     def check(p, require):
         det = p["Q11"] * p["Q22"] - p["Q12"] ** 2
         require(det >= 0.0, "Q12", f"Q positive semi-definite: Q12^2 <= Q11 Q22 = {p['Q11'] * p['Q22']!r}", p["Q12"])
-        IntegralToMemory.check(p, require)
+        HANDOVER.part(p).check(p, require)
 
     def __init__(self, p, t0):
         self.t0 = t0
@@ -141,7 +145,7 @@ class FATFeedback:
         self.bP = [p["Kc"] / p["m"] * P12, p["Kc"] / p["m"] * P22]  # b'P: s = bP[0] e + bP[1] de
         self.m, self.k0, self.k1, self.ki = float(p["m"]), float(p["k0"]), float(p["k1"]), float(p["ki"])
         self.integ = IntegralAction(p["u_max"])
-        self.handover = IntegralToMemory(p)
+        self.handover = HANDOVER.part(p)(p)
         self.gamma = float(p["Qf_inv"])
         self.sigma = float(p["sigma_f"])
         self.basis = BASIS.part(p)(p)
@@ -160,7 +164,7 @@ class FATFeedback:
     def force(self, t, e, de_d, v_ref, a_ref):
         self.d_k = self.basis.direction(v_ref, self.d)
         Z = self.basis(t - self.t0, self.d_k, v_ref)
-        W = self.W
+        W = self.handover.weights(self.W, self.d_k)
         f_hat = 0.0
         for i in range(self.n):
             f_hat += W[i] * Z[i]
@@ -174,16 +178,17 @@ class FATFeedback:
         decay = math.exp(-self.sigma * h)
         g = self.gradient(h * self.gamma * sk, Z, s.branch)
         W = self.W
+        self.handover.adopt(W, self.d_k)
         for i in range(self.n):
             W[i] = decay * W[i] - g * Z[i]
         self.d = self.d_k
         self.error.advance(h)
         self.integ.commit(h, s)
-        self.handover(h, s, self.d_k, Z, self.integ, W)
+        self.handover.commit(h, s, self.d_k, Z, self.integ, W)
 
     def get_state(self):
         return {"law": {"W": list(self.W), "s": self.s, "d": self.d, "d_k": self.d_k,
-                        "integral": self.integ.value},
+                        "integral": self.integ.value, "handover": self.handover.get_state()},
                 "filter_r": self.error.get_state()}
 
     def set_state(self, state):
@@ -193,6 +198,7 @@ class FATFeedback:
         self.d = float(s["d"])
         self.d_k = float(s["d_k"])
         self.integ.value = float(s["integral"])
+        self.handover.set_state(s["handover"])
         self.error.set_state(state["filter_r"])
         self.Z = None
 

@@ -16,8 +16,14 @@ as without the handover, so the loop inside a move is the integral law's; what c
 f_hat(d) keeps what the integral found in direction d when the move ends, and the integral, which is carried
 through dwells and reversals into the next move whatever its direction, holds only the part found since the last
 handover (exp(-beta t) of it).  The next move in direction d starts from the friction its predecessor found
-(iterative learning per direction); a move in the other direction starts from its own memory instead of the
-previous direction's held force.
+(iterative learning per direction).
+
+The first move into a direction not yet travelled (``handover_carry = 1``): the frozen law (no handover) starts it
+with everything its integral holds, q = ki I; with the handover, q = ki I - f_hat(-d) would start it without what
+was handed to the other direction's memory (a bet rho = 0 on the integral's part, which loses wherever the change
+is common to both directions).  So the new direction's memory starts as a copy of the other's, f_hat(d) := f_hat(-d)
+(W0 -> W0 - c_d d W1, W1 -> 0): q is then the frozen law's, the first move back starts where the frozen law's
+does (and u does not step at that reversal), and from there each direction learns from its own moves.
 
 Where: only where (10) is the applied law and the reference moves in the memory's direction, i.e. eq (8)'s
 LuGre branch (in the stuck branches f_hat is not applied, so a handover would step u), no limited release
@@ -25,19 +31,70 @@ LuGre branch (in the stuck branches f_hat is not applied, so a handover would st
 dwell, where the integral holds the static force of the stop, and not across the reversal, where d flips).
 """
 
+from .base import Choice, positive
 from .observer import LUGRE
 
 DIRECTION_BASIS = 2
 LIMITED_RELEASE = 2
 
 
-class IntegralToMemory:
-    """The handover at the rate ``integral_to_memory`` [1/s] (0: off)."""
+class NoIntegral:
+    """ki = 0: no integral, nothing to hand over (integral_to_memory has no effect)."""
+
+    NAME = "no integral"
+    USES = ()
+
+
+class WithIntegral:
+    """ki > 0: the integral, and its handover by integral_to_memory."""
+
+    NAME = "integral"
+    USES = ("integral_to_memory",)
+
+
+INTEGRAL = Choice("ki", {False: NoIntegral, True: WithIntegral}, owns=("integral_to_memory",), key=positive)
+
+
+class NoHandover:
+    """integral_to_memory = 0: the integral keeps what it finds (the default)."""
+
+    NAME = "no handover"
+    USES = ()
 
     @staticmethod
     def check(p, require):
-        if p["integral_to_memory"] > 0.0:
-            require(p["ki"] > 0.0, "ki", "> 0 with integral_to_memory > 0 (an integral to hand over)", p["ki"])
+        pass
+
+    def __init__(self, p):
+        pass
+
+    def weights(self, W, d):
+        """The weights in use at a sample in the direction d."""
+        return W
+
+    def adopt(self, W, d):
+        """Commit the weights in use at the sample (in place), before the update law's step."""
+
+    def commit(self, h, s, d, Z, integ, W):
+        """After the sample s (d its direction, Z its basis): the handover, on W and integ in place."""
+        return 0.0
+
+    def get_state(self):
+        return None
+
+    def set_state(self, s):
+        pass
+
+
+class IntegralToMemory(NoHandover):
+    """integral_to_memory > 0: the handover at that rate [1/s] (module docstring)."""
+
+    NAME = "handover"
+    USES = ("handover_carry",)
+
+    @staticmethod
+    def check(p, require):
+        if p["ki"] > 0.0:  # (with ki = 0 integral_to_memory is refused as having no effect)
             require(p["basis"] == DIRECTION_BASIS, "basis",
                     f"{DIRECTION_BASIS} with integral_to_memory > 0 (a memory per direction)", p["basis"])
 
@@ -45,10 +102,25 @@ class IntegralToMemory:
         self.rate = float(p["integral_to_memory"])
         self.ki = float(p["ki"])
         self.v_dir = float(p["v_dir"])
+        self.c_d = float(p["c_d"])
+        self.carry = bool(p["handover_carry"])
+        self.visited = {1.0: False, -1.0: False}  # the directions travelled so far
 
-    def __call__(self, h, s, d, Z, integ, W):
-        """Hand min(1, rate h) of ki I over to f_hat(d) after the sample s (d its direction, Z its basis)."""
-        if self.rate <= 0.0 or s.branch != LUGRE or s.release == LIMITED_RELEASE or d * s.v_ref <= self.v_dir:
+    def _new(self, d):
+        return self.carry and d != 0.0 and not self.visited[d] and self.visited[-d]
+
+    def weights(self, W, d):
+        if not self._new(d):
+            return W
+        return [W[0] - self.c_d * d * W[1], 0.0, *W[2:]]  # f_hat(d) := f_hat(-d)
+
+    def adopt(self, W, d):
+        W[:] = self.weights(W, d)
+        if d != 0.0:
+            self.visited[d] = True
+
+    def commit(self, h, s, d, Z, integ, W):
+        if s.branch != LUGRE or s.release == LIMITED_RELEASE or d * s.v_ref <= self.v_dir:
             return 0.0
         share = min(1.0, self.rate * h)
         D = share * self.ki * integ.value
@@ -59,3 +131,13 @@ class IntegralToMemory:
         for i in range(len(W)):
             W[i] -= D * Z[i] / zz
         return D
+
+    def get_state(self):
+        return [self.visited[1.0], self.visited[-1.0]]
+
+    def set_state(self, s):
+        self.visited = {1.0: bool(s[0]), -1.0: bool(s[1])}
+
+
+HANDOVER = Choice("integral_to_memory", {False: NoHandover, True: IntegralToMemory}, owns=("handover_carry",),
+                  key=positive)
