@@ -32,8 +32,7 @@ def rows(variant: dict, pid: dict) -> list:
 
 def frozen(variant: dict) -> dict:
     """The frozen twin: no learning, neither the update law nor the integral's handover (integral_to_memory)."""
-    handover = ("integral_to_memory", "handover_carry")
-    return {k: v for k, v in {**variant, "Qf_inv": 0.0}.items() if k not in handover}
+    return {k: v for k, v in {**variant, "Qf_inv": 0.0}.items() if k != "integral_to_memory"}
 
 
 def measure(variant: dict) -> dict:

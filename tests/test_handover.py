@@ -24,13 +24,12 @@ def step(law, t, x_ref, v_ref, e):
     return u
 
 
-def run_pair(rate, n_out=120, n_dwell=40, n_back=1, carry=1, **more):
+def run_pair(rate, n_out=120, n_dwell=40, n_back=1):
     """The same open-loop inputs into the FAT with ki and without / with the handover: a move out at +V with an
     error of 2-3 um, a dwell, and the first samples of the move back.  Without friction compensation, so every
     sample is in the LuGre branch; sigma_f = 0, as the memory's sigma leak (0.001 /s) is not the integral's.  Yields (phase, u_plain, u_handover, law_plain, law_handover) per sample."""
-    laws = [FATLaw(friction_model=0, sigma_f=0.0, ki=KI, **more),
-            FATLaw(friction_model=0, sigma_f=0.0, ki=KI, integral_to_memory=rate, handover_carry=carry,
-                   **more)]
+    laws = [FATLaw(friction_model=0, sigma_f=0.0, ki=KI),
+            FATLaw(friction_model=0, sigma_f=0.0, ki=KI, integral_to_memory=rate)]
     for law in laws:
         law.reset(0.0)
     t, x = 0.0, 0.0
@@ -46,9 +45,9 @@ def run_pair(rate, n_out=120, n_dwell=40, n_back=1, carry=1, **more):
 def test_the_handover_keeps_the_command_and_fills_only_the_moving_directions_memory():
     """Within a move the handover moves force from ki int e into f_hat(+1) and leaves u as it is (the sum
     ki I - f_hat is the same at every sample); f_hat(-1) is untouched (c_d = 1); in the dwell nothing is handed
-    over; the move back (handover_carry = 0) starts with the integral's remainder instead of the whole held force."""
+    over; the move back starts with the integral's remainder instead of the whole held force."""
     moved = None
-    for phase, u0, u1, a, b in run_pair(rate=20.0, carry=0):
+    for phase, u0, u1, a, b in run_pair(rate=20.0):
         held_a = KI * a.feedback.integ.value - f_hat(a, +1)
         held_b = KI * b.feedback.integ.value - f_hat(b, +1)
         if phase == "out":
@@ -62,20 +61,6 @@ def test_the_handover_keeps_the_command_and_fills_only_the_moving_directions_mem
             Kc = a.p["Kc"]
             assert moved > 0.5 * KI * a.feedback.integ.value  # most of the integral went to f_hat(+1)
             assert (u1 - u0) * Kc == pytest.approx(-moved, rel=1e-9)
-
-
-@pytest.mark.parametrize("carry", [0, 1])
-def test_the_first_move_back_starts_from_the_other_memory_with_handover_carry(carry):
-    """Without the update law (Qf_inv = 0) the law with the handover and the frozen law differ at the first
-    sample back by what was handed to f_hat(+1): all of it with handover_carry = 0 (f_hat(-1) = 0), none with
-    handover_carry = 1 (f_hat(-1) := f_hat(+1): the frozen law's start)."""
-    moved = 0.0
-    for phase, u0, u1, a, b in run_pair(rate=20.0, carry=carry, Qf_inv=0.0):
-        if phase != "back":  # handed over up to the sample before
-            moved = KI * (a.feedback.integ.value - b.feedback.integ.value)
-        else:
-            assert (u1 - u0) * a.p["Kc"] == pytest.approx(0.0 if carry else -moved, abs=1e-9 * moved)
-    assert moved > 0.0
 
 
 def test_a_rate_of_one_per_step_empties_the_integral_each_moving_step():

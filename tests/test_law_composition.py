@@ -98,7 +98,6 @@ def test_unused_parameters_of_the_default_compositions():
     assert fat == {"T_basis": "has no effect with basis = 2 (direction)",
                    "v_nom": "has no effect with c_v = 0 (no velocity terms)",
                    "integral_to_memory": "has no effect with ki = 0 (no integral)",
-                   "handover_carry": "has no effect with integral_to_memory = 0 (no handover)",
                    "m_delay": "has no effect with delay_compensation = 0 (direct feedthrough)"}
     pid = PIDLaw.unused_parameters({"friction_model": 1})  # missing names take their defaults
     assert set(pid) == {*KARNOPP_PARAMS, "m_delay"}

@@ -67,10 +67,6 @@ FAT_PARAMS = {
     "integral_to_memory": Param(0.0, "1/s", "Rate at which the integral's force is handed over to the moving "
                                 "direction's learned f_hat (0 = off; rate x step >= 1: all of it each step)",
                                 "nonneg"),
-    # 1: the first move into a direction not yet travelled starts from the other direction's memory, where the
-    # frozen law (its integral carried through the reversal) starts it (handover.py)
-    "handover_carry": Param(1, "", "With integral_to_memory > 0: 1 the first move into a new direction starts from "
-                            "the other direction's memory (the frozen law's start), 0 from its own (zero)", "flag"),
     # 100 (Table 1: 10): with the direction basis a learning rate per direction lambda = Qf_inv (1 + c_d^2) Kc Q11 /
     # (2 k0^2) = 2.3 /s at c_d = 1, which leaves the y loop mode 70 % of its damping (docs/controllers.md, "The rate")
     "Qf_inv": Param(100.0, "1", "Adaptation gain Qf^-1 (times the identity)", "nonneg"),
@@ -164,7 +160,7 @@ class FATFeedback:
     def force(self, t, e, de_d, v_ref, a_ref):
         self.d_k = self.basis.direction(v_ref, self.d)
         Z = self.basis(t - self.t0, self.d_k, v_ref)
-        W = self.handover.weights(self.W, self.d_k)
+        W = self.W
         f_hat = 0.0
         for i in range(self.n):
             f_hat += W[i] * Z[i]
@@ -178,7 +174,6 @@ class FATFeedback:
         decay = math.exp(-self.sigma * h)
         g = self.gradient(h * self.gamma * sk, Z, s.branch)
         W = self.W
-        self.handover.adopt(W, self.d_k)
         for i in range(self.n):
             W[i] = decay * W[i] - g * Z[i]
         self.d = self.d_k
@@ -188,7 +183,7 @@ class FATFeedback:
 
     def get_state(self):
         return {"law": {"W": list(self.W), "s": self.s, "d": self.d, "d_k": self.d_k,
-                        "integral": self.integ.value, "handover": self.handover.get_state()},
+                        "integral": self.integ.value},
                 "filter_r": self.error.get_state()}
 
     def set_state(self, state):
@@ -198,7 +193,6 @@ class FATFeedback:
         self.d = float(s["d"])
         self.d_k = float(s["d_k"])
         self.integ.value = float(s["integral"])
-        self.handover.set_state(s["handover"])
         self.error.set_state(state["filter_r"])
         self.Z = None
 

@@ -18,12 +18,11 @@ through dwells and reversals into the next move whatever its direction, holds on
 handover (exp(-beta t) of it).  The next move in direction d starts from the friction its predecessor found
 (iterative learning per direction).
 
-The first move into a direction not yet travelled (``handover_carry = 1``): the frozen law (no handover) starts it
-with everything its integral holds, q = ki I; with the handover, q = ki I - f_hat(-d) would start it without what
-was handed to the other direction's memory (a bet rho = 0 on the integral's part, which loses wherever the change
-is common to both directions).  So the new direction's memory starts as a copy of the other's, f_hat(d) := f_hat(-d)
-(W0 -> W0 - c_d d W1, W1 -> 0): q is then the frozen law's, the first move back starts where the frozen law's
-does (and u does not step at that reversal), and from there each direction learns from its own moves.
+The first move into a direction not yet travelled starts from that direction's own memory (zero), as the frozen
+law's does in effect: a trial (e464304, ``handover_carry``) that started it from the other direction's memory
+instead (f_hat(-d) := f_hat(d), the frozen integral's value at the move's end carried over) is the bet rho = +1
+and lost the first move back in half the held-out cases (docs/controllers.md 4.10); the frozen law's integral does
+not carry the move's force through the stop (eq (8)'s stuck branch adds u_fb to the held force every sample).
 
 Where: only where (10) is the applied law and the reference moves in the memory's direction, i.e. eq (8)'s
 LuGre branch (in the stuck branches f_hat is not applied, so a handover would step u), no limited release
@@ -68,29 +67,15 @@ class NoHandover:
     def __init__(self, p):
         pass
 
-    def weights(self, W, d):
-        """The weights in use at a sample in the direction d."""
-        return W
-
-    def adopt(self, W, d):
-        """Commit the weights in use at the sample (in place), before the update law's step."""
-
     def commit(self, h, s, d, Z, integ, W):
         """After the sample s (d its direction, Z its basis): the handover, on W and integ in place."""
         return 0.0
-
-    def get_state(self):
-        return None
-
-    def set_state(self, s):
-        pass
 
 
 class IntegralToMemory(NoHandover):
     """integral_to_memory > 0: the handover at that rate [1/s] (module docstring)."""
 
     NAME = "handover"
-    USES = ("handover_carry",)
 
     @staticmethod
     def check(p, require):
@@ -102,22 +87,6 @@ class IntegralToMemory(NoHandover):
         self.rate = float(p["integral_to_memory"])
         self.ki = float(p["ki"])
         self.v_dir = float(p["v_dir"])
-        self.c_d = float(p["c_d"])
-        self.carry = bool(p["handover_carry"])
-        self.visited = {1.0: False, -1.0: False}  # the directions travelled so far
-
-    def _new(self, d):
-        return self.carry and d != 0.0 and not self.visited[d] and self.visited[-d]
-
-    def weights(self, W, d):
-        if not self._new(d):
-            return W
-        return [W[0] - self.c_d * d * W[1], 0.0, *W[2:]]  # f_hat(d) := f_hat(-d)
-
-    def adopt(self, W, d):
-        W[:] = self.weights(W, d)
-        if d != 0.0:
-            self.visited[d] = True
 
     def commit(self, h, s, d, Z, integ, W):
         if s.branch != LUGRE or s.release == LIMITED_RELEASE or d * s.v_ref <= self.v_dir:
@@ -132,12 +101,5 @@ class IntegralToMemory(NoHandover):
             W[i] -= D * Z[i] / zz
         return D
 
-    def get_state(self):
-        return [self.visited[1.0], self.visited[-1.0]]
 
-    def set_state(self, s):
-        self.visited = {1.0: bool(s[0]), -1.0: bool(s[1])}
-
-
-HANDOVER = Choice("integral_to_memory", {False: NoHandover, True: IntegralToMemory}, owns=("handover_carry",),
-                  key=positive)
+HANDOVER = Choice("integral_to_memory", {False: NoHandover, True: IntegralToMemory}, key=positive)

@@ -42,7 +42,6 @@ def law_entry(label, fat, shared, rows=()):
     if label == "fat-frozen":  # no learning: neither the update law nor the integral's handover
         params["Qf_inv"] = 0.0
         params.pop("integral_to_memory", None)
-        params.pop("handover_carry", None)
     return {"label": label, "fmu": "FATController", "parameters": params}
 
 
