@@ -18,16 +18,17 @@ through dwells and reversals into the next move whatever its direction, holds on
 handover (exp(-beta t) of it).  The next move in direction d starts from the friction its predecessor found
 (iterative learning per direction).
 
-The first move into a direction not yet travelled starts from that direction's own memory (zero), as the frozen
-law's does in effect: a trial (e464304, ``handover_carry``) that started it from the other direction's memory
-instead (f_hat(-d) := f_hat(d), the frozen integral's value at the move's end carried over) is the bet rho = +1
-and lost the first move back in half the held-out cases (docs/controllers.md 4.10); the frozen law's integral does
-not carry the move's force through the stop (eq (8)'s stuck branch adds u_fb to the held force every sample).
+The first move into a direction not yet travelled starts from that direction's own memory (zero) and the
+integral's remainder: the bet rho = 0 on what the integral found.  A trial (e464304, ``handover_carry``, removed)
+that started it from the other direction's memory instead (f_hat(-d) := f_hat(d)) is the bet rho = +1: it won the
+offsets, lost the levels, and the first move back <= 1.1 x frozen fell to 16/32 (docs/controllers.md 4.10).
 
 Where: only where (10) is the applied law and the reference moves in the memory's direction, i.e. eq (8)'s
 LuGre branch (in the stuck branches f_hat is not applied, so a handover would step u), no limited release
 (release 2 replaces F_hat - f_hat by the kinetic force), and d v_ref > v_dir (the move under way; not in a
 dwell, where the integral holds the static force of the stop, and not across the reversal, where d flips).
+Bumpless at the handover, not in what follows: a later stuck branch builds its step from u_fb, which then holds
+less integral.
 """
 
 from .base import Choice, positive
