@@ -27,7 +27,8 @@ def step(law, t, x_ref, v_ref, e):
 def run_pair(rate, n_out=120, n_dwell=40, n_back=1):
     """The same open-loop inputs into the FAT with ki and without / with the handover: a move out at +V with an
     error of 2-3 um, a dwell, and the first samples of the move back.  Without friction compensation, so every
-    sample is in the LuGre branch; sigma_f = 0, as the memory's sigma leak (0.001 /s) is not the integral's.  Yields (phase, u_plain, u_handover, law_plain, law_handover) per sample."""
+    sample is in the LuGre branch; sigma_f = 0, as the memory's sigma leak (0.001 /s) is not the integral's.
+    Yields (phase, u_plain, u_handover, law_plain, law_handover) per sample."""
     laws = [FATLaw(friction_model=0, sigma_f=0.0, ki=KI),
             FATLaw(friction_model=0, sigma_f=0.0, ki=KI, integral_to_memory=rate)]
     for law in laws:
