@@ -19,7 +19,7 @@ handover (exp(-beta t) of it).  The next move in direction d starts from the fri
 (iterative learning per direction).
 
 The first move into a direction not yet travelled starts from that direction's own memory (zero) and the
-integral's remainder: the bet rho = 0 on what the integral found.  A trial (e464304, ``handover_carry``, removed)
+integral's remainder: the bet rho = 0 on what the integral found.  A trial (33dcb68, ``handover_carry``, removed)
 that started it from the other direction's memory instead (f_hat(-d) := f_hat(d)) is the bet rho = +1: it won the
 offsets, lost the levels, and the first move back <= 1.1 x frozen fell to 16/32 (docs/controllers.md 4.10).
 
