@@ -197,6 +197,18 @@ def scenario_path(name_or_path) -> Path:
                         f"{list(bundled)} (`pztsim scenarios` lists them)")
 
 
+def referenced_scenario(base: Path, value) -> Path | None:
+    """The scenario file a suite or sweep file names (key ``scenario``): the path relative to ``base`` (the
+    file's folder) when that file exists, else the bundled scenario of that bare name ("x_cubic_5mms", so a
+    user's own suite or sweep works from an installed package); None when neither."""
+    if not isinstance(value, str) or not value:
+        return None
+    path = Path(value) if Path(value).is_absolute() else base / value
+    if path.is_file():
+        return path
+    return bundled_scenarios().get(value) if len(Path(value).parts) == 1 and not Path(value).suffix else None
+
+
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario: a file's path, or the name of a bundled scenario ("x_cubic_5mms",
     ``bundled_scenarios``), one or two axes; raise ScenarioError naming the file and the key."""

@@ -8,6 +8,7 @@ import pytest
 
 import pztsim
 from pztsim.errors import ScenarioError
+from pztsim.scenario import bundled_scenarios
 from pztsim.score import load_suite
 from pztsim.sweep import load_spec, relative_bases, sample_scenarios, sweep
 
@@ -127,3 +128,33 @@ def test_a_four_sample_sweep_of_the_circle_varies_each_axis(tmp_path, project_fm
     assert all(r["status"] == "ok" and r["max_contour_error_m"] > 0 for r in res.rows)
     summary = json.loads((tmp_path / "out" / "xy4" / "summary.json").read_text())
     assert summary["samples"] == 4 and summary["controllers"]["fat"]["max_contour_error_m"]["max"] > 0
+
+
+def test_a_users_suite_and_sweep_name_a_bundled_scenario(tmp_path):
+    """From an installed package a user's own suite or sweep file, in any folder, names a bundled scenario
+    as `pztsim run` does ("xy_circle_1mm_0p5hz"); a name that is neither a file nor bundled is refused."""
+    s = tmp_path / "s.toml"
+    s.write_text('controllers = ["fat"]\n[[case]]\nname = "c"\nscenario = "xy_circle_1mm_0p5hz"\nkind = "contour"\n')
+    assert load_suite(s).cases[0].scenario.path == bundled_scenarios()["xy_circle_1mm_0p5hz"]
+    w = tmp_path / "w.toml"
+    w.write_text('name = "w"\nscenario = "xy_circle_1mm_0p5hz"\nsamples = 2\nseed = 1\n' + FOUR)
+    assert load_spec(w).scenario.two_axes
+    s.write_text('controllers = ["fat"]\n[[case]]\nname = "c"\nscenario = "no_such_scenario"\n')
+    with pytest.raises(ScenarioError, match=r"\[\[case\]\] c scenario: expected .* or the name of a bundled"):
+        load_suite(s)
+    w.write_text('name = "w"\nscenario = "no_such_scenario"\nsamples = 2\nseed = 1\n' + FOUR)
+    with pytest.raises(ScenarioError, match=r"scenario: expected .* or the name of a bundled"):
+        load_spec(w)
+
+
+def test_the_sweep_table_prints_the_contour_error_on_two_axes_only():
+    """The X-Y sweep's point is the contour error under per-axis spread: its printed table has the row; a
+    one-axis sweep (the metric None) has none."""
+    from pztsim.sweep.tables import format_table
+
+    stats = {"p5": 1e-6, "p50": 2e-6, "p95": 3e-6, "max": 4e-6}
+    summary = {"sweep": "s", "scenario": "c", "samples": 2, "failed": 0,
+               "controllers": {"fat": {"max_abs_error_m": stats, "max_contour_error_m": stats},
+                               "pid": {"max_abs_error_m": stats, "max_contour_error_m": None}}}
+    rows = [line for line in format_table(summary).splitlines() if "max contour e [µm]" in line]
+    assert len(rows) == 1 and rows[0].startswith("fat ") and rows[0].split()[-1] == "4.00"

@@ -14,7 +14,7 @@ A suite is a TOML file (``scenarios/suites/default.toml``)::
 
     [[case]]
     name = "x_cubic_5mms+10%"
-    scenario = "../x_cubic_5mms.toml"    # relative to the suite file
+    scenario = "../x_cubic_5mms.toml"    # relative to the suite file, or a bundled name: "x_cubic_5mms"
     kind = "mismatch"                # nominal | mismatch | repeat | contour (what the targets look at)
     friction = 1.10                  # optional: the plant's Coulomb and static friction x this, both directions
     scale.plant = { Fc_pos = 1.1, Fs_pos = 1.1 }   # optional: factors on the scenario's own plant values,

@@ -42,7 +42,7 @@ class Suite:
 
 
 def _case(c: Checker, entry: dict, n: int, base: Path) -> Case:
-    from ..scenario import load_scenario
+    from ..scenario import load_scenario, referenced_scenario
 
     where = f"[[case]] #{n}"
     if not isinstance(entry, dict):
@@ -53,9 +53,11 @@ def _case(c: Checker, entry: dict, n: int, base: Path) -> Case:
     if not isinstance(kind, str) or kind not in KINDS:
         c.fail(f"[[case]] {name} kind", f"one of {list(KINDS)}", kind)
     sc = entry.get("scenario")
-    if not isinstance(sc, str) or not (base / sc).is_file():
-        c.fail(f"[[case]] {name} scenario", "the path of a scenario file, relative to the suite", sc)
-    scn = load_scenario(base / sc)
+    sc_path = referenced_scenario(base, sc)
+    if sc_path is None:
+        c.fail(f"[[case]] {name} scenario", "the path of a scenario file, relative to the suite, or the name of a "
+               "bundled scenario (`pztsim scenarios`)", sc)
+    scn = load_scenario(sc_path)
     over = {k: dict(entry[k]) for k in ("plant", "trajectory", "path", "run") if k in entry}
     if "axes" in entry:  # two axes: per-axis overrides, as Scenario.with_overrides(axes=...) takes them
         if not isinstance(entry["axes"], dict) or not scn.two_axes:

@@ -4,7 +4,7 @@ A sweep spec (TOML, SI units)::
 
     name = "x_cubic_5mms_plants"          # optional, default: the file's stem
     description = "..."                    # optional
-    scenario = "../x_cubic_5mms.toml"      # relative to the spec file
+    scenario = "../x_cubic_5mms.toml"      # relative to the spec file, or a bundled name: "x_cubic_5mms"
     samples = 200                          # Monte Carlo: number of samples (not allowed with values = [...])
     seed = 1                               # required when any key has uniform/normal draws
 

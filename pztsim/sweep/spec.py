@@ -17,7 +17,7 @@ from pztstage_model.presets import PARAMETERS as PLANT_PARAMETERS
 from ..checks import Checker, is_number, load_toml
 from ..errors import ScenarioError
 from ..references import KINDS
-from ..scenario import Scenario, load_scenario
+from ..scenario import Scenario, load_scenario, referenced_scenario
 
 TOP_KEYS = {"name", "description", "scenario", "samples", "seed", "vary"}
 VARY_KEYS = {"key", "uniform", "normal", "values", "relative", "group"}
@@ -224,9 +224,10 @@ def load_spec(path) -> SweepSpec:
     sc = doc.get("scenario")
     if not isinstance(sc, str) or not sc:
         c.fail("scenario", "the path of a scenario file, relative to the spec", sc)
-    scn_path = Path(sc) if Path(sc).is_absolute() else path.parent / sc
-    if not scn_path.is_file():
-        c.fail("scenario", f"the path of an existing scenario file, relative to the spec ({scn_path})", sc)
+    scn_path = referenced_scenario(path.parent, sc)
+    if scn_path is None:
+        c.fail("scenario", "the path of an existing scenario file, relative to the spec, or the name of a bundled "
+               "scenario (`pztsim scenarios`)", sc)
     scn = load_scenario(scn_path)
     entries = doc.get("vary")
     if not isinstance(entries, list) or not entries:

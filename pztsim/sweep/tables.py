@@ -137,7 +137,8 @@ def summarize(spec: SweepSpec, rows: list, metrics: list) -> dict:
 # --- the printed tables ------------------------------------------------------------------------------------
 TABLE_METRICS = (("max_abs_error_m", "max abs e", "µm"), ("max_moving_error_m", "max moving e", "µm"),
                  ("rms_error_m", "rms e", "µm"), ("steady_state_error_m", "steady-state e", "µm"),
-                 ("reversal_peak_m", "reversal peak", "µm"), ("control_tv_V_per_s", "TV(u)", "V/s"))
+                 ("reversal_peak_m", "reversal peak", "µm"), ("max_contour_error_m", "max contour e", "µm"),
+                 ("control_tv_V_per_s", "TV(u)", "V/s"))  # the contour row on two axes only (None on one)
 
 
 def _table_rows(summary: dict):
