@@ -61,6 +61,18 @@ def test_the_targets_count_the_cases_of_their_kind_and_name_each_miss():
     assert (rest.count, rest.misses) == ("4 of 5", ["m-no: 0.40 µm"])
 
 
+def test_a_target_without_a_case_of_its_kind_is_not_listed():
+    """A user's suite of X-Y contour cases only: the contour and rest targets are counted; the mismatch,
+    repeat and nominal targets have no case and are left out, not printed as "MISSED 0 of 0"."""
+    scn = pztsim.load_scenario(XY)
+    suite = Suite(XY, "t", "", ["fat", "frozen", "tuned"], "fat", "frozen", "tuned", [Case("c", "contour", scn)], [])
+    rows = {"c": {k: dict(_metrics(5, 5), max_contour_error_m=e * UM)
+                  for k, e in (("fat", 4.0), ("frozen", 5.0), ("tuned", 3.0))}}
+    got = {t.name: t.count for t in targets(suite, rows)}
+    assert got == {"contour: fat <= 1.1 x frozen (max contour error)": "1 of 1",
+                   "rest: fat's error at rest <= 0.3 µm (true position with encoder noise)": "1 of 1"}
+
+
 def test_the_family_table_gives_each_familys_count_and_median_ratios():
     """Per family: the cases with a ratio, the median ratio of the transfer and of the repeats' mean to each
     other row (range too); a case without repeats counts only in the transfer; the compact card lists the
@@ -131,7 +143,8 @@ def test_a_suite_runs_every_controller_and_writes_its_card(tmp_path):
     assert card.folder == folder and sorted(p.name for p in folder.iterdir()) == ["scorecard.json", "scorecard.md",
                                                                                    "scorecard.png"]
     saved = json.loads((folder / "scorecard.json").read_text())
-    assert saved["cases"]["x5+12%"]["kind"] == "mismatch" and len(saved["targets"]) == 9
+    # the transfer (2), nominal (2) and rest targets: two-move cases have no repeats, so no repeat target
+    assert saved["cases"]["x5+12%"]["kind"] == "mismatch" and len(saved["targets"]) == 5
     compact = compact_markdown(card).splitlines()
     assert compact[0] == "| case | kind | pid-karnopp | fat | fat-frozen |"
     first, later = (card.rows["x5"]["fat"][k] / UM for k in ("first_move_max_error_m", "later_moves_max_error_m"))

@@ -128,7 +128,8 @@ def targets(suite: Suite, rows: dict) -> list:
                 misses.append(f"{case.name}: {rest / UM:.2f} µm" + (" (true position)" if noisy else ""))
         out.append(Target(f"rest: {A}'s error at rest <= {REST_UM:g} µm (true position with encoder noise)",
                           "every case", n > 0 and ok == n, f"{ok} of {n}", misses))
-    return out
+    # a target without a case of its kind does not apply (as the contour target): not listed, never "MISSED"
+    return [t for t in out if t.count not in ("0 of 0", "-")]
 
 
 def _rest(m: dict, noisy: bool) -> float:
