@@ -211,6 +211,12 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _printable(text: str) -> str:
+    """The control characters of what the user gave (a name, a path) escaped, as repr does: the error stays one
+    line and cannot drive the terminal (an ESC sequence, a right-to-left override)."""
+    return "".join(ch if ch.isprintable() else ascii(ch)[1:-1] for ch in text)
+
+
 def main(argv=None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
@@ -222,7 +228,7 @@ def main(argv=None) -> int:
         err(f"pztsim {args.command}: interrupted")
         return 130
     except UserError as exc:
-        err(f"pztsim {args.command}: error: {exc}")
+        err(f"pztsim {args.command}: error: {_printable(str(exc))}")
         return exc.exit_code
     except (BuildError, FmuError) as exc:
         err(f"pztsim {args.command}: failed: {exc}")

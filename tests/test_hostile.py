@@ -126,6 +126,14 @@ def test_a_hostile_set_value_is_refused_like_a_file(value, words, tmp_path, caps
     assert not out.exists()
 
 
+def test_control_characters_of_a_name_are_escaped_not_printed(capsys):
+    """A scenario name from the command line with an ESC sequence, a newline and a right-to-left override:
+    one line, the characters escaped (they would recolour the terminal or forge a second line)."""
+    err = refused(capsys, ["run", "x\x1b[31my\nz\u202e", "--no-plots"], "no such scenario file",
+                  "x\\x1b[31my\\nz\\u202e")
+    assert "\x1b" not in err and "\u202e" not in err
+
+
 def test_a_long_value_is_described_not_echoed(tmp_path):
     path = hostile(tmp_path, "s.toml", SCN.replace("speed = 0.005", "speed = '" + "5" * 3000 + "'"))
     with pytest.raises(UserError) as exc:
