@@ -114,12 +114,12 @@ def test_a_result_writes_itself_and_only_when_asked(tmp_path, monkeypatch):
 
 
 def test_library_modules_neither_print_nor_exit():
-    """Only the command line (cli.py and its commands.py) prints and exits (README "Python API")."""
+    """Only the command line (cli.py and its commands.py, commands_fmu.py) prints and exits (README "Python API")."""
     import ast
 
     offenders = []
     for path in sorted((ROOT / "pztsim").rglob("*.py")):
-        if path.relative_to(ROOT).as_posix() in ("pztsim/cli.py", "pztsim/commands.py"):
+        if path.relative_to(ROOT).as_posix() in ("pztsim/cli.py", "pztsim/commands.py", "pztsim/commands_fmu.py"):
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Call):
