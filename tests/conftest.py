@@ -26,6 +26,22 @@ def compile_c_host(directory: Path, source: str, *libs: str) -> Path:
     return directory / "host"
 
 
+def run_ssp_cli(ssp, observe, out, tool="libcosim"):
+    """``pztsim run-ssp SSP --with TOOL --observe ... --out OUT`` in a subprocess; the CSV's columns as arrays."""
+    import csv
+
+    import numpy as np
+
+    cmd = [sys.executable, "-m", "pztsim.cli", "run-ssp", str(ssp), "--with", tool, "--out", str(out)]
+    for o in observe:
+        cmd += ["--observe", o]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    with open(out) as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
 def build_fmus(out: Path, names=None) -> Path:
     cmd = [sys.executable, "-m", "pztsim.cli", "build", "--out", str(out)]
     for n in names or []:

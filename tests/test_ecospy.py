@@ -7,14 +7,10 @@ every set "pztsim", pztsim/ssp/export.py).  It runs in a subprocess (`pztsim run
 loads the pythonfmu FMUs into its own process, as libcosim does (tests/test_interop.py).
 """
 
-import csv
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, run_ssp_cli
 from pztsim.cli import main
 from pztsim.master import run_system
 from pztsim.runner import prepare
@@ -22,17 +18,6 @@ from pztsim.ssp.run import read_ssp_info
 
 pytest.importorskip("ecospy", reason="ecospy (pip) and libtbb12 (apt) are in the test setup (.ci/run)")
 pytestmark = pytest.mark.fmu
-
-
-def run_in_ecospy(ssp, observe, out):
-    cmd = [sys.executable, "-m", "pztsim.cli", "run-ssp", str(ssp), "--with", "ecospy", "--out", str(out)]
-    for o in observe:
-        cmd += ["--observe", o]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    with open(out) as f:
-        rows = list(csv.DictReader(f))
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
 
 @pytest.mark.parametrize("case, label", [("x_cubic_5mms", "fat"), ("x_cubic_5mms", "pid-karnopp"),
@@ -43,7 +28,7 @@ def test_ecospy_gives_the_jacobi_masters_result(case, label, project_fmus, tmp_p
     assert main(["export-ssp", str(scn_path), "--label", label, "--out", str(ssp), "--fmu-dir", str(project_fmus)]) == 0
     info = read_ssp_info(ssp)
     params = [f"trajectory.{k}" for k in info.parameters["trajectory"]] + ["plant.M", "plant.x0"]
-    theirs = run_in_ecospy(ssp, ["trajectory.x_ref", "plant.x", *params], tmp_path / "ecospy.csv")
+    theirs = run_ssp_cli(ssp, ["trajectory.x_ref", "plant.x", *params], tmp_path / "ecospy.csv", tool="ecospy")
     for name in params:  # the archive's parameters are applied, not the FMUs' defaults
         element, var = name.split(".", 1)
         assert theirs[name][0] == float(info.parameters[element][var][1]), name

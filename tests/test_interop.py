@@ -5,12 +5,9 @@ libcosim runs in a subprocess (`pztsim run-ssp`): it loads the pythonfmu FMUs in
 whose Python modules must not mix with this test process's.
 """
 
-import csv
 import json
 import re
 import shutil
-import subprocess
-import sys
 import tomllib
 import xml.etree.ElementTree as ET
 import zipfile
@@ -18,7 +15,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, run_ssp_cli as run_ssp  # the CLI run-ssp in a subprocess
 from pztsim.registry import FMUS
 from pztsim.cli import main
 from pztsim.references import KINDS
@@ -69,17 +66,6 @@ def dump_toml(doc: dict) -> str:
                     if isinstance(b, dict):
                         lines += [f"[{k}.{a}]"] + [f"{c} = {val(d)}" for c, d in b.items()]
     return "\n".join(lines) + "\n"
-
-
-def run_ssp(ssp, observe, out, tool="libcosim"):
-    cmd = [sys.executable, "-m", "pztsim.cli", "run-ssp", str(ssp), "--with", tool, "--out", str(out)]
-    for o in observe:
-        cmd += ["--observe", o]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    with open(out) as f:
-        rows = list(csv.DictReader(f))
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
 
 def read_results_csv(path):
