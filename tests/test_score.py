@@ -151,18 +151,22 @@ def test_a_suite_runs_every_controller_and_writes_its_card(tmp_path):
     assert compact[2].startswith(f"| x5 | nominal | ") and f"| {first:.1f} / {later:.1f} |" in compact[2]
 
 
-def test_the_auto_back_end_runs_the_project_laws_plain_and_a_users_fmu_through_fmpy(tmp_path):
-    """score's default back end: the project's laws on the plain back end (bit-identical to their FMUs,
-    tests/test_api.py), a user's FMU through fmpy, each case's rows merged in the file's order."""
-    from pztsim.score.run import _split
-    from pztsim.score.suite import case_scenarios
-
+@pytest.mark.fmu
+def test_the_auto_back_end_scores_as_the_fmu_back_end_with_a_users_fmu(tmp_path, project_fmus, pgain_fmu):
+    """score's default back end ("auto", pztsim/runner.py): the project's laws on the plain back end, a user's FMU
+    through fmpy beside them; every row's metrics equal the all-FMU scorecard's."""
     suite = pztsim.load_suite(_suite(tmp_path, MINI))
-    (_, scn), = case_scenarios(suite, {"mine": (tmp_path / "Mine.fmu", {})})[:1]
-    parts = _split(scn, "auto")
-    assert [(b, [c.label for c in s.controllers]) for s, b in parts] == \
-        [("plain", ["pid-karnopp", "fat", "fat-frozen"]), ("fmu", ["mine"])]
-    assert _split(scn, "fmu") == [(scn, "fmu")]
+    mine = {"mine": (pgain_fmu, {})}
+    auto = pztsim.score(suite, controllers=mine, fmu_dir=project_fmus, plots=False)
+    fmu = pztsim.score(suite, controllers=mine, fmu_dir=project_fmus, backend="fmu", plots=False)
+    assert set(auto.rows) == set(fmu.rows) == {"x5", "x5+12%"}
+    for case, row in fmu.rows.items():
+        assert set(auto.rows[case]) == set(row) == {"pid-karnopp", "fat", "fat-frozen", "mine"}
+        for label, metrics in row.items():
+            assert isinstance(metrics, dict), (case, label, metrics)  # ran, not a failed row
+            drop = ("wall_s",)  # the run's own wall time
+            assert {k: v for k, v in auto.rows[case][label].items() if k not in drop} == \
+                {k: v for k, v in metrics.items() if k not in drop}, (case, label)
 
 
 @pytest.mark.parametrize("body, match", [

@@ -77,16 +77,14 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="auto"
     labels = [*suite.controllers, *extra]
     if backend == "auto" and ((workers and workers > 1) or scheduler):
         backend = "fmu"  # the FMU files go to Dask's workers (built and checked here); they run them on "auto"
-    parts = [_split(scn, backend) for _, scn in cases]  # per case [(scenario, back end)]
-    preps = {b: iter(prepare([s for p in parts for s, bb in p if bb == b], fmu_dir, backend=b))
-             for b in ("plain", "fmu") if any(bb == b for p in parts for _, bb in p)}
-    preps = [[next(preps[b]) for _, b in p] for p in parts]
+    # "auto" (runner.py): within each case's loops, the project's laws as plain classes, a user's FMU via fmpy
+    preps = prepare([scn for _, scn in cases], fmu_dir, backend=backend)
     rows: dict = {}
     if (workers and workers > 1) or scheduler:
         from ..sweep import run_scenarios
 
-        for prep in (p for case_preps in preps for p in case_preps):  # an FMU that does not load: refused here,
-            prep.check_loads()                                          # not a scorecard of failed rows
+        for prep in preps:  # an FMU that does not load: refused here, not a scorecard of failed rows
+            prep.check_loads()
 
         results = run_scenarios([scn for _, scn in cases], fmu_dir=fmu_dir, workers=workers, scheduler=scheduler,
                                 progress=progress)
@@ -95,9 +93,9 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="auto"
     else:
         bar = progress(desc=f"score {suite.name}", total=len(cases)) if progress else None
         try:
-            for (case, scn), case_preps in zip(cases, preps):
+            for (case, scn), prep in zip(cases, preps):
                 try:
-                    runs = {lb: r for prep in case_preps for lb, r in run_prepared(prep).runs.items()}
+                    runs = run_prepared(prep).runs
                     rows[case.name] = {ct.label: runs[ct.label].metrics for ct in scn.controllers}
                 except Exception as exc:  # noqa: BLE001 - one failed case is a row, not the end of the scorecard
                     if isinstance(exc, UserError):
@@ -113,14 +111,3 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="auto"
         card.write(out, plots=plots)
     return card
 
-
-def _split(scn, backend: str) -> list:
-    """[(scenario, back end)] that run ``scn``'s controllers: "auto" splits the project's laws (plain) from a
-    user's FMUs (fmpy)."""
-    if backend != "auto":
-        return [(scn, backend)]
-    from ..registry import FMUS
-
-    own = [ct.label for ct in scn.controllers if ct.fmu in FMUS]
-    user = [ct.label for ct in scn.controllers if ct.fmu not in FMUS]
-    return [p for p in [(scn.only(*own), "plain") if own else None, (scn.only(*user), "fmu") if user else None] if p]
