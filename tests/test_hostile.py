@@ -25,6 +25,7 @@ from pztsim.errors import FmuError, UserError
 from pztsim.metrics import regulation
 from pztsim.scenario import load_scenario
 from pztsim.score.suite import load_suite
+from pztsim.score.suite import MAX_CASES
 from pztsim.sweep.spec import MAX_SAMPLES, load_spec
 
 SCN = (ROOT / "scenarios" / "x_cubic_5mms.toml").read_text()
@@ -75,6 +76,10 @@ CASES = {
     "suite: inline tables nested 4000 deep": ("score", f"z = {INLINE}\n{SUITE}", [f"at most {MAX_DEPTH}"]),
     "suite: case ../up": ("score", SUITE.replace('name = "x_cubic_2mms"', 'name = "../up"'), ["[[case]] #1 name", "'/'"]),
     "suite: name ../up": ("score", SUITE.replace('name = "default"', 'name = "../up"'), ["name: expected a folder-safe"]),
+    "suite: 5000 cases": ("score", SUITE + "\n".join(f'[[case]]\nname = "c{i}"\nkind = "nominal"\n'
+                                                      f'scenario = "{ROOT}/scenarios/x_cubic_5mms.toml"'
+                                                      for i in range(5000)),
+                          ["[[case]]", f"at most {MAX_CASES} [[case]] tables"]),
     "suite: 5 MB description": ("score", SUITE.replace('description = "', 'description = "' + "x" * 5_000_000),
                                 ["description", f"at most {MAX_STRING_CHARS} characters"]),
     "sweep: arrays nested 5000 deep": ("sweep", f"z = {ARRAY}\n{SWEEP}", [f"at most {MAX_DEPTH}"]),

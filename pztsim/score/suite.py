@@ -12,6 +12,9 @@ from ..fmu.sources import project_file
 SUITES = project_file("scenarios/suites")
 DEFAULT_SUITE = SUITES / "default.toml"
 TOP_KEYS = {"name", "description", "controllers", "adaptive", "ablation", "baseline", "compare", "case"}
+# a suite is typed case by case and each case is a whole scenario run (0.5-3 s of wall time per controller):
+# 1000 cases are already hours; a study over many plants or paths is a sweep (samples drawn, not typed)
+MAX_CASES = 1000
 CASE_KEYS = {"name", "scenario", "kind", "friction", "scale", "family", "goal", "plant", "trajectory", "path", "run",
              "axes", "description"}
 KINDS = ("nominal", "mismatch", "repeat", "contour")
@@ -158,6 +161,9 @@ def load_suite(path=DEFAULT_SUITE) -> Suite:
     entries = doc.get("case")
     if not isinstance(entries, list) or not entries:
         c.fail("[[case]]", "at least one [[case]] table", entries)
+    if len(entries) > MAX_CASES:
+        c.fail("[[case]]", f"at most {MAX_CASES} [[case]] tables (a larger study: a sweep, or several suites)",
+               f"{len(entries)} tables")
     cases = [_case(c, e, i + 1, path.parent) for i, e in enumerate(entries)]
     names = [k.name for k in cases]
     if len(set(names)) != len(names):
