@@ -38,3 +38,27 @@ def test_a_slightly_different_speed_gives_nearly_the_same_error(stem):
 def test_x_at_2mms_is_continuous_too():
     spread = _spread("x_cubic_2mms", (0.998, 0.999, 1.0, 1.001, 1.003))
     assert all(s <= 1.15 for s in spread.values()), spread
+
+
+def test_the_2mms_slip_is_a_stick_and_slip_with_eq_8_in_its_lugre_branch():
+    """docs/controllers.md section 5, "End-of-move slips": experiments.learning.diag --set committed records the law's
+    own samples (one per step, e = x_ref - x_meas of the run's data), and on x_cubic_2mms at speed x1.003 the FAT's
+    peak (8.62 um when measured) comes after the slide nearly stopped in the Stribeck band with eq (8) in its LuGre
+    branch through the 30 ms before it: the stuck test never fired."""
+    import numpy as np
+
+    from experiments.learning import diag
+
+    r, samples = diag.run_committed("x_cubic_2mms", "fat", 1.003, {})
+    d, ts = r.data, np.array([s.t for s, _ in samples])
+    i = np.searchsorted(d["time"], ts - 1e-9)
+    assert len(samples) == len(d["time"]) - 1 and np.array_equal(d["time"][i], ts)
+    assert np.array_equal((d["x_ref"] - d["x"])[i], [s.e for s, _ in samples])
+    e = d["x_ref"] - d["x"]
+    k = int(np.argmax(np.abs(e)))
+    before = [(s, j) for (s, _), j in zip(samples, i) if d["time"][k] - 0.03 <= s.t <= d["time"][k]]
+    assert e[k] > 5e-6  # past the reference in the backward move: a slip, not a lag
+    assert all(s.branch == 0 for s, _ in before)  # observer.LUGRE throughout
+    # the slide below eq (8)'s window delta (2 counts per sample) while the reference moves faster than it
+    delta = 8e-5
+    assert min(abs(d["x_v"][j]) for _, j in before) < delta < min(abs(s.v_ref) for s, _ in before)
