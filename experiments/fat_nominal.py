@@ -17,6 +17,8 @@ from pztsim.scenario import scenario_from_document
 
 from experiments.honest_comparisons.cases import parse_overrides
 
+from pztctl.movelearn import MOVE_NAMES
+
 from .learning.cases import ROOT
 
 CASES = ("x_cubic_5mms", "x_cubic_2mms", "x_sine_1mm_0p5hz", "y_cubic_5mms")
@@ -31,8 +33,9 @@ def rows(variant: dict, pid: dict) -> list:
 
 
 def frozen(variant: dict) -> dict:
-    """The frozen twin: no learning, neither the update law nor the integral's handover (integral_to_memory)."""
-    return {k: v for k, v in {**variant, "Qf_inv": 0.0}.items() if k != "integral_to_memory"}
+    """The frozen twin: no learning, neither the update law, the integral's handover (integral_to_memory) nor the
+    move table (move_*)."""
+    return {k: v for k, v in {**variant, "Qf_inv": 0.0}.items() if k not in ("integral_to_memory", *MOVE_NAMES)}
 
 
 def measure(variant: dict) -> dict:

@@ -38,6 +38,7 @@ from .common import COMMON_PARAMS, IntegralAction, SampledLaw
 from .delay import DELAY_PARAMS
 from .friction import KARNOPP_MODEL
 from .handover import HANDOVER, INTEGRAL
+from .movelearn import ADAPTATION, MOVE_PARAMS, MOVE_TABLE, move_table
 
 __all__ = ["FATLaw", "FATFeedback", "FAT_PARAMS", "N_BASIS", "PAPER_PRESET", "PRESETS", "direction",
            "directional_basis", "fourier_basis", "lyapunov_P", "velocity_terms"]
@@ -101,6 +102,9 @@ FAT_PARAMS = {
                     "(0 = plain gradient)", "nonneg"),
     "friction_model": Param(KARNOPP_MODEL, "", "Friction estimate F_hat: 0 none, 1 LuGre, 2 Karnopp-modified LuGre",
                             "model"),
+    # opt-in (move_gain = 0: off): the move table, a feedforward per direction indexed by the time since the move
+    # began, learned from the law's feedback after each move (docs/controllers.md, "The move table"; movelearn.py)
+    **MOVE_PARAMS,
     **COMMON_PARAMS,
     **DELAY_PARAMS,
 }
@@ -126,13 +130,14 @@ def lyapunov_P(m, k0, k1, Q11, Q12, Q22):
 class FATFeedback:
     """Control law (10) with f_hat = W'Z, and update law (14): the FAT's own part of the composition."""
 
-    CHOICES = (BASIS, VELOCITY_TERMS, GRADIENT, UPDATE_ERROR, INTEGRAL, HANDOVER)
+    CHOICES = (BASIS, VELOCITY_TERMS, GRADIENT, UPDATE_ERROR, INTEGRAL, HANDOVER, ADAPTATION, MOVE_TABLE)
 
     @staticmethod
     def check(p, require):
         det = p["Q11"] * p["Q22"] - p["Q12"] ** 2
         require(det >= 0.0, "Q12", f"Q positive semi-definite: Q12^2 <= Q11 Q22 = {p['Q11'] * p['Q22']!r}", p["Q12"])
         HANDOVER.part(p).check(p, require)
+        move_table(p).check(p, require)
 
     def __init__(self, p, t0):
         self.t0 = t0
@@ -142,6 +147,7 @@ class FATFeedback:
         self.m, self.k0, self.k1, self.ki = float(p["m"]), float(p["k0"]), float(p["k1"]), float(p["ki"])
         self.integ = IntegralAction(p["u_max"])
         self.handover = HANDOVER.part(p)(p)
+        self.move = move_table(p)(p)
         self.gamma = float(p["Qf_inv"])
         self.sigma = float(p["sigma_f"])
         self.basis = BASIS.part(p)(p)
@@ -165,6 +171,7 @@ class FATFeedback:
         for i in range(self.n):
             f_hat += W[i] * Z[i]
         self.Z = Z
+        f_hat -= self.move.feedforward(v_ref, self.k0 * e + self.k1 * de_d + self.ki * self.integ.value)
         return self.m * a_ref + self.k0 * e + self.k1 * de_d + self.ki * self.integ.value, f_hat
 
     def commit(self, h, s):
@@ -180,11 +187,12 @@ class FATFeedback:
         self.error.advance(h)
         self.integ.commit(h, s)
         self.handover.commit(h, s, self.d_k, Z, self.integ, W)
+        self.move.commit(h, s)
 
     def get_state(self):
         return {"law": {"W": list(self.W), "s": self.s, "d": self.d, "d_k": self.d_k,
                         "integral": self.integ.value},
-                "filter_r": self.error.get_state()}
+                "filter_r": self.error.get_state(), "move": self.move.get_state()}
 
     def set_state(self, state):
         s = state["law"]
@@ -194,6 +202,7 @@ class FATFeedback:
         self.d_k = float(s["d_k"])
         self.integ.value = float(s["integral"])
         self.error.set_state(state["filter_r"])
+        self.move.set_state(state.get("move"))
         self.Z = None
 
 

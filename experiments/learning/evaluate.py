@@ -25,6 +25,8 @@ from pztsim.scenario import scenario_from_document
 
 from experiments.honest_comparisons.cases import parse_overrides as parse
 
+from pztctl.movelearn import MOVE_NAMES
+
 from .cases import BASE, SETS
 
 UM = 1e-6
@@ -39,9 +41,10 @@ def law_entry(label, fat, shared, rows=()):
         row["parameters"] = {**row.get("parameters", {}), **shared}
         return row
     params = {**shared, **fat}
-    if label == "fat-frozen":  # no learning: neither the update law nor the integral's handover
+    if label == "fat-frozen":  # no learning: neither the update law, the integral's handover nor the move table
         params["Qf_inv"] = 0.0
-        params.pop("integral_to_memory", None)
+        for name in ("integral_to_memory", *MOVE_NAMES):
+            params.pop(name, None)
     return {"label": label, "fmu": "FATController", "parameters": params}
 
 
