@@ -48,7 +48,7 @@ _T1 = paper.FAT_TABLE1
 # The paper's law exactly as Table 1 and eq (8) as published: FATLaw(**PAPER_PRESET).  Every part that differs
 # from the published law in the defaults is pinned here (the Fourier basis, Table 1's Qf_inv and sigma_f, the update
 # with the control law's v_ref - v_hat, the shared velocity estimate in the damping term, eq (8)'s own stuck step and
-# stuck test)
+# stuck test; the Fourier basis has no move table, movelearn.py)
 PAPER_PRESET = {"basis": PAPER_BASIS, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": _T1["sigma_f"], "stick_gain": 0.0,
                 "Qf_inv": _T1["Qf_inv"], "de_filtered": 0, "f_vd": 0.0, "stuck_velocity": 0,
                 "breakaway_release": 0}
@@ -102,7 +102,7 @@ FAT_PARAMS = {
                     "(0 = plain gradient)", "nonneg"),
     "friction_model": Param(KARNOPP_MODEL, "", "Friction estimate F_hat: 0 none, 1 LuGre, 2 Karnopp-modified LuGre",
                             "model"),
-    # opt-in (move_gain = 0: off): the move table, a feedforward per direction indexed by the time since the move
+    # the move table (move_gain = 0.5; 0 = off), a feedforward per direction indexed by the time since the move
     # began, learned from the law's feedback after each move (docs/controllers.md, "The move table"; movelearn.py)
     **MOVE_PARAMS,
     **COMMON_PARAMS,

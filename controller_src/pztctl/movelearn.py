@@ -25,28 +25,35 @@ every frequency.  The tables are capped at move_length / h samples (memory: two 
 most that length; a longer move is learned and compensated over its first move_length only).
 
 The first move in a direction finds its table empty: it is the law without the table, sample for sample.  The
-frozen twin (Qf_inv = 0) has no table: ``ADAPTATION`` makes every move_* parameter one of no effect there.
+frozen twin (Qf_inv = 0) has no table, nor has a law without the memory per direction (basis 0, the paper's, or
+1): ``ADAPTATION`` makes every move_* parameter one of no effect there.
 """
 
 import math
 
-from .base import Choice, Param, positive
+from .base import Choice, Param, number, positive
 from .observer import LUGRE
 
 V_REST = 1e-9  # m/s: the reference at rest (a cubic's dwell has v_ref = 0 exactly)
 LIMITED_RELEASE = 2
+DIRECTION_BASIS = 2
 PASSES = 2  # forward-backward passes of Q
 MAX_LENGTH = 60.0  # s, the cap's own bound (memory: 24000 samples per table at 400 Hz)
 
 MOVE_PARAMS = {
-    # 0: off; derived (docs/controllers.md 4.11): gamma = 0.5 halves the table's error per move at low frequency
-    "move_gain": Param(0.0, "1", "Learning gain of the move table (the feedforward indexed by the time since the "
+    # 0.5: the table's error halves per move below Q's cutoff, and |Q (1 - gain T)| < 1 on both axes' loops with
+    # a margin (docs/controllers.md 4.11); 0 = off (the ablation)
+    "move_gain": Param(0.5, "1", "Learning gain of the move table (the feedforward indexed by the time since the "
                        "move began, per direction): T_d <- Q(T_d + gain x the law's feedback force) after each move "
                        "(0 = off)", "nonneg"),
-    "move_f_q": Param(10.0, "Hz", "Cutoff of the move table's zero-phase low-pass Q (first order, forward and "
+    # 15 Hz: 0.6 x the highest cutoff at which |Q (1 - 0.5 T)| < 1 on y's loop (25 Hz; x's: 32 Hz)
+    "move_f_q": Param(15.0, "Hz", "Cutoff of the move table's zero-phase low-pass Q (first order, forward and "
                       "backward twice)", "positive"),
-    "move_lead": Param(0.0025, "s", "Lead of the move table's update: T_d[k] learns from the feedback at k + "
+    # 0: T's phase below 15 Hz is under 16 degrees on both axes, so no lead is needed (measured: 2.5 and 7.5 ms no
+    # better)
+    "move_lead": Param(0.0, "s", "Lead of the move table's update: T_d[k] learns from the feedback at k + "
                        "lead / step", "nonneg"),
+    # 5 s: the longest move of the committed files and the learning cases is 2.5 s
     "move_length": Param(5.0, "s", "Cap of the move table: a move is learned and compensated over its first "
                          "move_length only", "positive"),
     # 1: the memory W keeps the move's constant, the table its shape; 0 (both learn the constant) overshoots
@@ -183,7 +190,8 @@ class MoveTable(NoMoveTable):
 
 
 class Adaptive:
-    """Qf_inv > 0: the law learns (the update law, and the move table by move_gain)."""
+    """Qf_inv > 0 with the direction basis: the law learns per direction (the update law, and the move table by
+    move_gain)."""
 
     NAME = "adaptive"
     USES = MOVE_NAMES
@@ -196,10 +204,32 @@ class Frozen:
     USES = ()
 
 
-ADAPTATION = Choice("Qf_inv", {False: Frozen, True: Adaptive}, owns=MOVE_NAMES, key=positive)
+class NotPerDirection(Frozen):
+    """basis 0 or 1 (the paper's Fourier series, the directional basis): no memory per direction for the table
+    to leave the move's constant to (move_shape), and the paper's law as published has none."""
+
+    NAME = "no memory per direction"
+
+
+class Learning(Choice):
+    """Whether the law learns per direction: Qf_inv > 0 and basis = 2 (a Choice of two parameters)."""
+
+    def part(self, p):
+        if p["basis"] != DIRECTION_BASIS:
+            return NotPerDirection
+        return Adaptive if p["Qf_inv"] > 0.0 else Frozen
+
+    def unused(self, p):
+        part = self.part(p)
+        why = (f"has no effect with basis = {number(p['basis'])} ({part.NAME})" if part is NotPerDirection else
+               f"has no effect with Qf_inv = {number(p['Qf_inv'])} ({part.NAME})")
+        return {name: why for name in self.owns if name not in part.USES}
+
+
+ADAPTATION = Learning("Qf_inv", {}, owns=MOVE_NAMES)
 MOVE_TABLE = Choice("move_gain", {False: NoMoveTable, True: MoveTable}, owns=MOVE_NAMES[1:], key=positive)
 
 
 def move_table(p):
-    """The part for the parameters p: the table only where the law adapts and move_gain > 0."""
-    return MOVE_TABLE.part(p) if p["Qf_inv"] > 0.0 else NoMoveTable
+    """The part for the parameters p: the table only where the law learns per direction and move_gain > 0."""
+    return MOVE_TABLE.part(p) if ADAPTATION.part(p) is Adaptive else NoMoveTable
