@@ -131,3 +131,16 @@ def test_the_table_is_the_fats_default_and_not_the_papers():
     law = FATLaw.preset("paper")
     law.reset(0.0)
     assert isinstance(law.feedback.move, NoMoveTable)
+
+
+def test_a_reversal_without_a_rest_begins_no_table_move():
+    """A sine's half periods: the move from rest is recorded, the one begun by a sign change of v_ref is not."""
+    law = FATLaw(friction_model=0)
+    law.reset(0.0)
+    table = law.feedback.move
+    for k in range(200):
+        v = 1e-3 * math.sin(2 * math.pi * (k + 0.5) / 100)  # never 0 at a sample after the start
+        law.compute(k * H, 0.0, 0.0, v, 0.0)
+        law.advance(H)
+        assert table.k == (k if k < 50 else -1)
+    assert len(table.tables[1]) == 50 and table.tables[-1] == [] and table.record == []

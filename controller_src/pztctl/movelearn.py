@@ -1,9 +1,10 @@
 """The FAT's learned feedforward indexed by time since the move began, per direction (``move_gain``; docs/
 controllers.md, "The move table").
 
-A move begins at the first sample at which the reference moves (|v_ref| > V_REST) after a rest, or at which
-v_ref changes sign (a sine's turning point); its direction is sgn(v_ref), and it ends at the next sample at
-rest or with the other sign.  Each direction d = +-1 has a table T_d; at the k-th sample of a move in d the
+A move begins at the first sample at which the reference moves (|v_ref| > V_REST) after a sample at rest; its
+direction is sgn(v_ref), and it ends at the next sample at rest or with the other sign.  A reversal without a
+sample at rest begins no move: the table is off until the next rest (measured on the scorecard's sines, where
+a table per half period made y_sine_1mm_0p5hz_friction-10%'s repeats 12.2 um against 9.5 without a table).  Each direction d = +-1 has a table T_d; at the k-th sample of a move in d the
 law applies
 
     Kc u = u_fb + F_hat - (f_hat - T_d[k])        (T_d[k] = 0 beyond the table's length)
@@ -130,17 +131,21 @@ class MoveTable(NoMoveTable):
         self.k_new, self.d_new, self.fb = -1, 0, 0.0  # the computed sample's
 
     def _index(self, v_ref):
+        """(direction, index) of the sample with reference velocity v_ref: (0, -1) at rest; index 0 at the first
+        sample that moves after a rest, -1 (no table) through a move begun by a reversal without a rest."""
         if abs(v_ref) <= V_REST:
             return 0, -1
         d = 1 if v_ref > 0.0 else -1
-        return d, (self.k + 1 if d == self.dm and self.k >= 0 else 0)
+        if self.dm == 0:
+            return d, 0
+        return d, (self.k + 1 if d == self.dm and self.k >= 0 else -1)
 
     def feedforward(self, v_ref, fb):
         """T_d[k] at the computed sample (v_ref its reference velocity, fb the law's feedback force): commits
         nothing."""
         self.d_new, self.k_new = self._index(v_ref)
         self.fb = fb
-        if self.d_new == 0:
+        if self.k_new < 0:
             return 0.0
         table = self.tables[self.d_new]
         return table[self.k_new] if self.k_new < len(table) else 0.0
@@ -151,9 +156,9 @@ class MoveTable(NoMoveTable):
             self.n_lead = int(round(self.lead / h))
             self.a = 1.0 - math.exp(-2.0 * math.pi * self.f_q * h)
         d, k = self._index(s.v_ref)  # the committed sample's (as in feedforward, unless set_state came between)
-        if self.dm != 0 and (d != self.dm or k == 0):
+        if self.k >= 0 and not (d == self.dm and k == self.k + 1):
             self.learn()
-        if d != 0 and k < self.n_cap:
+        if 0 <= k < self.n_cap:
             ok = s.branch == LUGRE and s.release != LIMITED_RELEASE
             self.record.append(self.fb if ok else 0.0)
             self.valid.append(ok)
