@@ -1,7 +1,9 @@
-"""The move table's convergence bound (docs/controllers.md 4.11): the highest cutoff f_q of Q at which
-|Q (1 - gamma T e^(j w lead))| < 1 at every frequency up to Nyquist, per loop, gain and lead.
+"""The move table's convergence bound: the highest cutoff f_q of Q with |Q (1 - gamma T)| < 1 at every frequency.
 
     python -m experiments.move_table_bound
+
+Per loop, gain gamma and lead (T e^(j w lead) in place of T), up to Nyquist.  Quoted in docs/controllers.md
+(4.11, "The move table").
 
 T(jw) = C P / (1 + C P), from the residual force to the law's feedback force k0 e + k1 de_d: P = ZOH / (M s^2 +
 c s) (the slide and the driver's damping), C = k0 + k1 s / (1 + s / (2 pi f_vd)) (the damping term's 150 Hz
@@ -11,6 +13,8 @@ controller's damping alone (c = k1 = 4 N s/m), the margin case.
 """
 
 from __future__ import annotations
+
+import argparse
 
 import numpy as np
 
@@ -39,7 +43,9 @@ def bound(T, gamma, lead):
     return max(ok, default=0.0)
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    argparse.ArgumentParser(prog="python -m experiments.move_table_bound",
+                            description=__doc__.splitlines()[0]).parse_args(argv)
     print("loop          phase of T at 5/10/15/20 Hz [deg] | f_q bound [Hz] for gamma 0.25/0.5/1 at lead 0..3 samples")
     for name, M, c in LOOPS:
         T = complementary(M, c)

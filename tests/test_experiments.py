@@ -15,8 +15,8 @@ EXPERIMENTS = sorted(p.stem for p in (ROOT / "experiments").glob("*.py") if not 
 
 
 def test_every_experiment_is_listed():
-    assert EXPERIMENTS == ["contour_generality", "fat_nominal", "fat_targets", "loop_damping", "stuck_step_plants",
-                           "sweep_reading"]
+    assert EXPERIMENTS == ["contour_generality", "fat_nominal", "fat_targets", "loop_damping", "move_table_bound",
+                           "stuck_step_plants", "sweep_reading"]
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
@@ -100,8 +100,9 @@ def test_honest_comparisons_draws_the_stored_cases_and_runs_a_tiny_set(tmp_path,
     assert listed.splitlines()[0].startswith("h000 x cubic 6.1mm/s 3.1/0.0mm 0.912/0.912") and "60 cases" in listed
 
     out = tmp_path / "heldout2_final.json"
-    assert hc.main(["run", "--set", "heldout2", "--law", "fat", "--only", "h000", "--only", "h020",
-                    "--out", str(out)]) == 0
+    # the stored records are the FAT before the move table (docs/controllers.md 4.11): move_gain = 0
+    assert hc.main(["run", "--set", "heldout2", "--law", "fat", "--fat", "move_gain=0", "--only", "h000", "--only",
+                    "h020", "--out", str(out)]) == 0
     run = json.loads(out.read_text())
     assert list(run["results"]) == [n for n in stored["cases"] if n.startswith(("h000", "h020"))]
     for name, r in run["results"].items():  # the stored records are this code's (to 1e-3 um)
