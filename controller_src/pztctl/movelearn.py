@@ -4,8 +4,8 @@ controllers.md, "The move table").
 A move begins at the first sample at which the reference moves (|v_ref| > V_REST) after a sample at rest; its
 direction is sgn(v_ref), and it ends at the next sample at rest or with the other sign.  A reversal without a
 sample at rest begins no move: the table is off until the next rest (measured on the scorecard's sines, where
-a table per half period made y_sine_1mm_0p5hz_friction-10%'s repeats 12.2 um against 9.5 without a table).  Each direction d = +-1 has a table T_d; at the k-th sample of a move in d the
-law applies
+a table per half period made y_sine_1mm_0p5hz_friction-10%'s repeats 12.2 um against 9.5 without a table).
+Each direction d = +-1 has a table T_d; at the k-th sample of a move in d the law applies
 
     Kc u = u_fb + F_hat - (f_hat - T_d[k])        (T_d[k] = 0 beyond the table's length)
 
@@ -54,7 +54,7 @@ MOVE_PARAMS = {
     # better)
     "move_lead": Param(0.0, "s", "Lead of the move table's update: T_d[k] learns from the feedback at k + "
                        "lead / step", "nonneg"),
-    # 5 s: the longest move of the committed files and the learning cases is 2.5 s
+    # 5 s: the longest move of the committed files and the learning cases is 2.5 s (x_cubic_2mms)
     "move_length": Param(5.0, "s", "Cap of the move table: a move is learned and compensated over its first "
                          "move_length only", "positive"),
     # 1: the memory W keeps the move's constant, the table its shape; 0 (both learn the constant) overshoots
