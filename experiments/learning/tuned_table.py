@@ -2,6 +2,7 @@
 
     python -m experiments.learning.tuned_table summary FILE.json [FILE.json ...]
     python -m experiments.learning.tuned_table bound [--k0 N/m] [--k1 N s/m] [--ki N/(m s)]
+    python -m experiments.learning.tuned_table moves --set heldout "CASE NAME PREFIX" [--fat NAME=VALUE ...]
 
 ``summary`` merges the ``--out`` files of ``python -m experiments.learning.evaluate`` (for example the x cases run
 with x's gains and the y cases with y's, each with ``--only``) and counts issue #28's targets over the mismatch
@@ -9,6 +10,9 @@ cases: repeats (the max over moves 3+) <= 0.75 x pid-tuned (count, median), repe
 median), first move back <= 1.1 x fat-frozen (count, worst), and the FAT's own rest error (last 0.25 s) above
 0.3 um over all cases, nominal included.  ``bound`` is experiments/move_table_bound.py's cutoff bound (the highest
 f_q with max |Q (1 - gamma T)| < 1) with the law's feedback C = k0 + k1 s/(1 + s/(2 pi f_vd)) + ki/s.
+``moves``: one case, the FAT and its frozen twin, per move (the samples with the reference moving): the f_hat
+output (it includes the move table) at the first sample and its mean, the command u [V] at the first sample, and the
+peak |e| with its time since the move began.
 Quoted in experiments/learning/tuned_table.md.
 """
 
@@ -23,6 +27,8 @@ import numpy as np
 from experiments.move_table_bound import F_VD, LOOPS, W, H, q_gain
 
 from .cases import SETS
+from .diag import run as run_case
+from .evaluate import parse
 
 
 def complementary(M, c, k0, k1, ki):
@@ -67,6 +73,22 @@ def summarize(files):
             "rest": (sum(v > 0.3 for v in rest), max(rest))}
 
 
+def per_move(case, fat):
+    """[(label, move, f_hat first N, f_hat mean N, u first, peak |e| um, its time s, move duration s)]."""
+    out, ax = [], case.axis
+    for label in ("fat", "fat-frozen"):
+        r = run_case(case, label, fat, {})
+        d = r.to_pandas()
+        t = d.time.values
+        for i, m in enumerate(r.metrics["moves"]):
+            sel = (t >= m["start_s"]) & (t <= m["end_s"]) & (np.abs(d[ax + "_v_ref"].values) > 1e-9)
+            fh, u, e, ts = (d[ax + "_f_hat"].values[sel], d[ax + "_u"].values[sel],
+                            np.abs(d[ax + "_e"].values[sel]) / 1e-6, t[sel])
+            j = int(np.argmax(e))
+            out.append((label, i + 1, fh[0], fh.mean(), u[0], e[j], ts[j] - ts[0], ts[-1] - ts[0]))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.learning.tuned_table",
                                  description=__doc__.splitlines()[0])
@@ -77,7 +99,19 @@ def main(argv=None) -> int:
     b.add_argument("--k0", type=float, default=8000.0)
     b.add_argument("--k1", type=float, default=4.0)
     b.add_argument("--ki", type=float, default=0.0)
+    mv = sub.add_parser("moves")
+    mv.add_argument("--set", default="heldout", choices=tuple(SETS))
+    mv.add_argument("case", help="a prefix of the case name")
+    mv.add_argument("--fat", nargs="*", default=[])
     a = ap.parse_args(argv)
+    if a.cmd == "moves":
+        case = next((c for c in SETS[a.set]() if c.name.startswith(a.case)), None)
+        if case is None:
+            ap.error(f"--set {a.set}: no case name starts with {a.case!r}")
+        for lab, i, f0, fm, u0, e, te, dur in per_move(case, parse(a.fat)):
+            print(f"{lab:10s} move {i}: f_hat first {f0:7.3f} mean {fm:7.3f} N, u first {u0:7.3f} V, "
+                  f"max |e| {e:5.2f} um at {te:.3f} of {dur:.3f} s")
+        return 0
     if a.cmd == "summary":
         r = summarize(a.files)
         n = r["n"]
