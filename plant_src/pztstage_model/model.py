@@ -33,7 +33,7 @@ dynamics (x, v, z and ``x_true`` are the slide's).
 import math
 
 from fmu_common import lugre
-from . import inline, noise
+from . import exprb, inline, noise
 from .dopri import (_A21, _A31, _A32, _A41, _A42, _A43, _A51, _A52, _A53, _A54, _A61, _A62, _A63, _A64, _A65, _B1,
                     _B3, _B4, _B5, _B6, _C2, _C3, _C4, _C5, _E1, _E3, _E4, _E5, _E6, _E7, _GROW_MAX, _LOOSE_MAX,
                     _PHI_TIGHT, _SAFETY, _SHRINK_MIN, _dense, _interp, first_event)
@@ -87,6 +87,7 @@ class PZTStageModel:
         self.h_next = 0.0  # integrator's step-size guess carried between calls
         self._budget_end = math.inf
         self.n_substeps = 0  # integrator steps tried (accepted and rejected) since reset
+        self.n_evaluations = 0  # right-hand sides evaluated by exprb43 since reset (with J: one per accepted substep)
         self.noise_index = 0  # communication points since reset: the encoder noise stream's counter
         self.noise = self._noise_at(0)  # the encoder noise of the current reading [m]
 
@@ -99,6 +100,7 @@ class PZTStageModel:
         self._v_max_inv = 1.0 / p["v_max"] if p["v_max"] > 0.0 else 0.0
         self._noise_rms = float(p["encoder_noise"])
         self._noise_seed = int(p["noise_seed"])
+        self._integrator = int(p["integrator"])  # 0 Dormand-Prince, 1 exprb43, 2 exprb43 where stiff (exprb.py)
         # Error weights of the step-size control (docs/plant.md, "Integrator").  The position error
         # that the importer sees is what matters: a local error in x stays in x; one in v ends up in x
         # times the velocity time constant (at most ~10 ms on either preset); one in z ends up in x up
@@ -228,7 +230,10 @@ class PZTStageModel:
                 if self._pushed_into_stop():
                     break  # held at the stop for the rest of the step: v = 0, so z does not change
                 self.at_stop = 0
-            self._integrate(t_end)
+            if self._integrator == 1 or (self._integrator == 2 and exprb.stiff(self, t_end)):
+                exprb.integrate(self, t_end)
+            else:
+                self._integrate(t_end)
         self.t = t_end
         if self._noise_rms:
             self.noise_index += 1

@@ -5,6 +5,9 @@ import math
 from .presets import INTEGER_PARAMETERS, PARAMETERS
 
 MAX_SEED = 2**31 - 1  # noise_seed is an FMI Integer (32-bit signed)
+# the values of `integrator` (docs/plant.md, "Integrator")
+INTEGRATORS = {0: "Dormand-Prince 5(4)", 1: "exponential Rosenbrock exprb43",
+               2: "exprb43 where the bristle mode is stiff, Dormand-Prince elsewhere"}
 
 
 class ParameterError(ValueError):
@@ -17,6 +20,9 @@ def validate_parameters(p):
         value = p[name]
         if not math.isfinite(value):
             raise ParameterError(f"parameter {name}: expected a finite number, got {value!r}")
+    if p["integrator"] not in INTEGRATORS:
+        choices = ", ".join(f"{k} ({name})" for k, name in INTEGRATORS.items())
+        raise ParameterError(f"parameter integrator: expected {choices}, got {p['integrator']!r}")
     positive = ("M", "Kf", "sigma0", "u_max", "vs_pos", "vs_neg", "Fc_pos", "Fc_neg", "rtol", "atol_x")
     for name in positive:
         if p[name] <= 0.0:

@@ -37,9 +37,10 @@ PARAMETERS = {
     "atol_x": ("m", "Absolute position tolerance of the internal integrator"),
     "encoder_noise": ("m", "Encoder noise: rms of the Gaussian noise added to x before quantization (0 = none)"),
     "noise_seed": ("", "Seed of the encoder noise stream (whole number, 0 .. 2^31 - 1)"),
+    "integrator": ("", "Internal integrator: 0 = Dormand-Prince 5(4), 1 = exponential Rosenbrock exprb43, 2 = exprb43 where stiff"),
 }
 
-INTEGER_PARAMETERS = ("noise_seed",)  # FMI Integer parameters; every other plant parameter is a Real
+INTEGER_PARAMETERS = ("noise_seed", "integrator")  # FMI Integer parameters; every other plant parameter is a Real
 
 _x = paper.X_IDENTIFIED
 
@@ -108,6 +109,9 @@ X_PRESET = {
     # encoder noise: off (the rig's noise is not given by the paper); a scenario sets its rms and seed
     "encoder_noise": 0.0,
     "noise_seed": 0,
+    # the integrator (docs/plant.md, "Integrator"): 2 = exprb43 (exact on the bristle mode) on the segments where
+    # the bristle mode holds the explicit pair by stability, the Dormand-Prince pair elsewhere
+    "integrator": 0,
 }
 
 # y axis, HR4 motor.  The paper prints only the dead zone (+1.80..1.93 V, -1.68..-1.74 V) and the
