@@ -4,8 +4,9 @@
 the x preset, 0.95 sin(2 pi 0.25 t) + 0.1 sin(2 pi 1.7 t) V held for 10 ms, 2.5 ms communication steps) for
 ``seconds`` with the committed integrator and with variants of it, against that test's Radau reference
 (its independent right-hand side, rtol 1e-10): Hairer's PI step-size control (beta 0.04) in the loop's
-template (plant_src/pztstage_model/inline.py) instead of the I control, and the tolerances rtol, atol_x
-loosened 10, 100 and 1000 times.  Quoted in docs/performance.md ("Issue 31").  Needs a source checkout
+template (plant_src/pztstage_model/inline.py) instead of the I control, the tolerances rtol, atol_x
+loosened 10, 100 and 1000 times, and the other integrators (``integrator`` = 1: exprb43, 2: exprb43 on the
+segments where the bristle mode is stiff).  Quoted in docs/performance.md ("Issue 31").  Needs a source checkout
 (the reference is the test's) and scipy.
 
     python -m benchmarks.integrator_variants [--seconds S]
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 import numpy as np
 
@@ -66,29 +68,54 @@ def bench_integrator_variants(seconds: float = 10.0) -> dict:
     commands = [stick_slip_command(k * H_CMD) for k in range(n)]
     reference = radau_held(dict(X_PRESET), commands, H_CMD)[:, 0]
     per = int(round(H_CMD / H))
-    variants = {"as committed": (PZTStageModel, {}), f"PI step-size control (beta {PI_BETA:g})": (_pi_model(), {})}
+    dopri = {"integrator": 0}
+    variants = {"Dormand-Prince (integrator 0)": (PZTStageModel, dopri),
+                f"PI step-size control (beta {PI_BETA:g})": (_pi_model(), dopri)}
     for f in (10, 100, 1000):
         variants[f"tolerances {f}x looser"] = (PZTStageModel, {"rtol": X_PRESET["rtol"] * f,
-                                                               "atol_x": X_PRESET["atol_x"] * f})
+                                                               "atol_x": X_PRESET["atol_x"] * f, **dopri})
+    variants["exprb43 (integrator 1)"] = (PZTStageModel, {"integrator": 1})
+    variants["exprb43 where stiff (integrator 2)"] = (PZTStageModel, {"integrator": 2})
     rows = {}
     for name, (cls, params) in variants.items():
-        m = cls(**params)
+        m = _counting(cls)(**params)
         xs = [m.x]
+        begin = time.process_time()
         for u in commands:
             m.u = u
             for _ in range(per):
                 m.step(H)
             xs.append(m.x)
+        cpu = time.process_time() - begin
         rows[name] = {"max_error_m": float(np.max(np.abs(np.array(xs) - reference))),
-                      "substeps_per_step": m.n_substeps / (n * per)}
+                      "substeps_per_step": m.n_substeps / (n * per),
+                      "rhs_per_step": (m.dopri_evaluations + m.n_evaluations) / (n * per),
+                      "cpu_us_per_step": cpu / (n * per) * 1e6}
     return {"seconds": n * H_CMD, "rows": rows}
 
 
+def _counting(cls):
+    """``cls`` counting the Dormand-Prince loop's evaluations (six per substep, one per segment start);
+    exprb43 counts its own (``n_evaluations``; a right-hand side with its Jacobian counts as one)."""
+
+    class Counting(cls):
+        dopri_evaluations = 0
+
+        def _integrate(self, t_end):
+            n0 = self.n_substeps
+            cls._integrate(self, t_end)
+            self.dopri_evaluations += 1 + 6 * (self.n_substeps - n0)
+
+    return Counting
+
+
 def format_integrator_variants(r: dict) -> str:
-    lines = [f"plant integrator variants, stick-slip {r['seconds']:g} s at {H * 1e3:g} ms steps, against Radau:",
-             f"  {'variant':36s} {'max |x - x_Radau|':>18s} {'substeps/step':>14s}"]
+    lines = [f"plant integrator variants, stick-slip {r['seconds']:g} s at {H * 1e3:g} ms steps, against Radau"
+             " (CPU us per step: same process, one after the other):",
+             f"  {'variant':36s} {'max |x - x_Radau|':>18s} {'substeps/step':>14s} {'RHS/step':>9s} {'CPU us/step':>12s}"]
     for name, row in r["rows"].items():
-        lines.append(f"  {name:36s} {row['max_error_m'] * 1e9:15.3f} nm {row['substeps_per_step']:14.2f}")
+        lines.append(f"  {name:36s} {row['max_error_m'] * 1e9:15.3f} nm {row['substeps_per_step']:14.2f}"
+                     f" {row['rhs_per_step']:9.1f} {row['cpu_us_per_step']:12.1f}")
     return "\n".join(lines)
 
 

@@ -131,17 +131,20 @@ def _run_direct(command, steps: int):
 
 
 def rhs_evaluations_per_step(command, steps: int) -> float:
-    """Right-hand-side evaluations per communication step of the plain model on ``command`` (an untimed pass):
-    six per integrator substep tried (stages 2-7; the 7th is the next substep's first, FSAL), one per start of
-    an integration segment (its first stage) and those of the readable ``rhs`` (the direction at rest, a stop)."""
+    """Right-hand-side evaluations per communication step of the plain model on ``command`` (an untimed pass).
+    Dormand-Prince: six per substep tried (stages 2-7; the 7th is the next substep's first, FSAL) and one per
+    start of a segment (its first stage); exprb43 (the default integrator's stiff segments): its own count
+    ``n_evaluations`` (two per substep tried, and one with the Jacobian per accepted substep and segment start);
+    and those of the readable ``rhs`` (the direction at rest, a stop)."""
     from pztstage_model.model import PZTStageModel
 
     class Counting(PZTStageModel):
         evaluations = 0
 
         def _integrate(self, t_end):
-            self.evaluations += 1
-            return PZTStageModel._integrate(self, t_end)
+            n0 = self.n_substeps
+            PZTStageModel._integrate(self, t_end)
+            self.evaluations += 1 + 6 * (self.n_substeps - n0)
 
         def rhs(self, t, x, v, z, direction):
             self.evaluations += 1
@@ -154,7 +157,7 @@ def rhs_evaluations_per_step(command, steps: int) -> float:
         m.t = k * STEP
         m.step(STEP)
         y0 = m.x_meas()
-    return (6 * m.n_substeps + m.evaluations) / steps
+    return (m.evaluations + m.n_evaluations) / steps
 
 
 def build_empty_fmu(out_dir: Path) -> Path:

@@ -64,8 +64,9 @@ def test_plant_step_against_an_empty_fmu(project_fmus):
                                                        "back end fmu", "back end auto", "the same metrics on both: yes"]),
     ("vector_ceiling", ["--samples", "50"], ["scalar Python (a study today)", "numpy over     50 samples at once",
                                               "ceiling of a vectorized back end"]),
-    ("integrator_variants", ["--seconds", "0.5"], ["plant integrator variants, stick-slip 0.5 s", "as committed",
-                                                   "PI step-size control (beta 0.04)", "tolerances 1000x looser"]),
+    ("integrator_variants", ["--seconds", "0.5"], ["plant integrator variants, stick-slip 0.5 s", "Dormand-Prince (integrator 0)",
+                                                   "PI step-size control (beta 0.04)", "tolerances 1000x looser",
+                                                   "exprb43 (integrator 1)", "exprb43 where stiff (integrator 2)"]),
 ], ids=["plant_step", "closed_loop", "floor", "two_axes", "fmi_calls", "studies", "vector_ceiling",
         "integrator_variants"])
 def test_a_benchmark_prints_its_headings(name, argv, headings, project_fmus, capsys):

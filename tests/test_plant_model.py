@@ -149,11 +149,15 @@ def test_reference_run_sticks_slips_and_reverses(stick_slip_reference):
     assert np.count_nonzero(np.diff(np.sign(v[np.abs(v) > 1e-3])) != 0) >= 4  # in both directions
 
 
+INTEGRATORS = {"dopri": 0, "exprb43": 1, "auto": 2}  # the plant parameter `integrator` (docs/plant.md)
+
+
 @pytest.mark.slow
+@pytest.mark.parametrize("integrator", list(INTEGRATORS.values()), ids=list(INTEGRATORS))
 @pytest.mark.parametrize("h", [1e-4, 5e-4, 2.5e-3, 1e-2], ids=["0.1ms", "0.5ms", "2.5ms", "10ms"])
-def test_position_within_10nm_of_radau_for_any_communication_step(stick_slip_reference, h):
+def test_position_within_10nm_of_radau_for_any_communication_step(stick_slip_reference, h, integrator):
     commands, ys = stick_slip_reference
-    m = PZTStageModel()
+    m = PZTStageModel(integrator=integrator)
     per = int(round(H_CMD / h))
     xs = [m.x]
     for u in commands:
@@ -162,7 +166,7 @@ def test_position_within_10nm_of_radau_for_any_communication_step(stick_slip_ref
             m.step(h)
         xs.append(m.x)
     err = np.max(np.abs(np.array(xs) - ys[:, 0]))
-    print(f"h = {h * 1e3:g} ms: max |x - x_radau| = {err * 1e9:.3f} nm, {m.n_substeps / (len(commands) * per):.2f}"
+    print(f"integrator {integrator}, h = {h * 1e3:g} ms: max |x - x_radau| = {err * 1e9:.3f} nm, {m.n_substeps / (len(commands) * per):.2f}"
           " substeps per step")
     np.testing.assert_allclose(xs, ys[:, 0], rtol=0, atol=10e-9)
 
@@ -233,8 +237,9 @@ def test_friction_satisfies_the_dissipation_inequality_at_every_instant():
 
 
 # -- hard stops, state, parameters ------------------------------------------------------------------------
-def test_hard_stop_holds_the_slide_at_x_max_and_lets_it_leave():
-    m = PZTStageModel(x_max=1e-3)
+@pytest.mark.parametrize("integrator", list(INTEGRATORS.values()), ids=list(INTEGRATORS))
+def test_hard_stop_holds_the_slide_at_x_max_and_lets_it_leave(integrator):
+    m = PZTStageModel(x_max=1e-3, integrator=integrator)
     m.u = 2.0
     for _ in range(400):
         m.step(2.5e-3)
@@ -248,7 +253,8 @@ def test_hard_stop_holds_the_slide_at_x_max_and_lets_it_leave():
     assert m.x < 1e-3 - 1e-5 and m.v < 0 and m.at_stop == 0 and m.stop_events == 1
 
 
-def test_get_set_state_replays_bit_identically():
+@pytest.mark.parametrize("integrator", list(INTEGRATORS.values()), ids=list(INTEGRATORS))
+def test_get_set_state_replays_bit_identically(integrator):
     def run(model, k0, k1):
         out = []
         for k in range(k0, k1):
@@ -257,11 +263,11 @@ def test_get_set_state_replays_bit_identically():
             out.append((model.t, model.x, model.v, model.z, model.friction_now(), model.x_meas(), model.n_substeps))
         return out
 
-    m = PZTStageModel()
+    m = PZTStageModel(integrator=integrator)
     run(m, 0, 300)
     saved = m.get_state()
     first = run(m, 300, 700)
-    fresh = PZTStageModel()  # a new object, as the FMU's setFMUstate builds one
+    fresh = PZTStageModel(integrator=integrator)  # a new object, as the FMU's setFMUstate builds one
     fresh.set_state(saved)
     assert run(fresh, 300, 700) == first
     assert len({x for _, x, *_ in first}) > 100  # the replayed stretch does move
@@ -274,7 +280,9 @@ BAD = [("M", 0.0, "parameter M"), ("M", -1.0, "parameter M"), ("sigma0", 0.0, "p
        ("encoder_noise", float("inf"), "parameter encoder_noise: expected a finite number"),
        ("noise_seed", 1.5, "parameter noise_seed: expected a whole number in 0 .. 2147483647"),
        ("noise_seed", -1, "parameter noise_seed: expected a whole number"),
-       ("noise_seed", 2**31, "parameter noise_seed: expected a whole number")]
+       ("noise_seed", 2**31, "parameter noise_seed: expected a whole number"),
+       ("integrator", 3, r"parameter integrator: expected 0 \(Dormand-Prince 5\(4\)\), 1 .*, got 3"),
+       ("integrator", 0.5, "parameter integrator: expected 0"), ("integrator", -1, "parameter integrator")]
 
 
 @pytest.mark.parametrize("name,value,message", BAD, ids=[f"{n}={v}" for n, v, _ in BAD])

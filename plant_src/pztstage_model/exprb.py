@@ -31,7 +31,7 @@ _P5 = tuple(1.0 / math.factorial(j + 5) for j in range(15))[::-1]
 # an event's time to 1e-10 of the substep (2.5e-13 s of a 2.5 ms substep: v = 0 is then set with an error
 # below 1e-12 m/s at the stage's accelerations, four orders under the v tolerance)
 _TH_TOL = 1e-10
-_CONFLUENT = 1e-3
+_CONFLUENT = 5e-4
 # a substep turns a ringing mode by at most this phase, so that v cannot change sign twice within it unseen
 _NU_MAX = 0.5 * math.pi
 # integrator = 2 (auto) takes exprb43 for a segment when sigma0 |v| dt / Fc > STIFF: the bristle rate times the
