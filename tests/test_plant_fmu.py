@@ -75,6 +75,7 @@ BAD_PARAMETERS = [
     ({"encoder_resolution": -1e-7}, "parameter encoder_resolution: expected >= 0"),
     ({"x_min": 0.05, "x_max": 0.05}, "parameter x_min: expected < x_max"),
     ({"x_min": 0.01, "x_max": -0.01, "x0": 0.0}, "parameter x_min: expected < x_max"),
+    ({"integrator": 3}, "parameter integrator: expected 0 (Dormand-Prince 5(4)), 1 (exponential Rosenbrock exprb43)"),
 ]
 
 
@@ -92,6 +93,25 @@ def test_good_parameters_are_accepted_and_used(instance):
     inst = instance({"M": 0.2, "x0": 0.01})
     inst.exit_initialization()
     assert inst.get(["x_true"])["x_true"] == 0.01
+
+
+@pytest.mark.parametrize("integrator", [0, 1, 2])
+def test_each_integrator_runs_in_the_fmu_as_in_the_model(instance, integrator):
+    from pztstage_model.model import PZTStageModel
+
+    inst = instance({"integrator": integrator})
+    inst.exit_initialization()
+    m = PZTStageModel(integrator=integrator)
+    v_max = 0.0
+    for k in range(400):  # 1 s: sticks, breaks away and slides past 10 mm/s (the auto mode's exprb43 segments)
+        u = 1.5 * math.sin(2 * math.pi * 0.5 * k * H)
+        inst.set({"u": u})
+        inst.do_step(k * H, H)
+        m.u = u
+        m.t = k * H
+        m.step(H)
+        v_max = max(v_max, abs(m.v))
+    assert inst.get(["x_true"])["x_true"] == m.x and v_max > 0.03
 
 
 def _run(inst, k0, k1):

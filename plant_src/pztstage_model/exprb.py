@@ -129,21 +129,6 @@ def integrate(self, t_end):
     h = self.h_next if self.h_next > 0.0 else t_end - t
     fresh = False  # f and J at (t, x, v, z) not yet evaluated
 
-    def f_at(t_, x_, v_, z_):
-        """(dv/dt, dz/dt) at (t_, x_, v_, z_) (model._fast_rhs's body)."""
-        r_ = v_ * inv_vs
-        g_ = (Fc + dF * exp(-r_ * r_)) * (1.0 + rip * sin(kr * x_)) * (1.0 + drift * t_)
-        zd_ = v_ - s0d * v_ * z_ / g_
-        if inv_vd:
-            q_ = v_ * inv_vd
-            damp_ = czd * exp(-q_ * q_) * zd_
-        else:
-            damp_ = czd * zd_
-        self.n_evaluations += 1
-        if su * v_ < vlim:
-            return c0 - cv * v_ - cz * z_ - damp_, zd_
-        return c0_free - cv_free * v_ - cz * z_ - damp_, zd_
-
     while True:
         if not fresh:
             # f and its Jacobian at (t, x, v, z): f = (v, fv, fz); B = [[bvv, bvz], [bzv, bzz]]; q (above)
@@ -200,8 +185,22 @@ def integrate(self, t_end):
         a = 0.5 * hh
         dv2 = a * (c1 * fv + s1 * 0.5 * nfv) + a * a * (c2 * qv + s2 * 0.5 * nqv)
         dz2 = a * (c1 * fz + s1 * 0.5 * nfz) + a * a * (c2 * qz + s2 * 0.5 * nqz)
-        fv2, fz2 = f_at(t + a, x + a * v + a * a * (c2 * fv + s2 * 0.5 * nfv) + a * a * a * (c3 * qv + s3 * 0.5 * nqv),
-                        v + dv2, z + dz2)
+        # f at U2 (the body of model._fast_rhs, as inline.RHS_BODY; so at U3 below)
+        x_ = x + a * v + a * a * (c2 * fv + s2 * 0.5 * nfv) + a * a * a * (c3 * qv + s3 * 0.5 * nqv)
+        v_ = v + dv2
+        z_ = z + dz2
+        r_ = v_ * inv_vs
+        g_ = (Fc + dF * exp(-r_ * r_)) * (1.0 + rip * sin(kr * x_)) * (1.0 + drift * (t + a))
+        fz2 = v_ - s0d * v_ * z_ / g_
+        if inv_vd:
+            q_ = v_ * inv_vd
+            damp_ = czd * exp(-q_ * q_) * fz2
+        else:
+            damp_ = czd * fz2
+        if su * v_ < vlim:
+            fv2 = c0 - cv * v_ - cz * z_ - damp_
+        else:
+            fv2 = c0_free - cv_free * v_ - cz * z_ - damp_
         D2v = fv2 - fv - (bvv * dv2 + bvz * dz2) - a * qv
         D2z = fz2 - fz - (bzv * dv2 + bzz * dz2) - a * qz
         n2v = n11 * D2v + n12 * D2z
@@ -215,7 +214,22 @@ def integrate(self, t_end):
         xb = x + hh * v + h2 * (c2 * fv + s2 * nfv) + h2 * hh * (c3 * qv + s3 * nqv)  # x of y + hh phi1 f + ...
         dv3 = hh * (pv + c1 * D2v + s1 * n2v) + h2 * p2v
         dz3 = hh * (pz + c1 * D2z + s1 * n2z) + h2 * p2z
-        fv3, fz3 = f_at(t + hh, xb + h2 * (c2 * D2v + s2 * n2v), v + dv3, z + dz3)
+        x_ = xb + h2 * (c2 * D2v + s2 * n2v)
+        v_ = v + dv3
+        z_ = z + dz3
+        r_ = v_ * inv_vs
+        g_ = (Fc + dF * exp(-r_ * r_)) * (1.0 + rip * sin(kr * x_)) * (1.0 + drift * (t + hh))
+        fz3 = v_ - s0d * v_ * z_ / g_
+        if inv_vd:
+            q_ = v_ * inv_vd
+            damp_ = czd * exp(-q_ * q_) * fz3
+        else:
+            damp_ = czd * fz3
+        if su * v_ < vlim:
+            fv3 = c0 - cv * v_ - cz * z_ - damp_
+        else:
+            fv3 = c0_free - cv_free * v_ - cz * z_ - damp_
+        self.n_evaluations += 2
         D3v = fv3 - fv - (bvv * dv3 + bvz * dz3) - hh * qv
         D3z = fz3 - fz - (bzv * dv3 + bzz * dz3) - hh * qz
         # the remainder r(s) = al (s/hh)^2 + be (s/hh)^3 through D2, D3; y_new = ... + hh (2 phi3 al + 6 phi4 be)

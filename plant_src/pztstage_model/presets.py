@@ -111,7 +111,7 @@ X_PRESET = {
     "noise_seed": 0,
     # the integrator (docs/plant.md, "Integrator"): 2 = exprb43 (exact on the bristle mode) on the segments where
     # the bristle mode holds the explicit pair by stability, the Dormand-Prince pair elsewhere
-    "integrator": 0,
+    "integrator": 2,
 }
 
 # y axis, HR4 motor.  The paper prints only the dead zone (+1.80..1.93 V, -1.68..-1.74 V) and the
