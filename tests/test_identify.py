@@ -341,17 +341,29 @@ def test_full_preset_gives_back_its_steady_state_curve(axis, preset_runs):
 def test_committed_file_is_what_the_documented_command_gives(axis, preset_runs):
     """docs/identification.md: `pztsim identify data/identify/<axis>_axis.toml --out results` and copy the json.
     The run is chaotic in the last bits of floating point (a 1-ulp change moves the points by up to mN), so the
-    comparison is within a fraction of each parameter's own 95 % interval, not to the last digit, and the
-    dead zone within one step of the ramp."""
+    comparison is within a fraction of each parameter's own 95 % interval, not to the last digit.  The dead zone
+    is read on the encoder: where the true start lies within its quantum q sets the true displacement at the
+    10 um criterion to within q, and the creep law F_D = g (1 - exp(-D sigma0 / g)) turns that into
+    q sigma0 exp(-D sigma0 / g) of force (y: 3.7 mN; measured 5.5 mV peak to peak over one quantum of start,
+    the stage moved by 0.02-0.2 um before a y ramp).  A start moved by a quantum, as a changed float in the
+    encoder-fed loops that place the stage does, moves the dead zone by that much: twice it plus a step of the
+    ramp is the comparison (the dead zone varies by 85-90 mV across the positions)."""
+    from pztstage_model.presets import PRESETS
+
     src, committed_path = COMMITTED[axis]
     assert f"pztsim identify data/identify/{axis}_axis.toml" in (ROOT / "docs" / "identification.md").read_text()
     fresh, committed = preset_runs[axis], json.loads(committed_path.read_text())
     step = committed["plan"]["dead_zone_rate"] * ident.plan.H
+    p = PRESETS[axis]
+    D, q, s0 = committed["dead_zone"]["criterion_m"], p["encoder_resolution"], p["sigma0"]
     for d in ident.DIRECTIONS:
         for k in ("alpha0", "alpha1", "sigma2", "vs"):
             assert abs(fresh[d][k] - committed[d][k]) <= 0.2 * committed["ci95"][d][k], f"{d} {k}: regenerate"
+        g_max = p[f"Fs_{d}"] * (1.0 + p["offset_ripple"])
+        resolution = q * s0 * math.exp(-D * s0 / g_max) / p["Kf"]  # V per quantum of start
         for k in ("min_V", "max_V"):
-            assert fresh["dead_zone"][d][k] == pytest.approx(committed["dead_zone"][d][k], abs=1.01 * step)
+            assert fresh["dead_zone"][d][k] == pytest.approx(committed["dead_zone"][d][k],
+                                                             abs=2.0 * resolution + 1.01 * step), f"{d} {k}"
     assert committed["source"]["preset"] == axis
     assert committed["plan"] == fresh["plan"]
 

@@ -10,7 +10,9 @@
 ``PZTStageModel.step(h)`` integrates over one communication step with u and F_ext held (zero-order
 hold, as an FMI master delivers them):
 
-- an embedded Dormand-Prince 5(4) pair with step-size control (local extrapolation, FSAL; dopri.py);
+- the parameter ``integrator`` selects the method: 0 an embedded Dormand-Prince 5(4) pair with step-size
+  control (local extrapolation, FSAL; dopri.py), 1 the exponential Rosenbrock exprb43 (exprb.py), 2 (the
+  default) exprb43 on the segments where the bristle mode is stiff for the explicit pair, 0 elsewhere;
 - between two velocity reversals the direction d = sgn(v) is fixed, |v| is written d*v and that
   direction's parameters are used, so the right-hand side is smooth and the pair keeps its order;
 - a step over which v changes sign is not repeated: the pair's 4th-order continuous extension
