@@ -12,7 +12,33 @@ from scipy.linalg import expm
 from pztstage_model import exprb
 from pztstage_model.model import PZTStageModel
 
-from test_plant_model import stick_slip_command
+from pztstage_model.presets import X_PRESET
+from test_plant_model import RHS_CASES, reference_rhs, stick_slip_command
+
+
+@pytest.mark.parametrize("case", list(RHS_CASES), ids=list(RHS_CASES))
+def test_f_and_jacobian_match_the_independent_rhs_and_its_jacobian(case):
+    opts = dict(RHS_CASES[case])
+    u = opts.pop("u_", 0.8)
+    F_ext = opts.pop("F_ext_", 0.0)
+    p = dict(X_PRESET, **opts)
+    m = PZTStageModel(**p)
+    m.u, m.F_ext = u, F_ext
+    f, jac = reference_rhs(p, u, F_ext)
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        t, x = rng.uniform(0, 50), rng.uniform(-0.04, 0.04)
+        v = rng.choice([1, -1]) * 10 ** rng.uniform(-7, math.log10(0.3))  # up to past v_max = 0.25
+        z = rng.uniform(-1, 1) * p["Fs_neg"] / p["sigma0"]
+        fv, fz, bvv, bvz, bzv, bzz, qv, qz = exprb.f_and_jacobian(m._rhs_constants(1 if v > 0 else -1), t, x, v, z)
+        J = np.array(jac(t, (x, v, z)))
+        e = 0.1  # the time derivative (the drift) by a central difference: truncation and round-off ~1e-7
+        ft = (np.array(f(t + e, (x, v, z))) - np.array(f(t - e, (x, v, z)))) / (2 * e)
+        np.testing.assert_allclose([fv, fz], f(t, (x, v, z))[1:], rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose([bvv, bvz, bzv, bzz], [J[1][1], J[1][2], J[2][1], J[2][2]], rtol=1e-10,
+                                   atol=1e-9 * np.abs(J).max())
+        q_ref = [J[1][0] * v + ft[1], J[2][0] * v + ft[2]]
+        np.testing.assert_allclose([qv, qz], q_ref, rtol=1e-5, atol=1e-5 * (np.abs(q_ref).max() + 1e-12))
 
 
 def phi_reference(A, k_max=5):

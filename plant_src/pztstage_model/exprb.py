@@ -114,6 +114,38 @@ def stiff(self, t_end):
     return abs(self.v) * self.p["sigma0"] * (t_end - self.t) > STIFF * Fc
 
 
+def f_and_jacobian(consts, t, x, v, z):
+    """(fv, fz, bvv, bvz, bzv, bzz, qv, qz) at (t, x, v, z): dv/dt, dz/dt (model._fast_rhs's equations with the
+    constants ``consts`` of ``_rhs_constants``), their Jacobian block B = [[bvv, bvz], [bzv, bzz]] in (v, z),
+    and q = (d/dx of (dv/dt, dz/dt)) v + d/dt of them (the friction level's ripple and drift)."""
+    (Fc, dF, inv_vs, rip, kr, drift, s0d, inv_vd, czd, su, vlim, c0, cv, cz, c0_free, cv_free) = consts
+    r = v * inv_vs
+    E = math.exp(-r * r)
+    g0 = Fc + dF * E
+    Lx = 1.0 + rip * math.sin(kr * x)
+    Lt = 1.0 + drift * t
+    g = g0 * Lx * Lt
+    P = s0d * v * z / g  # sigma0 |v| z / g with |v| = d v
+    fz = v - P
+    bzv = 1.0 - (s0d * z / g + P * 2.0 * dF * E * r * inv_vs / g0)  # 1 - dP/dv, dP/dv = P (1/v - g_v/g)
+    bzz = -s0d * v / g
+    qz = P * (rip * kr * math.cos(kr * x) / Lx * v + drift / Lt)  # P (g_x v + g_t) / g
+    if inv_vd:  # sigma1 exp(-(v/vd)^2)
+        qd = v * inv_vd
+        cs = czd * math.exp(-qd * qd)
+        damp_v = cs * (bzv - 2.0 * qd * inv_vd * fz)
+    else:
+        cs = czd
+        damp_v = cs * bzv
+    if su * v < vlim:
+        fv = c0 - cv * v - cz * z - cs * fz
+        bvv = -cv - damp_v
+    else:
+        fv = c0_free - cv_free * v - cz * z - cs * fz
+        bvv = -cv_free - damp_v
+    return fv, fz, bvv, -cz - cs * bzz, bzv, bzz, -cs * qz, qz
+
+
 def integrate(self, t_end):
     """Integrate until t_end, or until v changes sign or the stage reaches a stop: exprb43 in the place of
     ``PZTStageModel._integrate``, with its direction segments, events, error weights and budget."""
@@ -123,45 +155,15 @@ def integrate(self, t_end):
     x_min, x_max = self.p["x_min"], self.p["x_max"]
     t, x, v, z = self.t, self.x, self.v, self.z
     d = self._direction(v, z)
-    (Fc, dF, inv_vs, rip, kr, drift, s0d, inv_vd, czd, su, vlim, c0, cv, cz, c0_free,
-     cv_free) = self._rhs_constants(d)
-    exp, sin, cos = math.exp, math.sin, math.cos
+    consts = self._rhs_constants(d)
+    (Fc, dF, inv_vs, rip, kr, drift, s0d, inv_vd, czd, su, vlim, c0, cv, cz, c0_free, cv_free) = consts
+    exp, sin = math.exp, math.sin
     h = self.h_next if self.h_next > 0.0 else t_end - t
     fresh = False  # f and J at (t, x, v, z) not yet evaluated
 
     while True:
         if not fresh:
-            # f and its Jacobian at (t, x, v, z): f = (v, fv, fz); B = [[bvv, bvz], [bzv, bzz]]; q (above)
-            r = v * inv_vs
-            E = exp(-r * r)
-            g0 = Fc + dF * E
-            Lx = 1.0 + rip * sin(kr * x)
-            Lt = 1.0 + drift * t
-            g = g0 * Lx * Lt
-            P = s0d * v * z / g
-            fz = v - P
-            P_v = s0d * z / g + P * 2.0 * dF * E * r * inv_vs / g0  # - P g_v / g
-            bzv = 1.0 - P_v
-            bzz = -s0d * v / g
-            zx = P * rip * kr * cos(kr * x) / Lx  # P g_x / g
-            zt = P * drift / Lt  # P g_t / g
-            if inv_vd:
-                qd = v * inv_vd
-                S = exp(-qd * qd)
-                cs = czd * S
-                damp_v = cs * (bzv - 2.0 * qd * inv_vd * fz)
-            else:
-                cs = czd
-                damp_v = cs * bzv
-            if su * v < vlim:
-                fv = c0 - cv * v - cz * z - cs * fz
-                bvv = -cv - damp_v
-            else:
-                fv = c0_free - cv_free * v - cz * z - cs * fz
-                bvv = -cv_free - damp_v
-            bvz = -cz - cs * bzz
-            qz = zx * v + zt
-            qv = -cs * qz
+            fv, fz, bvv, bvz, bzv, bzz, qv, qz = f_and_jacobian(consts, t, x, v, z)
             self.n_evaluations += 1
             fresh = True
             disc = 0.25 * (bvv - bzz) ** 2 + bvz * bzv  # < 0: B's eigenvalues are complex, the mode rings
