@@ -26,8 +26,9 @@ import math
 
 from .dopri import _GROW_MAX, _LOOSE_MAX, _PHI_TIGHT, _SAFETY, _SHRINK_MIN
 
-# phi_5's Taylor coefficients 1/(j + 5)!, j = 0..14 (|lambda| < 1: the next term is below 1e-16 of phi_5)
-_P5 = tuple(1.0 / math.factorial(j + 5) for j in range(15))[::-1]
+# phi_5's Taylor coefficients 1/(j + 5)!, highest first, truncated for |lambda| below 1/4, 1/2, 1 where the next
+# term is below 1e-14 of phi_5 (|lambda|^9 / 14!, |lambda|^11 / 16!, |lambda|^14 / 19!)
+_P5 = tuple(tuple(1.0 / math.factorial(j + 5) for j in range(n))[::-1] for n in (9, 11, 14))
 # an event's time to 1e-10 of the substep (2.5e-13 s of a 2.5 ms substep: v = 0 is then set with an error
 # below 1e-12 m/s at the stage's accelerations, four orders under the v tolerance)
 _TH_TOL = 1e-10
@@ -42,9 +43,10 @@ STIFF = 8.0  # |sqrt(dd)| below this (times max(1, |mu|)): eigenvalues nearly eq
 def _phi(lam):
     """(phi_0, .., phi_5)(lam) for a real or complex scalar: the series below |lam| = 1 (phi_5, then the stable
     recurrence phi_k = lam phi_(k+1) + 1/k!), else from exp(lam) by phi_(k+1) = (phi_k - 1/k!) / lam."""
-    if abs(lam) < 1.0:
+    a = abs(lam)
+    if a < 1.0:
         p5 = 0.0
-        for c in _P5:
+        for c in _P5[0] if a < 0.25 else _P5[1] if a < 0.5 else _P5[2]:
             p5 = p5 * lam + c
         p4 = lam * p5 + 1.0 / 24.0
         p3 = lam * p4 + 1.0 / 6.0
