@@ -9,7 +9,7 @@ loosened 10, 100 and 1000 times, and the other integrators (``integrator`` = 1: 
 segments where the bristle mode is stiff).  Quoted in docs/performance.md ("Issue 31").  Needs a source checkout
 (the reference is the test's) and scipy.
 
-    python -m benchmarks.integrator_variants [--seconds S]
+    python -m benchmarks.integrator_variants [--seconds S] [--rounds N]
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 
 from pztsim.fmu.build import ROOT
 
-from ._args import parser, positive_float
+from ._args import parser, positive_float, positive_int
 
 H = 2.5e-3
 PI_BETA = 0.04
@@ -53,7 +53,7 @@ def _pi_model():
     return PIStage
 
 
-def bench_integrator_variants(seconds: float = 10.0) -> dict:
+def bench_integrator_variants(seconds: float = 10.0, rounds: int = 1) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
     try:
         from test_plant_model import H_CMD, radau_held, stick_slip_command
@@ -76,22 +76,24 @@ def bench_integrator_variants(seconds: float = 10.0) -> dict:
                                                                "atol_x": X_PRESET["atol_x"] * f, **dopri})
     variants["exprb43 (integrator 1)"] = (PZTStageModel, {"integrator": 1})
     variants["exprb43 where stiff (integrator 2)"] = (PZTStageModel, {"integrator": 2})
-    rows = {}
-    for name, (cls, params) in variants.items():
-        m = _counting(cls)(**params)
-        xs = [m.x]
-        begin = time.process_time()
-        for u in commands:
-            m.u = u
-            for _ in range(per):
-                m.step(H)
-            xs.append(m.x)
-        cpu = time.process_time() - begin
-        rows[name] = {"max_error_m": float(np.max(np.abs(np.array(xs) - reference))),
-                      "substeps_per_step": m.n_substeps / (n * per),
-                      "rhs_per_step": (m.dopri_evaluations + m.n_evaluations) / (n * per),
-                      "cpu_us_per_step": cpu / (n * per) * 1e6}
-    return {"seconds": n * H_CMD, "rows": rows}
+    rows = {name: {"cpu_us": []} for name in variants}
+    for turn in range(rounds):  # the variants in turn, ``rounds`` times: a shared machine's load hits all alike
+        for name, (cls, params) in variants.items():
+            m = _counting(cls)(**params)
+            xs = [m.x]
+            begin = time.process_time()
+            for u in commands:
+                m.u = u
+                for _ in range(per):
+                    m.step(H)
+                xs.append(m.x)
+            rows[name]["cpu_us"].append((time.process_time() - begin) / (n * per) * 1e6)
+            rows[name].update({"max_error_m": float(np.max(np.abs(np.array(xs) - reference))),
+                               "substeps_per_step": m.n_substeps / (n * per),
+                               "rhs_per_step": (m.dopri_evaluations + m.n_evaluations) / (n * per)})
+    for row in rows.values():
+        row["cpu_us_min"], row["cpu_us_median"] = min(row["cpu_us"]), float(np.median(row["cpu_us"]))
+    return {"seconds": n * H_CMD, "rounds": rounds, "rows": rows}
 
 
 def _counting(cls):
@@ -111,19 +113,21 @@ def _counting(cls):
 
 def format_integrator_variants(r: dict) -> str:
     lines = [f"plant integrator variants, stick-slip {r['seconds']:g} s at {H * 1e3:g} ms steps, against Radau"
-             " (CPU us per step: same process, one after the other):",
-             f"  {'variant':36s} {'max |x - x_Radau|':>18s} {'substeps/step':>14s} {'RHS/step':>9s} {'CPU us/step':>12s}"]
+             f" (CPU us per step in one process, the variants in turn, {r['rounds']} rounds: min / median):",
+             f"  {'variant':36s} {'max |x - x_Radau|':>18s} {'substeps/step':>14s} {'RHS/step':>9s} {'CPU us/step':>15s}"]
     for name, row in r["rows"].items():
         lines.append(f"  {name:36s} {row['max_error_m'] * 1e9:15.3f} nm {row['substeps_per_step']:14.2f}"
-                     f" {row['rhs_per_step']:9.1f} {row['cpu_us_per_step']:12.1f}")
+                     f" {row['rhs_per_step']:9.1f} {row['cpu_us_min']:7.1f} / {row['cpu_us_median']:5.1f}")
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     ap = parser(__doc__)  # --fmu-dir accepted like every benchmark's, not used: no FMU runs here
     ap.add_argument("--seconds", type=positive_float, default=10.0, metavar="S", help="simulated seconds")
+    ap.add_argument("--rounds", type=positive_int, default=1, metavar="N",
+                    help="time every variant N times in turn (min and median CPU)")
     args = ap.parse_args(argv)
-    print(format_integrator_variants(bench_integrator_variants(args.seconds)))
+    print(format_integrator_variants(bench_integrator_variants(args.seconds, args.rounds)))
     return 0
 
 
