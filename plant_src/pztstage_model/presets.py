@@ -109,9 +109,10 @@ X_PRESET = {
     # encoder noise: off (the rig's noise is not given by the paper); a scenario sets its rms and seed
     "encoder_noise": 0.0,
     "noise_seed": 0,
-    # the integrator (docs/plant.md, "Integrator"): 2 = exprb43 (exact on the bristle mode) on the segments where
-    # the bristle mode holds the explicit pair by stability, the Dormand-Prince pair elsewhere
-    "integrator": 2,
+    # the integrator (docs/plant.md, "Integrator"): 0 = the Dormand-Prince pair; 2 (exprb43 where the bristle mode
+    # is stiff for the pair) is 16 % cheaper in stick-slip, the same floats in closed loop, but moves committed
+    # chaotic results (a hunting loop's end state), so it is opt-in
+    "integrator": 0,
 }
 
 # y axis, HR4 motor.  The paper prints only the dead zone (+1.80..1.93 V, -1.68..-1.74 V) and the
