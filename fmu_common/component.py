@@ -129,6 +129,33 @@ class Component:
     def get_output(self, name):
         return self._get(name)
 
+    def reader(self, names):
+        """A function of no argument giving the outputs ``names`` as a list: what ``get_output`` gives for each,
+        in that order, made once for a master's stepping loop (pztsim/plain.py).  A subclass may return a
+        faster one that gives the same values (ControllerComponent, ReferenceComponent)."""
+        names = tuple(names)
+        get = self._get if type(self).get_output is Component.get_output else self.get_output
+        return lambda: [get(n) for n in names]
+
+    def writer(self, names):
+        """A function setting the inputs ``names`` from a sequence of values, as ``set_input`` sets each (the
+        ``_changed`` hook once after all of them), made once for a master's stepping loop."""
+        names = tuple(names)
+        if type(self).set_input is not Component.set_input:
+            set_input = self.set_input
+            return lambda values: [set_input(n, v) for n, v in zip(names, values)]
+
+        def write(values):
+            inputs = self.inputs  # not bound once: set_state replaces the dict
+            for name, value in zip(names, values):
+                value = float(value)
+                if not isfinite(value) and self.bad_input is None:
+                    self.bad_input = (name, value)
+                inputs[name] = value
+            self._changed()
+
+        return write
+
     def _changed(self):
         """Hook: an input or a parameter changed (a component caching its outputs drops the cache)."""
 

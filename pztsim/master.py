@@ -41,6 +41,8 @@ import time as _time
 from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import partial
+from operator import itemgetter
 
 import numpy as np
 
@@ -151,31 +153,89 @@ class _Plan:
                 raise UserError(f"system {system.name}: an algebraic loop between components with direct feedthrough")
         return order
 
-    def exchange(self, row=None):
-        """One exchange (the order above); records the columns into ``row`` (after its time column)."""
+    def compile(self):
+        """The exchange as one function per get or set, made once: each instance's ``reader(port)`` and
+        ``writer(port)`` where it has them (the plain back end: the component's own, no per-call lookups),
+        else its get_port / set_port; contiguous slots are copied as slices.  ``record(values)`` gives the
+        recorded columns.  The same values in the same order as ``exchange`` (which runs these)."""
         values = self.values
+        self.ops = []
         for what, name in self.order:
             if what == "get":
                 inst, port, idx = self.gets[name]
-                for i, v in zip(idx, inst.get_port(port)):
-                    values[i] = v
+                read = inst.reader(port) if hasattr(inst, "reader") else partial(inst.get_port, port)
+                self.ops.append(_get_op(values, read, idx))
             else:
                 inst, port, src, dst, lines = self.sets[name]
-                vals = [values[i] for i in src]
-                for j, line in enumerate(lines):
-                    if line is not None:  # the delay line: the value of d samples ago, 0 before the first
-                        line.append(vals[j])
-                        vals[j] = line.popleft()
-                inst.set_port(port, vals)
-                for i, v in zip(dst, vals):
-                    values[i] = v
+                write = inst.writer(port) if hasattr(inst, "writer") else partial(inst.set_port, port)
+                self.ops.append(_set_op(values, write, src, dst, lines))
+        cols = self.columns
+        self.record = itemgetter(*cols) if len(cols) > 1 else (lambda v: (v[cols[0]],)) if cols else (lambda v: ())
+
+    def exchange(self, row=None):
+        """One exchange (the order above); records the columns into ``row`` (after its time column)."""
+        for op in self.ops:
+            op()
         if row is not None:
-            row[1:] = [values[i] for i in self.columns]
+            row[1:] = self.record(self.values)
 
     def reset_delays(self):
         for line, d in self.delays:
             line.clear()
             line.extend([0.0] * d)
+
+
+def _slice(idx):
+    """(a, b) when the slots ``idx`` are a, a + 1, ..., b - 1, else None."""
+    return (idx[0], idx[0] + len(idx)) if list(idx) == list(range(idx[0], idx[0] + len(idx))) else None
+
+
+def _get_op(values, read, idx):
+    """Read one instance's outputs into their slots."""
+    span = _slice(idx)
+    if span is not None:
+        a, b = span
+
+        def get():
+            values[a:b] = read()
+    else:
+        def get():
+            for i, v in zip(idx, read()):
+                values[i] = v
+    return get
+
+
+def _set_op(values, write, src, dst, lines):
+    """Set one instance's inputs from their sources' slots (through the connections' delay lines) and keep
+    them in their own slots (the recorded inputs)."""
+    span = _slice(dst)
+    if span is None or any(line is not None for line in lines):
+        def set_delayed():
+            vals = [values[i] for i in src]
+            for j, line in enumerate(lines):
+                if line is not None:  # the delay line: the value of d samples ago, 0 before the first
+                    line.append(vals[j])
+                    vals[j] = line.popleft()
+            write(vals)
+            for i, v in zip(dst, vals):
+                values[i] = v
+        return set_delayed
+    a, b = span
+    if len(src) == 1:
+        s0 = src[0]
+
+        def set_one():
+            vals = (values[s0],)
+            write(vals)
+            values[a] = vals[0]
+        return set_one
+    pick = itemgetter(*src)
+
+    def set_many():
+        vals = pick(values)
+        write(vals)
+        values[a:b] = vals
+    return set_many
 
 
 CLOCKS = ("grid", "summed")
@@ -209,6 +269,7 @@ def _loop(system, instances, trace, progress, t0, interrupted, summed=False):
         for c, inst in zip(system.components, order):
             inst.instantiate(t0, c.parameters, stop)
         plan = _Plan(system, instances)
+        plan.compile()
         if system.coupling == "jacobi":
             # libcosim's initialization: N rounds of exchange in initialization mode before exiting it
             for _ in order:
@@ -217,23 +278,25 @@ def _loop(system, instances, trace, progress, t0, interrupted, summed=False):
         for inst in order:
             inst.exit_initialization()
         every = max(1, n_steps // 200)
+        ops, record, values, rows = plan.ops, plan.record, plan.values, len(block)
+        steps = [inst.step for inst in order]
         begin = _time.perf_counter()
         t = t0
         for k in range(n_steps + 1):
             t = t + h if summed and k else t0 + k * h
             # feedthrough: the sample at t_k; jacobi: the copy after the step that ended at t_k (k = 0: the
-            # one after exitInitializationMode)
-            row = block[filled]
-            plan.exchange(row)
-            row[0] = t
+            # one after exitInitializationMode): plan.exchange written out
+            for op in ops:
+                op()
+            block[filled] = (t, *record(values))
             filled += 1
-            if filled == len(block):
+            if filled == rows:
                 trace.append(block)
                 filled = 0
             if k == n_steps:
                 break
-            for inst in order:
-                inst.step(t, h)
+            for step in steps:
+                step(t, h)
             if interrupted:
                 raise KeyboardInterrupt
             if progress and k % every == 0:

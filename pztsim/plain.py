@@ -10,6 +10,8 @@ model code, in the same order, as the run through the FMUs, without the FMI call
 from __future__ import annotations
 
 import math
+from functools import partial
+from math import isfinite
 
 from .errors import FmuError, UserError
 from .registry import component_class
@@ -90,6 +92,32 @@ class PlainInstance:
             if not math.isfinite(v):
                 self._fail("fmi2GetReal", "non-finite output", [f"non-finite value among {list(port)}: {values}"])
         return values
+
+    def reader(self, port):
+        """``get_port(port)`` as a function of no argument, made once for the stepping loop (pztsim/master.py):
+        the component's own reader (fmu_common/component.py), its Integers as floats, the same check."""
+        kinds = [self._vars[n] for n in port]
+        if any(v.causality != "output" for v in kinds):
+            return partial(self.get_port, port)
+        read = self.c.reader(port)
+        integers = [i for i, v in enumerate(kinds) if v.kind == "Integer"]
+
+        def get():
+            values = read()
+            for i in integers:
+                values[i] = float(values[i])
+            for v in values:
+                if not isfinite(v):
+                    self._fail("fmi2GetReal", "non-finite output", [f"non-finite value among {list(port)}: {values}"])
+            return values
+
+        return get
+
+    def writer(self, port):
+        """``set_port(port, values)`` as a function of the values, made once for the stepping loop."""
+        if any(self._vars[n].causality != "input" for n in port):
+            return partial(self.set_port, port)
+        return self.c.writer(port)
 
     def get(self, names):
         return dict(zip(names, self.get_port(self.real_port(names))))

@@ -15,6 +15,8 @@ a plain law (fat.py, pid.py); this module imports neither law, so an FMU loads o
 The reference generators are in reference_component.py.
 """
 
+from operator import attrgetter
+
 from fmu_common.component import Component, Var, inputs, outputs
 
 from .base import INTEGER_RULES
@@ -76,6 +78,26 @@ class ControllerComponent(Component):
     def _get(self, name):
         u = self.law.output(self._sample)
         return u if name == "u" else getattr(self.law, name)
+
+    def reader(self, names):
+        """The outputs ``names`` as ``_get`` gives them, the law's output asked once per read (it computes the
+        sample once and commits nothing: asking it again gives the same u)."""
+        names = tuple(names)
+        diagnostics = [n for n in names if n != "u"]
+        if names != ("u", *diagnostics):
+            return super().reader(names)
+        sample = self._sample
+        if not diagnostics:
+            return lambda: [self.law.output(sample)]
+        diagnostic = attrgetter(*diagnostics)
+        if len(diagnostics) == 1:
+            return lambda: [self.law.output(sample), diagnostic(self.law)]
+
+        def read():
+            u = self.law.output(sample)  # self.law, not bound once: initialize and set_state replace it
+            return [u, *diagnostic(self.law)]
+
+        return read
 
     def _initialize(self):
         law = self.LAW(**self.params)

@@ -11,6 +11,7 @@ both axes' references of the X-Y table the same way: a circle (kind = 0) or a po
 """
 
 import math
+from operator import itemgetter
 
 from fmu_common.component import Clock, Component, Var, outputs
 
@@ -80,6 +81,28 @@ class ReferenceComponent(Component):
             self._ref_value = self._reference()(self.time - self.t0)
             self._ref_at = self.time
         return self._ref_value[self.REFERENCE.index(name)]
+
+    def reader(self, names):
+        """The outputs ``names`` as ``_get`` gives them, the reference evaluated once per point."""
+        names = tuple(names)
+        if not names or any(n not in self.REFERENCE for n in names):
+            return super().reader(names)
+        if names == self.REFERENCE:
+            take = list
+        elif len(names) == 1:
+            i = self.REFERENCE.index(names[0])
+            take = lambda value: [value[i]]  # noqa: E731
+        else:
+            pick = itemgetter(*(self.REFERENCE.index(n) for n in names))
+            take = lambda value: list(pick(value))  # noqa: E731
+
+        def read():
+            if self._ref_at != self.time:
+                self._ref_value = self._reference()(self.time - self.t0)
+                self._ref_at = self.time
+            return take(self._ref_value)
+
+        return read
 
     def _initialize(self):
         self.reference = self._make()
