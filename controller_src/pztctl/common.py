@@ -30,7 +30,7 @@ default (``unused_parameters``); a law module's ``PRESETS`` are named compositio
 from typing import NamedTuple
 
 from fmu_common import paper
-from .base import (ControllerParameterError, Param, clip, merge_params, refuse_unused, require, unused_parameters,
+from .base import (ControllerParameterError, Param, merge_params, refuse_unused, require, unused_parameters,
                    validate)
 from .delay import PREDICTOR
 from .friction import FRICTION, V_REFERENCE
@@ -88,6 +88,9 @@ class Sample(NamedTuple):
     v_f: float        # m/s, the velocity that drives the friction observer
     release: int      # breakaway_release: 0, 1 broke away at rest this sample, 2 and the compensation was limited
     ref_rest: bool    # the reference at rest by eq (8)'s test (read by the release policy)
+
+
+_new_sample = tuple.__new__  # Sample(...) without its keyword-handling __new__ (the same record)
 
 
 class SampledLaw:
@@ -188,12 +191,19 @@ class SampledLaw:
         de_d = self.damping.error(read, x_meas, v_ref, de)  # for the damping term
         de = self.feedback.velocity_error(read, x_ref, v_hat, de)  # for the update law
         u_fb, f_hat = self.feedback.force(t, e, de_d, v_ref, a_ref)
-        c = self.friction.compensate(e, v_hat, v_ref, v_hat - v_ref_hat, u_fb, f_hat, self._Kc * self.u_prev)
-        u = clip((c.u_fb + c.F_hat - f_hat) / self._Kc, self._umax)
+        Kc = self._Kc
+        F_hat, u_fb, branch, v_f, release, ref_rest = self.friction.compensate(e, v_hat, v_ref, v_hat - v_ref_hat,
+                                                                              u_fb, f_hat, Kc * self.u_prev)
+        u = (u_fb + F_hat - f_hat) / Kc
+        umax = self._umax
+        if u > umax:  # clip(u, u_max) written out
+            u = umax
+        elif u < -umax:
+            u = -umax
         self.e, self.de, self.de_d, self.v_hat, self.F_hat, self.f_hat, self.u, self.branch = (
-            e, de, de_d, v_hat, c.F_hat, f_hat, u, c.branch)
-        return Sample(t, x_meas, x_ref, v_ref, a_ref, e, de, u, c.F_hat, f_hat, c.branch, c.v_f, c.release,
-                      c.ref_rest)
+            e, de, de_d, v_hat, F_hat, f_hat, u, branch)
+        return _new_sample(Sample, (t, x_meas, x_ref, v_ref, a_ref, e, de, u, F_hat, f_hat, branch, v_f, release,
+                                    ref_rest))
 
     def advance(self, h):
         """Commit the sample of the last compute() and advance every state over [t_k, t_k + h]."""

@@ -150,6 +150,7 @@ class FATFeedback:
         self.move = move_table(p)(p)
         self.gamma = float(p["Qf_inv"])
         self.sigma = float(p["sigma_f"])
+        self._decay_h = self._decay = None
         self.basis = BASIS.part(p)(p)
         self.gradient = self.basis.STUCK(GRADIENT.part(p)(p))
         self.error = UPDATE_ERROR.part(p)(p)
@@ -178,7 +179,9 @@ class FATFeedback:
         Z = self.Z if self.Z is not None else self.basis(s.t - self.t0, self.d_k, s.v_ref)  # after set_state
         sk = self.bP[0] * s.e + self.bP[1] * s.de
         self.s = sk
-        decay = math.exp(-self.sigma * h)
+        if h != self._decay_h:  # exp(-sigma_f h) kept for the last h (the same float)
+            self._decay_h, self._decay = h, math.exp(-self.sigma * h)
+        decay = self._decay
         g = self.gradient(h * self.gamma * sk, Z, s.branch)
         W = self.W
         for i in range(self.n):

@@ -38,6 +38,7 @@ from .observer import KARNOPP_PARAMS, LUGRE, OBSERVER_PARAMS, LuGreObserver, kar
 
 NONE, LUGRE_MODEL, KARNOPP_MODEL = 0, 1, 2
 V_ESTIMATE, V_REFERENCE = 0, 1
+_new = tuple.__new__  # a NamedTuple made without its keyword-handling __new__ (the same record)
 
 
 class Compensation(NamedTuple):
@@ -184,7 +185,7 @@ class NoCompensation(NoState):
     USES = ()
 
     def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act):
-        return Compensation(0.0, u_fb, LUGRE, 0.0, 0, False)
+        return _new(Compensation, (0.0, u_fb, LUGRE, 0.0, 0, False))
 
     def commit(self, s, h):
         pass
@@ -202,7 +203,7 @@ class LuGreCompensation(NoCompensation):
 
     def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act):
         v_f = self.velocity(v_hat, v_ref)
-        return Compensation(self.observer.force(v_f)[0], u_fb, LUGRE, v_f, 0, False)
+        return _new(Compensation, (self.observer.force(v_f)[0], u_fb, LUGRE, v_f, 0, False))
 
     def commit(self, s, h):
         self.observer.advance(s.v_f, h)
@@ -236,9 +237,9 @@ class KarnoppCompensation(LuGreCompensation):
         C, branch = karnopp(F, u_act, v_stick, e, self.delta, self.phi, self.f_max)
         if branch != LUGRE:
             # the total compensation F_hat - f_hat is the stuck friction C
-            return Compensation(C + f_hat, self.stuck_step(u_fb, C, e), branch, v_f, 0, rest)
+            return _new(Compensation, (C + f_hat, self.stuck_step(u_fb, C, e), branch, v_f, 0, rest))
         F, release = self.release.limit(F, f_hat, e, v_hat, rest)
-        return Compensation(F, u_fb, LUGRE, v_f, release, rest)
+        return _new(Compensation, (F, u_fb, LUGRE, v_f, release, rest))
 
     def commit(self, s, h):
         self.release.commit(s)

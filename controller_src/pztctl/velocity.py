@@ -37,6 +37,7 @@ class VelocityFilter:
 
     def __init__(self, f_v):
         self.f_v = float(f_v)
+        self._gains_h, self._gains = None, (0.0, 0.0)  # gains() of the last step length asked
         self.reset()
 
     def reset(self):
@@ -49,20 +50,27 @@ class VelocityFilter:
         self.pending = False
 
     def gains(self, h):
-        """(alpha, beta / h) of the filter for a step h (0, 0 before the first step)."""
-        if h <= 0.0:
-            return 0.0, 0.0
-        p = math.exp(-TWO_PI * self.f_v * h)
-        return 1.0 - p * p, (1.0 - p) * (1.0 - p) / h
+        """(alpha, beta / h) of the filter for a step h (0, 0 before the first step), kept for the last h (the
+        same floats: the same expression of the same h)."""
+        if h != self._gains_h:
+            if h <= 0.0:
+                gains = 0.0, 0.0
+            else:
+                p = math.exp(-TWO_PI * self.f_v * h)
+                gains = 1.0 - p * p, (1.0 - p) * (1.0 - p) / h
+            self._gains_h, self._gains = h, gains
+        return self._gains
 
     def estimate(self, y):
         """Corrected (x, v) at the sample y, without committing it (may be called repeatedly)."""
         if not self.started:
             x, v = y, 0.0  # the first sample: at rest where the encoder says
         else:
-            a, b = self.gains(self.h_last)
-            r = y - self.x_pred
-            x = self.x_pred + a * r
+            h = self.h_last
+            a, b = self._gains if h == self._gains_h else self.gains(h)
+            x_pred = self.x_pred
+            r = y - x_pred
+            x = x_pred + a * r
             v = self.v_pred + b * r
         self.x_corr, self.v_corr, self.pending = x, v, True
         return x, v
