@@ -97,9 +97,11 @@ class ReferenceComponent(Component):
             take = lambda value: list(pick(value))  # noqa: E731
 
         def read():
-            if self._ref_at != self.time:
-                self._ref_value = self._reference()(self.time - self.t0)
-                self._ref_at = self.time
+            time = self.time
+            if self._ref_at != time:
+                ref = self.reference
+                self._ref_value = (ref if ref is not None else self._reference())(time - self.t0)
+                self._ref_at = time
             return take(self._ref_value)
 
         return read
