@@ -19,7 +19,9 @@ What the base class does for every FMU:
     False (fmi2Discard) without touching the states; a non-finite value set and then overwritten before
     the step (the latch, recorded by the setter) refuses that one step too;
   - ``log(message, level)`` with level "ok", "info", "warning", "error": the facade maps it onto the
-    FMU's logger; the plain back end keeps the lines.
+    FMU's logger; the plain back end keeps the lines;
+  - ``reader(names)`` / ``writer(names)``: a block of outputs read, of inputs set, as functions made once
+    for the plain back end's stepping loop (the values get_output / set_input give and take).
 Units: every Real carries one; the facade writes it into the description as "[unit]", which
 ``pztsim build`` turns into the unit attribute and UnitDefinitions of modelDescription.xml.
 """
