@@ -28,15 +28,25 @@ STEM = "y_sine_1mm_0p5hz"
 
 
 @contextlib.contextmanager
-def recorded():
-    """Per committed sample: (Sample, W before the commit, table feedforward, table direction, index)."""
+def recorded(stick_at=()):
+    """Per committed sample: (Sample, W before the commit, table feedforward, table direction, index, eq (8)'s
+    stuck-test speed).  ``stick_at``: sample times (s) at which eq (8)'s stuck test is made to read speed 0 (the
+    counterfactual: the branch the frozen twin takes there; the law itself is unchanged)."""
     rows = []
     advance = common.SampledLaw.advance
     karnopp = friction.karnopp
+    compute = common.SampledLaw.compute
     stuck_speed = [0.0]
+    now = [0.0]
+
+    def computing(law, t, *args):
+        now[0] = t
+        return compute(law, t, *args)
 
     def karnopp_recorded(F_lugre, u_act, v, *rest):
         stuck_speed[0] = v  # eq (8)'s stuck test's speed max(|v_f|, |v_ref + v_hat - v_ref_hat|)
+        if any(abs(now[0] - ts) < 1e-6 for ts in stick_at):
+            v = 0.0
         return karnopp(F_lugre, u_act, v, *rest)
 
     def recording(law, h):
@@ -52,14 +62,16 @@ def recorded():
 
     common.SampledLaw.advance = recording
     friction.karnopp = karnopp_recorded
+    common.SampledLaw.compute = computing
     try:
         yield rows
     finally:
         common.SampledLaw.advance = advance
+        common.SampledLaw.compute = compute
         friction.karnopp = karnopp
 
 
-def one(label, shared, plant=None):
+def one(label, shared, plant=None, stick_at=()):
     """The committed file's row ``label`` alone (a same_as row resolved as diag.run_committed does; that one scales
     a speed, which a sine has not), ``shared`` on top: (run, rows)."""
     path = ROOT / "scenarios" / f"{STEM}.toml"
@@ -72,7 +84,7 @@ def one(label, shared, plant=None):
     row.setdefault("parameters", {}).update(shared)
     doc["controller"] = [row]
     doc["plant"].update(plant or {})
-    with recorded() as rows:
+    with recorded(stick_at) as rows:
         r = pztsim.run(scenario_from_document(doc, path), backend="plain").runs[label]
     return r, rows
 
@@ -128,6 +140,8 @@ def main(argv=None):
     ap.add_argument("--shared", nargs="*", default=[])
     ap.add_argument("--fat", nargs="*", default=[], help="NAME=VALUE on the fat row only (after --shared)")
     ap.add_argument("--plant", nargs="*", default=[], help="NAME=VALUE on the file's [plant] (an ablation of the truth)")
+    ap.add_argument("--stick-at", type=float, nargs="*", default=[],
+                    help="sample times at which eq (8)'s stuck test reads speed 0 (a counterfactual, not the law)")
     ap.add_argument("--laws", default="fat,fat-frozen")
     ap.add_argument("--around", type=float, nargs=2, default=None, metavar=("T0", "T1"),
                     help="also print every --every-th sample in [T0, T1]")
@@ -137,7 +151,7 @@ def main(argv=None):
     res = {}
     for label in a.laws.split(","):
         given = {**parse(a.shared), **(parse(a.fat) if label == "fat" else {})}
-        r, rows = one(label, given, parse(a.plant))
+        r, rows = one(label, given, parse(a.plant), a.stick_at)
         res[label] = r.metrics["max_abs_error_m"]
         print("\n".join(summary(label, r, rows, a.detail)))
         if a.around:
