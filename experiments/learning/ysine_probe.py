@@ -51,10 +51,10 @@ def recorded(stick_at=()):
 
     def recording(law, h):
         fb = law.feedback
-        mv = fb.move
+        mv = getattr(fb, "move", None)
         ff = 0.0
         d_new, k_new = getattr(mv, "d_new", 0), getattr(mv, "k_new", -1)
-        if k_new >= 0:
+        if k_new >= 0 and mv is not None:
             tab = mv.tables[d_new]
             ff = tab[k_new] if k_new < len(tab) else 0.0
         rows.append((law.pending, list(getattr(fb, "W", [])), ff, d_new, k_new, stuck_speed[0]))
