@@ -43,26 +43,24 @@ def _interp(y, h, c, th):
     return y + h * th * (c1 + th * (c2 + th * (c3 + th * c4)))
 
 
-def _root(f0, f1, value, slope):
-    """The th in [0, 1] where value(th) = 0, given a sign change f0 = value(0), f1 = value(1).
-
-    Newton's iteration safeguarded by bisection (the bracket always holds the root).
-    """
+def root(f0, f1, value_slope, tol=1e-14):
+    """The th in [0, 1] where value(th) = 0, given a sign change f0 = value(0), f1 = value(1);
+    ``value_slope(th)`` gives (value, d value / d th).  Newton's iteration safeguarded by bisection (the bracket
+    always holds the root), to within ``tol`` of the step (exprb.py's continuous extension uses 1e-10)."""
     lo, hi = 0.0, 1.0
     th = f0 / (f0 - f1)  # the secant guess
     for _ in range(40):
-        f = value(th)
+        f, df = value_slope(th)
         if f == 0.0:
             return th
         if (f > 0.0) == (f0 > 0.0):
             lo = th
         else:
             hi = th
-        df = slope(th)
         nxt = th - f / df if df != 0.0 else -1.0
         if not lo < nxt < hi:
             nxt = 0.5 * (lo + hi)
-        if abs(nxt - th) <= 1e-14:
+        if abs(nxt - th) <= tol:
             return nxt
         th = nxt
     return th
@@ -77,21 +75,20 @@ def first_event(x, v, hh, cx, cv, d, x_min, x_max):
         if v != 0.0:
             vn = _interp(v, hh, cv, 1.0)
             if vn * d < 0.0:
-                th = _root(v, vn, lambda s: _interp(v, hh, cv, s),
-                           lambda s: hh * (cv[0] + s * (2 * cv[1] + s * (3 * cv[2] + s * 4 * cv[3]))))
+                th = root(v, vn, lambda s: (_interp(v, hh, cv, s),
+                                            hh * (cv[0] + s * (2 * cv[1] + s * (3 * cv[2] + s * 4 * cv[3])))))
         else:
             # leaving v = 0 and coming back within the step: the root of v(th)/th
             c1, c2, c3, c4 = cv
             p0, p1 = c1, c1 + c2 + c3 + c4
             if p0 * d > 0.0 and p1 * d < 0.0:
-                th = _root(p0, p1, lambda s: c1 + s * (c2 + s * (c3 + s * c4)),
-                           lambda s: c2 + s * (2 * c3 + s * 3 * c4))
+                th = root(p0, p1, lambda s: (c1 + s * (c2 + s * (c3 + s * c4)), c2 + s * (2 * c3 + s * 3 * c4)))
     side = 0
     for limit, s in ((x_max, 1), (x_min, -1)):
         xn = _interp(x, hh, cx, 1.0)
         if (xn - limit) * s > 0.0 and (x - limit) * s <= 0.0:
-            th_stop = _root(x - limit, xn - limit, lambda q: _interp(x, hh, cx, q) - limit,
-                            lambda q: hh * (cx[0] + q * (2 * cx[1] + q * (3 * cx[2] + q * 4 * cx[3]))))
+            th_stop = root(x - limit, xn - limit, lambda q: (_interp(x, hh, cx, q) - limit,
+                                                             hh * (cx[0] + q * (2 * cx[1] + q * (3 * cx[2] + q * 4 * cx[3])))))
             if th_stop < th:
                 th, side = th_stop, s
     return th, side

@@ -24,7 +24,7 @@ step's continuous extension, on which velocity reversals and stops are located, 
 import cmath
 import math
 
-from .dopri import _GROW_MAX, _LOOSE_MAX, _PHI_TIGHT, _SAFETY, _SHRINK_MIN
+from .dopri import _GROW_MAX, _LOOSE_MAX, _PHI_TIGHT, _SAFETY, _SHRINK_MIN, root
 
 # phi_5's Taylor coefficients 1/(j + 5)!, highest first, truncated for |lambda| below 1/4, 1/2, 1 where the next
 # term is below 1e-14 of phi_5 (|lambda|^9 / 14!, |lambda|^11 / 16!, |lambda|^14 / 19!)
@@ -86,28 +86,6 @@ def _phis(mu, dd):
     r, i = _cs(mu, e2), _cs(mu, -e2)
     w = dd / e2
     return tuple(0.5 * (a + b) + 0.5 * (a - b) * w for a, b in zip(r, i))
-
-
-def _root(f0, f1, value_slope):
-    """theta in [0, 1] with value(theta) = 0 given a sign change f0, f1 at 0, 1: Newton safeguarded by bisection,
-    to within _TH_TOL of the step (dopri.py's root finder with the value and slope from one evaluation)."""
-    lo, hi = 0.0, 1.0
-    th = f0 / (f0 - f1)
-    for _ in range(40):
-        f, df = value_slope(th)
-        if f == 0.0:
-            return th
-        if (f > 0.0) == (f0 > 0.0):
-            lo = th
-        else:
-            hi = th
-        nxt = th - f / df if df != 0.0 else -1.0
-        if not lo < nxt < hi:
-            nxt = 0.5 * (lo + hi)
-        if abs(nxt - th) <= _TH_TOL:
-            return nxt
-        th = nxt
-    return th
 
 
 def stiff(self, t_end):
@@ -312,15 +290,15 @@ def _land(self, step, xn, vn, d):
     th, side = 2.0, 0
     if d:
         if v != 0.0:
-            th = _root(v, vn, lambda s: at(s)[1::2])
+            th = root(v, vn, lambda s: at(s)[1::2], _TH_TOL)
         elif fv * d > 0.0:  # leaving v = 0 and coming back: the root of v(th) / th, hh fv at th = 0
             def ratio(s):
                 _, vt, _, dv = at(s)
                 return vt / s, (dv * s - vt) / (s * s)
-            th = _root(hh * fv, vn, ratio)
+            th = root(hh * fv, vn, ratio, _TH_TOL)
     for limit, s in ((self.p["x_max"], 1), (self.p["x_min"], -1)):
         if (xn - limit) * s > 0.0 and (x - limit) * s <= 0.0:
-            th_stop = _root(x - limit, xn - limit, lambda q: (at(q)[0] - limit, hh * at(q)[1]))
+            th_stop = root(x - limit, xn - limit, lambda q: (at(q)[0] - limit, hh * at(q)[1]), _TH_TOL)
             if th_stop < th:
                 th, side = th_stop, s
     if th > 1.0:
