@@ -26,6 +26,8 @@ def _other(Law, name):
     default = Law.PARAMS[name].default
     if Law.PARAMS[name].rule in ("flag", "velocity", "delay"):
         return 1 - default
+    if Law.PARAMS[name].rule == "stuck":  # {0, 1, 2}
+        return (default + 1) % 3
     if name == "stick_gain":
         return 0.25
     return 1.01 * default if default else 0.5

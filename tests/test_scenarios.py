@@ -104,12 +104,6 @@ def test_y_sine_fat_within_35um(scenario_results):
 
 # --- the fair comparison: what the learning adds over the same FAT with adaptation off ----------------------
 NOMINAL = [p for p in SCENARIOS if "friction" not in p.stem and "repeat" not in p.stem]
-KNOWN_MISS["y_sine_1mm_0p5hz"] = (
-    "nominal y sine: fat 8.37 um against fat-frozen's 7.02 (+1.35 um, target +0.5; plain; 8.67 before the move "
-    "table, docs/controllers.md 4.11); both fell from 13.52 / "
-    "12.70 with the lag-matched stuck test and from 18.57 / 20.03 before y's own sigma0; the excess is eq (8)'s stuck "
-    "test missed one sample after the bottom reversal (0.084 against delta 0.080 mm/s; experiments/learning/"
-    "y_sine_nominal.md)")
 KNOWN_MISS["x_cubic_2mms"] = (
     "nominal x at 2 mm/s: the FAT's later moves 7.9 um against fat-frozen's 6.9 (+1.0 um, target +0.5): a stick and "
     "slip inside the backward move's Stribeck band, with the learned f_hat off the backward compensation "

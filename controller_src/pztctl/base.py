@@ -30,6 +30,7 @@ CHOICES = {
     "basis": {0: "paper", 1: "directional", 2: "direction"},
     "flag": {0: None, 1: None},
     "delay": {0: "direct feedthrough", 1: "one step of input delay compensated"},
+    "stuck": {0: "v_hat", 1: "lag-matched", 2: "lag-matched, a slip past the reference against the plan read as 0"},
 }
 INTEGER_RULES = tuple(CHOICES)
 PARAMETER_LIMITS = {"Qf_inv": 1e6}

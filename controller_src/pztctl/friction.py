@@ -16,7 +16,8 @@ Friction velocity (``friction_velocity``, parts 1 and 2): the velocity v_f that 
        it follows the measured motion and cancels the Stribeck drop.  docs/controllers.md says why.
 Eq (8)'s "stuck" test is |v| < delta for both v_f and the slide's speed (``stuck_velocity``): 0 ``estimate_speed``,
 |v_hat| (eq (8) as published); 1 ``lag_matched_speed``, |v_ref + v_hat - v_ref_hat|, v_ref_hat the integral of v_ref
-through the same filter, so the filter's lag after a stop is not read as motion (docs/controllers.md 3.6).
+through the same filter, so the filter's lag after a stop is not read as motion (docs/controllers.md 3.6); 2
+``past_reference_speed``, the same, but 0 while the slide moves against sgn(v_ref) past the reference (3.8).
 In the stuck branches the total friction compensation F_hat - f_hat is set to the actuating force
 Kc u(t_k-1) that static friction is currently balancing (clipped to f_max), see observer.py, and the
 step added to it is the stuck-step policy's (``stick_gain``): 0 ``PublishedStep``, the law's feedback
@@ -107,18 +108,29 @@ class PreslidingStep(PublishedStep):
 STUCK_STEP = Choice("stick_gain", {False: PublishedStep, True: PreslidingStep}, key=positive)
 
 
-def estimate_speed(v_hat, v_ref, dv):
+def estimate_speed(v_hat, v_ref, dv, e):
     """stuck_velocity = 0: |v_hat|, eq (8) as published."""
     return abs(v_hat)
 
 
-def lag_matched_speed(v_hat, v_ref, dv):
+def lag_matched_speed(v_hat, v_ref, dv, e):
     """stuck_velocity = 1: |v_ref + v_hat - v_ref_hat|, the slide's speed with the filter's lag on the reference
     removed (dv = v_hat - v_ref_hat: the velocity error through the filter)."""
     return abs(v_ref + dv)
 
 
-STUCK_VELOCITY = Choice("stuck_velocity", {0: estimate_speed, 1: lag_matched_speed})
+def past_reference_speed(v_hat, v_ref, dv, e):
+    """stuck_velocity = 2: the lag-matched speed, read as 0 while the slide moves against the planned direction
+    sgn(v_ref) past the reference (e v_ref > 0): the old direction's slip out of a reversal, not the sliding the
+    reference-led estimate assumes; a slide still catching up with a reference that turned (e v_ref < 0) is
+    moving as planned (docs/controllers.md 3.8)."""
+    v = v_ref + dv
+    if v * v_ref < 0.0 and e * v_ref > 0.0:
+        return 0.0
+    return abs(v)
+
+
+STUCK_VELOCITY = Choice("stuck_velocity", {0: estimate_speed, 1: lag_matched_speed, 2: past_reference_speed})
 
 
 class KeepHeld:
@@ -232,7 +244,7 @@ class KarnoppCompensation(LuGreCompensation):
         v_f = self.velocity(v_hat, v_ref)
         F = self.observer.force(v_f)[0]
         rest = self.release.reference_at_rest(v_ref)
-        v_s = self.stuck_velocity(v_hat, v_ref, dv)
+        v_s = self.stuck_velocity(v_hat, v_ref, dv, e)
         v_stick = abs(v_f) if abs(v_f) > v_s else v_s
         C, branch = karnopp(F, u_act, v_stick, e, self.delta, self.phi, self.f_max)
         if branch != LUGRE:

@@ -83,11 +83,15 @@ KARNOPP_PARAMS = {
     # it (docs/controllers.md, "The stuck step of eq (8)"); the paper's presets keep eq (8) as published (0)
     "stick_gain": Param(0.5, "1", "Stuck branch of eq (8): fraction of the way to the observer's presliding force "
                         "for the error e taken per sample (0 = eq (8) as published)", "nonneg"),
-    # 1, both laws: eq (8)'s |v| < delta reads the slide's speed as v_ref + v_hat - v_ref_hat, v_ref_hat the reference
+    # 1: eq (8)'s |v| < delta reads the slide's speed as v_ref + v_hat - v_ref_hat, v_ref_hat the reference
     # through the same filter as the encoder, so the filter's lag after a stop is not read as motion
     # (docs/controllers.md, "Eq (8)'s stuck test, lag against lag"); 0: |v_hat| (eq (8) as published)
-    "stuck_velocity": Param(1, "", "Eq (8)'s stuck test |v| < delta: 0 v = v_hat; 1 v = v_ref + v_hat - v_ref_hat, "
-                            "v_ref_hat the reference through the same velocity filter as the encoder", "flag"),
+    # 2 (the default, both laws): the same, and a slide moving against the planned direction past the reference (the old
+    # direction's slip out of a reversal) reads 0, so eq (8) holds the force instead of keeping the old direction's
+    # LuGre compensation (docs/controllers.md, "Eq (8) at a reversal: a slip past the reference")
+    "stuck_velocity": Param(2, "", "Eq (8)'s stuck test |v| < delta: 0 v = v_hat; 1 v = v_ref + v_hat - v_ref_hat, "
+                            "v_ref_hat the reference through the same velocity filter as the encoder; 2 the same, "
+                            "read as 0 while the slide moves against sgn(v_ref) past the reference", "stuck"),
     # 1, both laws, since eq (8)'s stuck test reads the slide's speed lag against lag (stuck_velocity = 1): the stuck
     # branch now takes a slide that stops short at once and integrates its force past the kinetic level before it
     # breaks away (docs/controllers.md, 3.5); the paper presets keep 0
