@@ -21,3 +21,20 @@ def test_a_slip_past_the_reference_against_the_plan_reads_zero(e, v_ref, dv, exp
     assert past_reference_speed(0.0, v_ref, dv, e) == pytest.approx(expected, abs=1e-15)
     if expected:
         assert past_reference_speed(0.0, v_ref, dv, e) == lag_matched_speed(0.0, v_ref, dv, e)
+
+
+
+def test_the_nominal_y_sine_keeps_the_reversal_slip_only_with_the_ablation():
+    """experiments.learning.reversals's ablation on the nominal y sine of scenarios/suites/reversals.toml: with
+    stuck_velocity = 1 the FAT overshoots after the bottom reversal (8.37 um), with 2 it does not (6.69 um,
+    below its frozen twin's 7.02); a change of a micron and more, where a run's rounding is 0.1 um."""
+    import pztsim
+    from experiments.learning import reversals
+    from pztsim.score.suite import case_scenarios, load_suite
+
+    suite = load_suite(reversals.SUITE)
+    scn = next(s for c, s in case_scenarios(suite) if c.name == "y_sine_friction1").only("fat", "fat-frozen")
+    new = pztsim.run(scn, backend="plain")
+    old = pztsim.run(reversals.ablation(scn, ["fat", "fat-frozen"]), backend="plain")
+    fat_old, fat_new = (reversals.metric(r, "fat", False) for r in (old, new))
+    assert fat_old - fat_new > 1.0 and fat_new < reversals.metric(new, "fat-frozen", False)
