@@ -12,18 +12,12 @@ from scipy.linalg import expm
 from pztstage_model import exprb
 from pztstage_model.model import PZTStageModel
 
-from pztstage_model.presets import X_PRESET
-from test_plant_model import RHS_CASES, reference_rhs, stick_slip_command
+from test_plant_model import RHS_CASES, reference_rhs, rhs_case, stick_slip_command
 
 
 @pytest.mark.parametrize("case", list(RHS_CASES), ids=list(RHS_CASES))
 def test_f_and_jacobian_match_the_independent_rhs_and_its_jacobian(case):
-    opts = dict(RHS_CASES[case])
-    u = opts.pop("u_", 0.8)
-    F_ext = opts.pop("F_ext_", 0.0)
-    p = dict(X_PRESET, **opts)
-    m = PZTStageModel(**p)
-    m.u, m.F_ext = u, F_ext
+    p, m, u, F_ext = rhs_case(case)
     f, jac = reference_rhs(p, u, F_ext)
     rng = np.random.default_rng(11)
     for _ in range(300):

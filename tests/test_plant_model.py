@@ -95,14 +95,21 @@ RHS_CASES = {
 }
 
 
-@pytest.mark.parametrize("case", list(RHS_CASES), ids=list(RHS_CASES))
-def test_fast_rhs_equals_readable_rhs_and_independent_rhs(case):
+def rhs_case(case):
+    """(parameters, model, u, F_ext) of RHS_CASES[case]: the x preset with the case's parameters, the model's
+    command and external force set."""
     opts = dict(RHS_CASES[case])
     u = opts.pop("u_", 0.8)
     F_ext = opts.pop("F_ext_", 0.0)
     p = dict(X_PRESET, **opts)
     m = PZTStageModel(**p)
     m.u, m.F_ext = u, F_ext
+    return p, m, u, F_ext
+
+
+@pytest.mark.parametrize("case", list(RHS_CASES), ids=list(RHS_CASES))
+def test_fast_rhs_equals_readable_rhs_and_independent_rhs(case):
+    p, m, u, F_ext = rhs_case(case)
     rng = np.random.default_rng(7)
     fast = {d: m._fast_rhs(d) for d in (1, -1)}
     for _ in range(300):

@@ -32,7 +32,7 @@ frozen twin (Qf_inv = 0) has no table, nor has a law without the memory per dire
 
 import math
 
-from .base import Choice, Param, number, positive
+from .base import Choice, NoState, Param, number, positive
 from .observer import LUGRE
 
 V_REST = 1e-9  # m/s: the reference at rest (a cubic's dwell has v_ref = 0 exactly)
@@ -64,8 +64,8 @@ MOVE_PARAMS = {
 MOVE_NAMES = tuple(MOVE_PARAMS)
 
 
-class NoMoveTable:
-    """move_gain = 0 (or Qf_inv = 0): no table; f_hat is W'Z alone."""
+class NoMoveTable(NoState):
+    """move_gain = 0 (or Qf_inv = 0): no table; f_hat is W'Z alone (no state: base.NoState's snapshot)."""
 
     NAME = "no move table"
     USES = ()
@@ -74,19 +74,10 @@ class NoMoveTable:
     def check(p, require):
         pass
 
-    def __init__(self, p):
-        self.n_cap = 0
-
     def feedforward(self, v_ref, fb):
         return 0.0
 
     def commit(self, h, s):
-        pass
-
-    def get_state(self):
-        return None
-
-    def set_state(self, s):
         pass
 
 
