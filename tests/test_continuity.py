@@ -11,6 +11,7 @@ import pztsim
 from conftest import ROOT
 
 SCALES = (0.999, 0.9995, 1.0, 1.002)
+TABLE1_FEEDBACK = {"k0": 8000.0, "k1": 4.0, "Q11": 1.5e6}  # the FAT's defaults
 LAWS = ("fat", "fat-frozen", "pid-karnopp")
 
 
@@ -34,7 +35,9 @@ def test_a_slightly_different_speed_gives_nearly_the_same_error(stem):
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="x at 2 mm/s: stick-slip in the Stribeck range at the move ends (the slide's "
                    "friction falls with speed faster than any law's damping, 0.86 (Fs - Fc)/vs ~ 600 N s/m against "
-                   "k1 = 4, KD = 7): fat 1.23, pid-karnopp 1.31 over 0.998-1.003 (experiments/learning/continuity)")
+                   "k1 = 4, KD = 7): with Table 1's feedback fat 1.23, pid-karnopp 1.31 over 0.998-1.003; with the rows' tuned "
+                   "feedback (docs/controllers.md 4.13) fat 1.40, 1.30-1.82 um, a spread of five encoder counts "
+                   "(experiments/learning/continuity)")
 def test_x_at_2mms_is_continuous_too():
     spread = _spread("x_cubic_2mms", (0.998, 0.999, 1.0, 1.001, 1.003))
     assert all(s <= 1.15 for s in spread.values()), spread
@@ -49,7 +52,8 @@ def test_the_2mms_slip_is_a_stick_and_slip_with_eq_8_in_its_lugre_branch():
 
     from experiments.learning import diag
 
-    r, samples = diag.run_committed("x_cubic_2mms", "fat", 1.003, {})
+    # with Table 1's feedback, the rows' before docs/controllers.md 4.13 (the tuned feedback's slip is a few counts)
+    r, samples = diag.run_committed("x_cubic_2mms", "fat", 1.003, TABLE1_FEEDBACK)
     d, ts = r.data, np.array([s.t for s, _ in samples])
     i = np.searchsorted(d["time"], ts - 1e-9)
     assert len(samples) == len(d["time"]) - 1 and np.array_equal(d["time"][i], ts)

@@ -11,7 +11,9 @@ import pztsim
 from pztctl.pid_component import PIDComponent
 
 ROOT = Path(__file__).resolve().parents[1]
-X5 = ROOT / "scenarios" / "x_cubic_5mms.toml"
+# the committed Jacobi case: x_cubic_5mms with Table 1's feedback (the feedthrough files' tuned gains ring under a
+# one-step delay, docs/controllers.md 4.13)
+X5 = ROOT / "scenarios" / "x_cubic_5mms_jacobi.toml"
 UM = 1e-6
 
 

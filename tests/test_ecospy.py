@@ -20,7 +20,9 @@ pytest.importorskip("ecospy", reason="ecospy (pip) and libtbb12 (apt) are in the
 pytestmark = pytest.mark.fmu
 
 
-@pytest.mark.parametrize("case, label", [("x_cubic_5mms", "fat"), ("x_cubic_5mms", "pid-karnopp"),
+# x_cubic_5mms_jacobi: the committed Jacobi case (its FAT row keeps Table 1's feedback, which holds a step of delay;
+# the feedthrough files' tuned rows ring in a delaying host, docs/controllers.md 4.13); the sine's rows are the tuned
+@pytest.mark.parametrize("case, label", [("x_cubic_5mms_jacobi", "fat"), ("x_cubic_5mms_jacobi", "pid-karnopp"),
                                          ("x_sine_1mm_0p5hz", "fat"), ("x_sine_1mm_0p5hz", "pid-karnopp")])
 def test_ecospy_gives_the_jacobi_masters_result(case, label, project_fmus, tmp_path):
     scn_path = ROOT / "scenarios" / f"{case}.toml"

@@ -64,7 +64,10 @@ def test_the_drawn_extremes_equal_the_data_s(long_sine):
         for fig in figures:
             for line in fig.findobj(lambda a: a.get_gid() == label and hasattr(a, "get_ydata")):
                 y = np.asarray(line.get_ydata())
-                assert len(y) < len(tr.column("time")) / 2
+                # thinned: at most the first, last, smallest and largest sample of each of the 1500 slices per
+                # series thinned together (u with u_plant: 6 per slice of 9 samples; the count itself is checked on
+                # synthetic series above)
+                assert len(y) <= 6 * -(-len(tr.column("time")) // 9) < len(tr.column("time"))
                 which = "e" if line.axes.get_ylabel().startswith(("tracking error", "e [")) else \
                     "u" if "command" in line.axes.get_ylabel() else None
                 if which is None:

@@ -5,7 +5,7 @@ that are not Python, in other Pythons, and under misuse.
   FMU brings up its own Python; PZTSIM_LIBPYTHON picks another CPython 3.10-3.13, which gives the same
   numbers; outside that range, or none at all: NULL and one logged line;
 - OSP libcosim's C library, driven from a C program in the same empty environment, runs the exported
-  x_cubic_5mms FAT loop: every step ok, max |e| <= 10 um;
+  x_cubic_5mms_jacobi FAT loop: every step ok, max |e| <= 10 um;
 - every form of resource URI FMI 2.0 allows is decoded; the rest, a missing resources folder and a wrong
   GUID are refused with one logged line; a handle that is not a live instance is fmi2Error, never a crash;
 - a non-finite input keeps every step refused; repeated fmpy.simulate_fmu calls stay flat in memory;
@@ -174,7 +174,7 @@ def test_libcosimc_runs_the_exported_fat_loop_from_a_c_program(project_fmus, tmp
     from pztsim.scenario import load_scenario
 
     ssp = tmp_path / "F.ssp"
-    scenario = ROOT / "scenarios" / "x_cubic_5mms.toml"
+    scenario = ROOT / "scenarios" / "x_cubic_5mms_jacobi.toml"  # the loop with the feedback that holds a step of delay
     assert main(["export-ssp", str(scenario), "--label", "fat", "--out", str(ssp), "--fmu-dir", str(project_fmus)]) == 0
     prog = compile_c_host(tmp_path, (NATIVE / "cosim_fat.c").read_text(), "-ldl", "-lm")
     n = load_scenario(scenario).n_steps

@@ -104,11 +104,6 @@ def test_y_sine_fat_within_35um(scenario_results):
 
 # --- the fair comparison: what the learning adds over the same FAT with adaptation off ----------------------
 NOMINAL = [p for p in SCENARIOS if "friction" not in p.stem and "repeat" not in p.stem]
-KNOWN_MISS["x_cubic_2mms"] = (
-    "nominal x at 2 mm/s: the FAT's later moves 7.9 um against fat-frozen's 6.9 (+1.0 um, target +0.5): a stick and "
-    "slip inside the backward move's Stribeck band, with the learned f_hat off the backward compensation "
-    "(docs/controllers.md section 5, 'End-of-move slips')")
-
 
 def _peak(metrics):
     return metrics["max_contour_error_m"] if metrics["max_contour_error_m"] is not None else metrics["max_moving_error_m"]
@@ -322,40 +317,65 @@ def test_fat_learns_other_model_errors(case):
     _learns(runs["fat"], runs["fat-frozen"])
 
 
-# the X-Y contour set (docs/controllers.md "The X-Y contour set", issue #14): the only FAT parameters a scenario
-# sets beyond the identified friction, and only in the two X-Y files' per-axis tables
-CONTOUR_SET = {"x": {"c_v", "n_norm", "breakaway_release"},
-               "y": {"c_v", "n_norm", "breakaway_release", "m", "Q11"}}
+# the X-Y contour set (docs/controllers.md "The X-Y contour set", issue #14): only in the two X-Y files' per-axis
+# tables; and the axis's feedback (docs/controllers.md 4.13: pid-tuned's Kp and KD as k0 and k1, Q11 ~ k0^2, y's
+# mass), the same in every file with a feedthrough coupling, none in the Jacobi file (Table 1's feedback)
+CONTOUR_SET = {"c_v", "n_norm", "breakaway_release"}
+FEEDBACK = {"x": {"k0": 17480.0, "k1": 43.6, "Q11": 7.16e6},
+            "y": {"m": 0.40, "k0": 40720.0, "k1": 118.9, "Q11": 3.886e7}}
 
 
 def test_one_fat_parameter_set_everywhere():
-    """The paper's claim: no single-axis scenario tunes the FAT; its parameters are the FMU's defaults plus the
-    axis's identified friction model.  The X-Y contour files add the contour set, per axis, and nothing else."""
+    """Both axes, one controller structure: the FAT's row on an axis is the FMU's defaults, the axis's identified
+    friction model and the axis's feedback (the same values in every file), and on the X-Y files the contour
+    set; the Jacobi file keeps Table 1's feedback (the tuned one rings under a step of delay)."""
     from pztsim.identification import FRICTION_PARAMETERS
 
     for p in SCENARIOS:
         doc = tomllib.loads(p.read_text())
-        tables = [(None, c.get("parameters", {})) for c in doc["controller"] if c["label"] == "fat"]
-        for name, axis in doc.get("axes", {}).items():
-            tables += [(name, axis.get("controllers", {}).get("fat", {}))]
+        if "axes" in doc:
+            tables = [(name, axis.get("controllers", {}).get("fat", {})) for name, axis in doc["axes"].items()]
+        else:
+            tables = [(doc["plant"].get("preset", "x"), c.get("parameters", {})) for c in doc["controller"]
+                      if c["label"] == "fat"]
+        jacobi = doc["run"].get("coupling") == "jacobi"
         for axis, params in tables:
-            allowed = set(FRICTION_PARAMETERS) | (CONTOUR_SET[axis] if axis and p.stem.startswith("xy_") else set())
+            feedback = {} if jacobi else FEEDBACK[axis]
+            assert {k: params[k] for k in FEEDBACK[axis] if k in params} == feedback, (p.stem, axis)
+            allowed = set(FRICTION_PARAMETERS) | set(feedback) | (CONTOUR_SET if p.stem.startswith("xy_") else set())
             assert set(params) <= allowed, (p.stem, axis, sorted(set(params) - allowed))
+
+
+def _volts_per_count(spec, axis, h, q):
+    """What one encoder count q of error moves the command by through the law's feedback: q (P + D g) with g =
+    (1 - exp(-2 pi f_vd h)) / h the damping estimate's first-sample response to a step of one count."""
+    from pztsim.registry import law_class
+
+    p = {k: v.default for k, v in law_class(spec.fmu).PARAMS.items()}
+    p.update(spec.parameters[axis])
+    g = (1.0 - np.exp(-2.0 * np.pi * p["f_vd"] * h)) / h
+    P, D = (p["k0"] / p["Kc"], p["k1"] / p["Kc"]) if "k0" in p else (p["Kp"], p["KD"])
+    return q * (P + D * g)
 
 
 @pytest.mark.parametrize("stem", ["x_cubic_5mms", "y_cubic_5mms"])
 def test_the_stuck_step_neither_hunts_nor_chatters_on_a_long_dwell(stem):
-    """The end of the last move held for 2.5 s: both controllers stay within one encoder count of the target
-    over the final 2 s, and the command moves by 2 mV at most (eq (8)'s stuck step with stick_gain; at
-    d = e it chattered by 8.4 mV every sample: docs/controllers.md)."""
+    """The end of the last move held for 2.5 s: every controller stays within one encoder count of the target
+    over the final 2 s, and its command moves by at most what two counts of error give through its feedback
+    (0.95 mV per count at Table 1's gains, 3.3 on x and 8.4 on y at the rows' tuned ones; eq (8)'s stuck step
+    with stick_gain; at d = e it chattered by 8.4 mV every sample at Table 1's gains, nine counts' worth:
+    docs/controllers.md)."""
     import pztsim
 
     scn = pztsim.load_scenario(ROOT_SCN / f"{stem}.toml").with_overrides(trajectory={"dwell": 2.5})
+    specs = {c.label: c for c in scn.controllers}
+    q = 0.1 * UM  # the encoder's count
     for label, run in pztsim.run(scn, backend="plain").runs.items():
         t, (axis,) = run.data["time"], run.axes
         final = t >= t[-1] - 2.0
-        assert np.abs(run.column(axis, "x_ref") - run.column(axis, "x"))[final].max() <= 0.1 * UM + 1e-12, label
-        assert np.abs(np.diff(run.column(axis, "u")[final])).max() <= 2e-3, label  # V
+        assert np.abs(run.column(axis, "x_ref") - run.column(axis, "x"))[final].max() <= q + 1e-12, label
+        bound = 2.0 * _volts_per_count(specs[label], axis, scn.step, q)
+        assert np.abs(np.diff(run.column(axis, "u")[final])).max() <= bound, (label, bound)  # V
 
 
 @pytest.mark.parametrize("factor", [1.10, 1.12])

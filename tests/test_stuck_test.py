@@ -34,6 +34,7 @@ def test_the_nominal_y_sine_keeps_the_reversal_slip_only_with_the_ablation():
 
     suite = load_suite(reversals.SUITE)
     scn = next(s for c, s in case_scenarios(suite) if c.name == "y_sine_friction1").only("fat", "fat-frozen")
+    scn = reversals.table1(scn)  # 3.8 was measured with Table 1's feedback (the tuned rows' sine: 1.37 um either way)
     new = pztsim.run(scn, backend="plain")
     old = pztsim.run(reversals.ablation(scn, ["fat", "fat-frozen"]), backend="plain")
     fat_old, fat_new = (reversals.metric(r, "fat", False) for r in (old, new))
