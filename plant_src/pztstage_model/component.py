@@ -5,6 +5,7 @@ direct feedthrough).  The physics is ``model.PZTStageModel``; this only maps var
 """
 
 import math
+from functools import lru_cache, partial
 
 from fmu_common.component import Component, Var, inputs, outputs
 
@@ -20,6 +21,24 @@ OUTPUTS = {
     "z": ("m", "LuGre bristle deflection"),
     "substeps": ("1", "Integrator substeps taken in the last communication step"),
 }
+# Each output as an expression of the model m = c.model and the component c: what ``_get`` and ``reader``
+# give (x the encoder reading, F_friction the LuGre force at the current state, substeps the last count).
+READ = {"x": "m.x_meas()", "x_true": "m.x", "v": "m.v", "F_friction": "m.friction_now()", "z": "m.z",
+        "substeps": "c._last_substeps"}
+
+
+@lru_cache(maxsize=64)
+def _compiled(names):
+    """A function of the component giving the outputs ``names`` (one name: its value; a tuple: a list),
+    generated once per names from READ: one lookup of c.model (bound per call, as initialize and set_state
+    replace the model), no layer of calls between the loop and the model's attributes."""
+    body = READ[names] if isinstance(names, str) else "[" + ", ".join(READ[n] for n in names) + "]"
+    namespace = {}
+    exec(f"def read(c):\n    m = c.model\n    return {body}\n", namespace)  # noqa: S102 (READ only)
+    return namespace["read"]
+
+
+_GET = {name: _compiled(name) for name in READ}
 
 
 class StageComponent(Component):
@@ -33,13 +52,17 @@ class StageComponent(Component):
         self.model = PZTStageModel(**self.params)
         self._last_substeps = 0
         self._stop_events = 0
-        m = lambda: self.model  # noqa: E731
-        self._outputs = {"x": lambda: m().x_meas(), "x_true": lambda: m().x, "v": lambda: m().v,
-                         "F_friction": lambda: m().friction_now(), "z": lambda: m().z,
-                         "substeps": lambda: self._last_substeps}
 
     def _get(self, name):
-        return self._outputs[name]()
+        return _GET[name](self)
+
+    def reader(self, names):
+        """The outputs ``names`` as ``_get`` gives them, in one generated function (READ) made once per
+        block of names; a name that is not an output: the base class's (which raises as ``_get`` does)."""
+        names = tuple(names)
+        if not names or any(n not in READ for n in names):
+            return super().reader(names)
+        return partial(_compiled(names), self)
 
     def _initialize(self):
         model = PZTStageModel(**self.params)  # ParameterError (a ValueError) names the parameter
