@@ -1,6 +1,6 @@
 """The plant's exponential Rosenbrock integrator (plant_src/pztstage_model/exprb.py, ``integrator = 1`` and 2):
-its phi functions against scipy's expm, its continuous extension against its own step, and the auto mode's
-choice.  Its accuracy against Radau, the stops and the state replay are tests/test_plant_model.py's, run for
+its phi functions against scipy's expm, its continuous extension against its own step, its generated loop against
+the same loop calling the tested closure ``_fast_rhs``, and the auto mode's choice.  Its accuracy against Radau, the stops and the state replay are tests/test_plant_model.py's, run for
 every integrator; the LuGre benchmark runs on the default."""
 
 import math
@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from pztstage_model import exprb
+from pztstage_model import exprb, inline
 from pztstage_model.model import PZTStageModel
 
+from test_plant_inline import CALLING, CASES
 from test_plant_model import RHS_CASES, reference_rhs, rhs_case, stick_slip_command
 
 
@@ -137,3 +138,33 @@ def test_auto_takes_exprb43_on_a_fast_slide_only():
     assert exprb.stiff(m, m.t + 2.5e-3) and m.n_evaluations > n0
     m.u, m.v = 0.0, 1e-4
     assert not exprb.stiff(m, m.t + 2.5e-3)
+
+
+CALLING_INTEGRATE = inline.compile_loop(dict(vars(exprb)), body=CALLING, loop=exprb.LOOP)
+
+
+@pytest.mark.parametrize("integrator", (1, 2))
+@pytest.mark.parametrize("case", list(CASES), ids=list(CASES))
+def test_the_generated_stages_give_the_calling_loop_s_floats(case, integrator, monkeypatch):
+    """exprb43's stages are inline.RHS_BODY written out (exprb.LOOP): the same states, bit for bit, at every step,
+    as the loop whose stages call ``_fast_rhs`` (in every branch of the right-hand side, reversals and stops)."""
+    opts = dict(CASES[case])
+    gain = opts.pop("u_", 1.0)
+    F_ext = opts.pop("F_ext_", 0.0)
+    traces, models = [], []
+    for calling in (False, True):
+        if calling:
+            monkeypatch.setattr(exprb, "integrate", CALLING_INTEGRATE)
+        m = PZTStageModel(**dict(opts, integrator=integrator))
+        m.F_ext = F_ext
+        trace = []
+        for k in range(1600):  # 4 s at 400 Hz: sticks, breaks away, slides and reverses
+            m.u = gain * stick_slip_command(k * 0.0025)
+            m.step(0.0025)
+            trace.append((m.t, m.x, m.v, m.z, m.n_substeps, m.n_evaluations, m.at_stop, m.h_next))
+        traces.append(trace)
+        models.append(m)
+    assert traces[0] == traces[1]
+    assert models[0].n_evaluations > 1000 and max(abs(s[2]) for s in traces[0]) > 1e-3  # exprb43 ran, it slid
+    if case == "stops":
+        assert models[0].stop_events > 0

@@ -48,3 +48,15 @@ def test_the_generated_loop_gives_the_calling_loop_s_floats(case):
 def test_expand_writes_the_body_at_the_line_s_indentation():
     src = inline.expand("def f():\n    RHS(k9; 1, 2, 3, 4)\n", body="{k}x = ({args})\n{k}y = 0\n")
     assert src == "def f():\n    k9x = (1, 2, 3, 4)\n    k9y = 0\n"
+
+
+def test_expand_writes_the_shared_pieces_and_binds_the_arguments_one_by_one():
+    src = inline.expand("def f():\n    while True:\n        ACCEPT\n    SETUP\n", body="")
+    assert "\n        self.n_substeps += 1\n" in src and "\n            continue\n" in src  # ACCEPT, indented
+    assert "\n    d = self._direction(v, z)\n" in src  # SETUP
+    src = inline.expand("def f():\n    RHS(k2; t + a, g(x, 1), v, z)\n")
+    assert src.startswith("def f():\n    t_ = t + a\n    x_ = g(x, 1)\n    v_ = v\n    z_ = z\n")
+    with pytest.raises(ValueError, match="without t_, x_, v_, z_"):  # bound one by one: x_ would be the new one
+        inline.expand("def f():\n    RHS(k2; t, x_ + 1.0, v, z)\n")
+    with pytest.raises(ValueError, match="four arguments"):
+        inline.expand("def f():\n    RHS(k2; t, x, v)\n")

@@ -23,7 +23,9 @@ step's continuous extension, on which velocity reversals and stops are located, 
 
 import cmath
 import math
+from math import nan
 
+from . import inline
 from .dopri import _GROW_MAX, _LOOSE_MAX, _PHI_TIGHT, _SAFETY, _SHRINK_MIN, root
 
 # phi_5's Taylor coefficients 1/(j + 5)!, highest first, truncated for |lambda| below 1/4, 1/2, 1 where the next
@@ -126,15 +128,11 @@ def f_and_jacobian(consts, t, x, v, z):
     return fv, fz, bvv, -cz - cs * bzz, bzv, bzz, -cs * qz, qz
 
 
+# exprb43's loop (``integrate``), generated at import as inline.py generates the Dormand-Prince loop: its stages'
+# right-hand sides (RHS lines) are inline.RHS_BODY, its set-up and its substep's test inline.SETUP and ACCEPT.
+LOOP = """\
 def integrate(self, t_end):
-    """Integrate until t_end, or until v changes sign or the stage reaches a stop: exprb43 in the place of
-    ``PZTStageModel._integrate``, with its direction segments, events, error weights and budget."""
-    rtol = self.p["rtol"]
-    ax, av, az = self._tol_scale
-    z_to_phi = self._z_to_phi
-    x_min, x_max = self.p["x_min"], self.p["x_max"]
-    t, x, v, z = self.t, self.x, self.v, self.z
-    d = self._direction(v, z)
+    SETUP
     consts = self._rhs_constants(d)
     (Fc, dF, inv_vs, rip, kr, drift, s0d, inv_vd, czd, su, vlim, c0, cv, cz, c0_free, cv_free) = consts
     exp, sin = math.exp, math.sin
@@ -167,24 +165,11 @@ def integrate(self, t_end):
         a = 0.5 * hh
         dv2 = a * (c1 * fv + s1 * 0.5 * nfv) + a * a * (c2 * qv + s2 * 0.5 * nqv)
         dz2 = a * (c1 * fz + s1 * 0.5 * nfz) + a * a * (c2 * qz + s2 * 0.5 * nqz)
-        # f at U2 (the body of model._fast_rhs, as inline.RHS_BODY; so at U3 below)
-        x_ = x + a * v + a * a * (c2 * fv + s2 * 0.5 * nfv) + a * a * a * (c3 * qv + s3 * 0.5 * nqv)
-        v_ = v + dv2
-        z_ = z + dz2
-        r_ = v_ * inv_vs
-        g_ = (Fc + dF * exp(-r_ * r_)) * (1.0 + rip * sin(kr * x_)) * (1.0 + drift * (t + a))
-        fz2 = v_ - s0d * v_ * z_ / g_
-        if inv_vd:
-            q_ = v_ * inv_vd
-            damp_ = czd * exp(-q_ * q_) * fz2
-        else:
-            damp_ = czd * fz2
-        if su * v_ < vlim:
-            fv2 = c0 - cv * v_ - cz * z_ - damp_
-        else:
-            fv2 = c0_free - cv_free * v_ - cz * z_ - damp_
-        D2v = fv2 - fv - (bvv * dv2 + bvz * dz2) - a * qv
-        D2z = fz2 - fz - (bzv * dv2 + bzz * dz2) - a * qz
+        x2 = x + a * v + a * a * (c2 * fv + s2 * 0.5 * nfv) + a * a * a * (c3 * qv + s3 * 0.5 * nqv)
+        # f at U2: f2v, f2z (inline.RHS_BODY, the body of model._fast_rhs; so f3v, f3z at U3 below)
+        RHS(f2; t + a, x2, v + dv2, z + dz2)
+        D2v = f2v - fv - (bvv * dv2 + bvz * dz2) - a * qv
+        D2z = f2z - fz - (bzv * dv2 + bzz * dz2) - a * qz
         n2v = n11 * D2v + n12 * D2z
         n2z = n21 * D2v - n11 * D2z
         # stage 3 at t + hh: U3 = y + hh phi1 (f + D2) + hh^2 phi2 q
@@ -196,24 +181,10 @@ def integrate(self, t_end):
         xb = x + hh * v + h2 * (c2 * fv + s2 * nfv) + h2 * hh * (c3 * qv + s3 * nqv)  # x of y + hh phi1 f + ...
         dv3 = hh * (pv + c1 * D2v + s1 * n2v) + h2 * p2v
         dz3 = hh * (pz + c1 * D2z + s1 * n2z) + h2 * p2z
-        x_ = xb + h2 * (c2 * D2v + s2 * n2v)
-        v_ = v + dv3
-        z_ = z + dz3
-        r_ = v_ * inv_vs
-        g_ = (Fc + dF * exp(-r_ * r_)) * (1.0 + rip * sin(kr * x_)) * (1.0 + drift * (t + hh))
-        fz3 = v_ - s0d * v_ * z_ / g_
-        if inv_vd:
-            q_ = v_ * inv_vd
-            damp_ = czd * exp(-q_ * q_) * fz3
-        else:
-            damp_ = czd * fz3
-        if su * v_ < vlim:
-            fv3 = c0 - cv * v_ - cz * z_ - damp_
-        else:
-            fv3 = c0_free - cv_free * v_ - cz * z_ - damp_
+        RHS(f3; t + hh, xb + h2 * (c2 * D2v + s2 * n2v), v + dv3, z + dz3)
         self.n_evaluations += 2
-        D3v = fv3 - fv - (bvv * dv3 + bvz * dz3) - hh * qv
-        D3z = fz3 - fz - (bzv * dv3 + bzz * dz3) - hh * qz
+        D3v = f3v - fv - (bvv * dv3 + bvz * dz3) - hh * qv
+        D3z = f3z - fz - (bzv * dv3 + bzz * dz3) - hh * qz
         # the remainder r(s) = al (s/hh)^2 + be (s/hh)^3 through D2, D3; y_new = ... + hh (2 phi3 al + 6 phi4 be)
         alv, alz = 8.0 * D2v - D3v, 8.0 * D2z - D3z
         bev, bez = 2.0 * (D3v - 4.0 * D2v), 2.0 * (D3z - 4.0 * D2z)
@@ -226,23 +197,7 @@ def integrate(self, t_end):
         vn = v + hh * pv + h2 * p2v + 2.0 * hh * (c3 * alv + s3 * nav) + ev
         zn = z + hh * pz + h2 * p2z + 2.0 * hh * (c3 * alz + s3 * naz) + ez
         xn = xb + 2.0 * h2 * (c4 * alv + s4 * nav) + ex
-        phi = abs(zn) * z_to_phi
-        azl = az * (_LOOSE_MAX - (_LOOSE_MAX - 1.0) * phi / _PHI_TIGHT) if phi < _PHI_TIGHT else az
-        err = max(abs(ex) / (ax + rtol * abs(xn)),
-                  abs(ev) / (av + rtol * abs(vn)),
-                  abs(ez) / (azl + rtol * abs(zn)))
-        self.n_substeps += 1
-        if self.n_substeps > self._budget_end:
-            self._over_budget(t_end, t, hh, x, v, z)
-        if not err <= 1.0:
-            if err != err:
-                self.t, self.x, self.v, self.z = t_end, math.nan, math.nan, math.nan
-                return
-            h = hh * max(_SHRINK_MIN, _SAFETY * err ** -0.25)
-            if h <= 1e-15 * (1.0 + abs(t)):
-                raise FloatingPointError(f"PZTStageModel: integrator step underflow at t = {t!r} s "
-                                         f"(x={x!r}, v={v!r}, z={z!r})")
-            continue
+        ACCEPT
         reversal = d * vn < 0.0
         if reversal or xn > x_max or xn < x_min:
             step = (t, x, v, z, hh, mu, dd, fv, fz, nfv, nfz, qv, qz, nqv, nqz, alv, alz, nav, naz, bev, bez, nbv, nbz)
@@ -256,6 +211,10 @@ def integrate(self, t_end):
         if last:
             break
     self.t, self.x, self.v, self.z = t, x, v, z
+"""
+integrate = inline.compile_loop(globals(), loop=LOOP, name="pztstage_model.exprb: integrate")
+integrate.__doc__ = """Integrate until t_end, or until v changes sign or the stage reaches a stop: exprb43 in the place of
+    ``PZTStageModel._integrate``, with its direction segments, events, error weights and budget."""
 
 
 def dense(step, th):
