@@ -271,6 +271,8 @@ def cmd_tune(args) -> int:
                         *(f"--set {a}" for a in args.set or []), *(["--as", args.as_label] if args.as_label else []),
                         *(f"--param {p}" for p in args.param), "--seed", str(args.seed), "--maxiter",
                         str(args.maxiter), "--popsize", str(args.popsize)])
+    if not res.improved:
+        print(f"no set better than the row's own ({res.start_cost_um:.3f} µm): the row's values are kept")
     row = res.row(args.as_label, command)
     print(row, end="")
     if args.out:

@@ -59,6 +59,7 @@ class TuneResult:
     evaluations: int
     seed: int
     bounds: list = field(default_factory=list)
+    improved: bool = True  # False: no set the search found beat the row as it was; ``parameters`` are the row's own
 
     def row(self, label: str | None = None, command: str = "") -> str:
         """The tuned controller as a scenario row (a [[controller]] table, TOML), with a comment naming the cost
@@ -247,9 +248,15 @@ def tune(cases, label: str, bounds, *, controller=None, seed: int = 0, maxiter: 
     finally:
         if bar is not None:
             bar.close()
-    # the values as the row writes them (4 significant digits), and their cost
+    # the values as the row writes them (4 significant digits), and their cost, run again
     tuned = {b.name: float(f"{b.from_search(v):.4g}") for b, v in zip(bounds, res.x)}
     best, per = evaluate_set(tuned)
+    if best > start and all(b.name in own for b in bounds):
+        # never a row worse than the one it started from: a closed loop's cost can be rough at the scale of the
+        # rounding (a threshold event moves by a sample), so the search's best need not survive it
+        kept = {b.name: own[b.name] for b in bounds}
+        best, per = evaluate_set(kept)
+        return TuneResult(label, fmu, preset, base, kept, best, start, per, count[0], seed, bounds, improved=False)
     return TuneResult(label, fmu, preset, base, tuned, best, start, per, count[0], seed, bounds)
 
 

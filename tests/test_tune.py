@@ -47,6 +47,16 @@ def test_tune_searches_within_the_bounds_and_reports_the_runs_own_cost(tmp_path)
                    "parameters": {"friction_model": 2, "KI": res.parameters["KI"]}}
     same = tune([_short()], "pid-karnopp", {"KI": (1e3, 1e6, "log")}, maxiter=1, popsize=2, seed=3)
     assert same.parameters == res.parameters  # seeded
+    assert res.improved
+
+
+def test_tune_never_returns_a_row_worse_than_the_one_it_started_from():
+    """pid-tuned's integral searched only where it does nothing (KI 1e-3 .. 1e-2 V/(m s)): every candidate costs more
+    than the row as it is, so the row's own KI is kept, with its own cost, and the result says so."""
+    res = tune([_short()], "pid-tuned", {"KI": (1e-3, 1e-2, "log")}, maxiter=1, popsize=2, seed=3)
+    assert not res.improved
+    assert res.parameters == {"KI": 479500.0}
+    assert res.cost_um == pytest.approx(res.start_cost_um, rel=1e-12)
 
 
 def test_tune_refuses_the_scorecards_mismatch_cases_and_bad_bounds(tmp_path, capsys):
