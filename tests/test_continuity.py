@@ -15,8 +15,10 @@ TABLE1_FEEDBACK = {"k0": 8000.0, "k1": 4.0, "Q11": 1.5e6}  # the FAT's defaults
 LAWS = ("fat", "fat-frozen", "pid-karnopp")
 
 
-def _spread(stem, scales=SCALES):
+def _spread(stem, scales=SCALES, plant=None):
     scn = pztsim.load_scenario(ROOT / "scenarios" / f"{stem}.toml")
+    if plant:
+        scn = scn.with_overrides(plant=plant)
     speed = scn.raw["trajectory"]["speed"]
     peaks = {law: [] for law in LAWS}
     for k in scales:
@@ -29,6 +31,16 @@ def _spread(stem, scales=SCALES):
 @pytest.mark.parametrize("stem", ["x_cubic_5mms_jacobi", "y_cubic_5mms"])
 def test_a_slightly_different_speed_gives_nearly_the_same_error(stem):
     spread = _spread(stem)
+    assert all(s <= 1.15 for s in spread.values()), spread
+
+
+@pytest.mark.parametrize("stem", ["x_cubic_2mms", "x_cubic_5mms"])
+def test_with_an_ideal_encoder_the_loops_are_continuous(stem):
+    """The source of the spread (docs/controllers.md section 5, "The encoder's count"): the same runs read through
+    an encoder without quantization (encoder_resolution = 0) are continuous for every law, x_cubic_2mms's stick
+    and slip included (measured over 0.998-1.003: at most 1.02; through the 0.1 um encoder 1.15-1.40).  The bound
+    is the issue's 15 %; what is left above it with the encoder is the count, a threshold at every 0.1 um."""
+    spread = _spread(stem, (0.998, 0.9995, 1.0, 1.003), plant={"encoder_resolution": 0.0})
     assert all(s <= 1.15 for s in spread.values()), spread
 
 
