@@ -11,7 +11,6 @@ import pztsim
 from conftest import ROOT
 
 SCALES = (0.999, 0.9995, 1.0, 1.002)
-TABLE1_FEEDBACK = {"k0": 8000.0, "k1": 4.0, "Q11": 1.5e6}  # the FAT's defaults
 LAWS = ("fat", "fat-frozen", "pid-karnopp")
 
 
@@ -62,10 +61,10 @@ def test_the_2mms_slip_is_a_stick_and_slip_with_eq_8_in_its_lugre_branch():
     branch through the 30 ms before it: the stuck test never fired."""
     import numpy as np
 
-    from experiments.learning import diag
+    from experiments.learning import diag, reversals
 
     # with Table 1's feedback, the rows' before docs/controllers.md 4.13 (the tuned feedback's slip is a few counts)
-    r, samples = diag.run_committed("x_cubic_2mms", "fat", 1.003, TABLE1_FEEDBACK)
+    r, samples = diag.run_committed("x_cubic_2mms", "fat", 1.003, reversals.TABLE1)
     d, ts = r.data, np.array([s.t for s, _ in samples])
     i = np.searchsorted(d["time"], ts - 1e-9)
     assert len(samples) == len(d["time"]) - 1 and np.array_equal(d["time"][i], ts)

@@ -13,6 +13,7 @@ from pztsim.references import KINDS
 from pztctl.path import CirclePath, PolylinePath
 from pztctl.trajectory import TrajectoryError
 from pztsim.metrics import contour_error, contour_metrics, corner_rest_error, reversal_times
+from experiments.learning import reversals
 
 ROOT = Path(__file__).resolve().parents[1]
 CIRCLE = ROOT / "scenarios" / "xy_circle_1mm_0p5hz.toml"
@@ -270,8 +271,7 @@ def test_the_contour_files_carry_the_contour_set_and_each_axis_its_feedback():
 RELEASE_OFF = {"breakaway_release": 0}
 # Table 1's feedback on each axis as the X-Y files had it before docs/controllers.md 4.13 (y: its slide's mass, Q11
 # scaled by x's mass over y's)
-TABLE1 = {"x": {"k0": 8000.0, "k1": 4.0, "Q11": 1.5e6},
-          "y": {"k0": 8000.0, "k1": 4.0, "Q11": 534375.0, "m": 0.40}}
+TABLE1 = {"x": reversals.TABLE1, "y": reversals.TABLE1_XY_Y}
 
 
 def _fat_plain(scenario, **over):

@@ -13,6 +13,7 @@ import argparse
 import sys
 
 import pztsim
+from pztctl.fat import FAT_PARAMS
 from pztsim.score.suite import case_scenarios, load_suite
 
 from .diag import ROOT
@@ -29,9 +30,10 @@ def ablation(scn, labels):
     return scn.with_overrides(controllers=rows)
 
 
-# the FAT rows' feedback before docs/controllers.md 4.13: Table 1's gains (the X-Y files' y: its own mass, Q11 by mass)
-TABLE1 = {"k0": 8000.0, "k1": 4.0, "Q11": 1.5e6, "m": 0.1425}
-TABLE1_XY_Y = {"k0": 8000.0, "k1": 4.0, "Q11": 534375.0, "m": 0.40}
+# the FAT rows' feedback before docs/controllers.md 4.13: the law's defaults, Table 1's gains (the X-Y files' y had its
+# own mass and Q11 scaled by x's mass over y's)
+TABLE1 = {k: FAT_PARAMS[k].default for k in ("k0", "k1", "Q11", "m")}
+TABLE1_XY_Y = {**TABLE1, "m": 0.40, "Q11": 534375.0}  # 1.5e6 x 0.1425 / 0.40, as the files wrote it
 
 
 def table1(scn, labels=("fat", "fat-frozen")):
