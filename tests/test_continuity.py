@@ -44,11 +44,10 @@ def test_with_an_ideal_encoder_the_loops_are_continuous(stem):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="x at 2 mm/s: stick-slip in the Stribeck range at the move ends (the slide's "
-                   "friction falls with speed faster than any law's damping, 0.86 (Fs - Fc)/vs ~ 600 N s/m against "
-                   "k1 = 4, KD = 7): with Table 1's feedback fat 1.23, pid-karnopp 1.31 over 0.998-1.003; with the rows' tuned "
-                   "feedback (docs/controllers.md 4.13) fat 1.40, 1.30-1.82 um, a spread of five encoder counts "
-                   "(experiments/learning/continuity)")
+@pytest.mark.xfail(strict=True, reason="x at 2 mm/s through the 0.1 um encoder: the count is a threshold at every "
+                   "0.1 um, and in the Stribeck band it decides where the slide sticks (fat 1.40, 1.30-1.82 um, "
+                   "pid-karnopp 1.31 over 0.998-1.003; with an ideal encoder 1.02 and 1.00, the test above; "
+                   "docs/controllers.md section 5, 'The encoder's count')")
 def test_x_at_2mms_is_continuous_too():
     spread = _spread("x_cubic_2mms", (0.998, 0.999, 1.0, 1.001, 1.003))
     assert all(s <= 1.15 for s in spread.values()), spread
