@@ -240,7 +240,7 @@ def tune(cases, label: str, bounds, *, controller=None, seed: int = 0, maxiter: 
     hi = [b.to_search(b.high) for b in bounds]
     own = {**_defaults(fmu if controller is None else None), **base}
     x0 = [b.to_search(own[b.name]) if b.name in own and b.low <= own[b.name] <= b.high else None for b in bounds]
-    start = evaluate_set({})[0]  # the row as it is
+    start, start_per = evaluate_set({})  # the row as it is
     try:
         res = differential_evolution(cost, list(zip(lo, hi)), seed=seed, maxiter=maxiter, popsize=popsize,
                                      polish=False, tol=0.0, init="sobol",
@@ -254,9 +254,9 @@ def tune(cases, label: str, bounds, *, controller=None, seed: int = 0, maxiter: 
     if best > start and all(b.name in own for b in bounds):
         # never a row worse than the one it started from: a closed loop's cost can be rough at the scale of the
         # rounding (a threshold event moves by a sample), so the search's best need not survive it
-        kept = {b.name: own[b.name] for b in bounds}
-        best, per = evaluate_set(kept)
-        return TuneResult(label, fmu, preset, base, kept, best, start, per, count[0], seed, bounds, improved=False)
+        kept = {b.name: own[b.name] for b in bounds}  # the row's own values: its cost is the start's
+        return TuneResult(label, fmu, preset, base, kept, start, start, start_per, count[0], seed, bounds,
+                          improved=False)
     return TuneResult(label, fmu, preset, base, tuned, best, start, per, count[0], seed, bounds)
 
 
