@@ -10,7 +10,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from conftest import SCENARIOS
+from conftest import FAT_FEEDBACK, SCENARIOS
 from pztsim.cli import main
 
 pytestmark = [pytest.mark.fmu, pytest.mark.scenario]
@@ -321,8 +321,7 @@ def test_fat_learns_other_model_errors(case):
 # tables; and the axis's feedback (docs/controllers.md 4.13: pid-tuned's Kp and KD as k0 and k1, Q11 ~ k0^2, y's
 # mass), the same in every file with a feedthrough coupling, none in the Jacobi file (Table 1's feedback)
 CONTOUR_SET = {"c_v", "n_norm", "breakaway_release"}
-FEEDBACK = {"x": {"k0": 17480.0, "k1": 43.6, "Q11": 7.16e6},
-            "y": {"m": 0.40, "k0": 40720.0, "k1": 118.9, "Q11": 3.886e7}}
+FEEDBACK = FAT_FEEDBACK
 
 
 def test_one_fat_parameter_set_everywhere():

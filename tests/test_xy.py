@@ -14,6 +14,7 @@ from pztctl.path import CirclePath, PolylinePath
 from pztctl.trajectory import TrajectoryError
 from pztsim.metrics import contour_error, contour_metrics, corner_rest_error, reversal_times
 from experiments.learning import reversals
+from conftest import FAT_FEEDBACK
 
 ROOT = Path(__file__).resolve().parents[1]
 CIRCLE = ROOT / "scenarios" / "xy_circle_1mm_0p5hz.toml"
@@ -254,9 +255,8 @@ def test_the_square_is_tracked_within_a_micron_with_every_corner_at_rest(contour
 
 
 CONTOUR_SET = {"c_v": 6.0, "n_norm": 3.6, "breakaway_release": 1}  # both axes (docs/controllers.md)
-# each axis's feedback, as in its single-axis files (docs/controllers.md 4.13), y with its slide's mass
-FEEDBACK = {"x": {"k0": 17480.0, "k1": 43.6, "Q11": 7.16e6},
-            "y": {"m": 0.40, "k0": 40720.0, "k1": 118.9, "Q11": 3.886e7}}
+# each axis's feedback, as in its single-axis files (docs/controllers.md 4.13)
+FEEDBACK = FAT_FEEDBACK
 
 
 def test_the_contour_files_carry_the_contour_set_and_each_axis_its_feedback():
