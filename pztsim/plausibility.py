@@ -37,24 +37,40 @@ _TYPED_IN = {
 }
 
 
-def _hint(ratio: float, unit: str) -> str:
-    """"; a value in mm?" when ``ratio`` (the value over its usual size) is about 1000 or 1/1000 and ``unit``
-    has a milli (or kilo) neighbour that a number is often typed in."""
+def _log_ratio(value: float, usual: float) -> float | None:
+    """log10(value / usual) taken in logs (no underflow for a subnormal value, no overflow for a huge one); None
+    when either is 0 or their signs differ."""
+    if not (value and usual) or (value < 0) != (usual < 0):
+        return None
+    return math.log10(abs(value)) - math.log10(abs(usual))
+
+
+def _hint(log_ratio: float | None, unit: str) -> str:
+    """"; a value in mm?" when the value over its usual size (``log_ratio``, its log10) is about 1000 or 1/1000
+    and ``unit`` has a milli (or kilo) neighbour that a number is often typed in."""
+    if log_ratio is None:
+        return ""
     for k, units in _TYPED_IN.items():
-        if unit in units and ratio > 0 and abs(math.log10(ratio / k)) < 0.5:
+        if unit in units and abs(log_ratio - math.log10(k)) < 0.5:
             return f"; a value in {units[unit]}?"
     return ""
 
 
+def _times(log_ratio: float) -> str:
+    """'250 x' or '1/250 of' for a ratio given by its log10 (no float overflow or underflow for any finite pair)."""
+    r = 10.0 ** min(abs(log_ratio), 300.0)
+    size = f"{r:.0f}" if abs(log_ratio) < 15 else f"1e{abs(log_ratio):.0f}"
+    return f"{size} x" if log_ratio >= 0 else f"1/{size} of"
+
+
 def far_off(where: str, value: float, default: float, unit: str, whose: str) -> str | None:
-    """A warning when ``value`` is FAR x or more away from ``default`` (both non-zero), else None."""
-    if not (value and default) or value * default < 0:
+    """A warning when ``value`` is FAR x or more away from ``default`` (both non-zero, of one sign), else None.
+    The ratio is taken in logs, so that a subnormal or huge finite value is compared, not divided into 0 or inf."""
+    log_ratio = _log_ratio(value, default)
+    if log_ratio is None or abs(log_ratio) < math.log10(FAR):
         return None
-    ratio = value / default
-    if 1.0 / FAR < ratio < FAR:
-        return None
-    times = f"{ratio:.0f} x" if ratio >= 1 else f"1/{1 / ratio:.0f} of"
-    return f"{where}: {value:g} {unit} is {times} {whose} {default:g} {unit}{_hint(ratio, unit)}".replace("  ", " ")
+    return (f"{where}: {value:g} {unit} is {_times(log_ratio)} {whose} {default:g} {unit}"
+            f"{_hint(log_ratio, unit)}").replace("  ", " ")
 
 
 def check_run(c, step: float, stop: float):
@@ -71,13 +87,13 @@ def check_plant(c, where: str, plant: dict, preset_values: dict, units: dict, pr
     lo, hi = MASS_RANGE_KG
     if not lo <= plant["M"] <= hi:
         c.fail(f"{where} M", f"a moving mass of {lo:g} to {hi:g} kg (preset {preset}: {preset_values['M']:g} kg"
-               + _hint(plant["M"] / preset_values["M"], "kg") + ")", plant["M"])
+               + _hint(_log_ratio(plant["M"], preset_values["M"]), "kg") + ")", plant["M"])
     drive = plant["Kf"] * plant["u_max"]
     for k in ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg"):
         if plant[k] >= drive:
             c.fail(f"{where} {k}", f"a friction force below the drive's maximum Kf * u_max = {drive:g} N (else the "
                    f"slide never moves; preset {preset}: {preset_values[k]:g} N"
-                   + _hint(plant[k] / preset_values[k], "N") + ")", plant[k])
+                   + _hint(_log_ratio(plant[k], preset_values[k]), "N") + ")", plant[k])
     warnings = []
     for k, v in plant.items():
         w = far_off(f"{where} {k}", v, preset_values[k], units[k], f"preset {preset}'s")
@@ -139,7 +155,7 @@ def check_controller(c, where: str, params: dict, defaults: dict, units: dict, p
         lo, hi = MASS_RANGE_KG
         if not lo <= m <= hi:
             c.fail(f"{where}m", f"a moving mass of {lo:g} to {hi:g} kg (the plant's: {plant['M']:g} kg"
-                   + _hint(m / plant["M"], "kg") + ")", m)
+                   + _hint(_log_ratio(m, plant["M"]), "kg") + ")", m)
     warnings = []
     for k, v in params.items():
         if (fmu, k) in NO_SCALE_DEFAULTS:

@@ -14,9 +14,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 # each axis's FAT feedback in the committed feedthrough files (docs/controllers.md 4.13: pid-tuned's Kp and KD as k0
-# and k1, Q11 ~ k0^2, y's own mass); the Jacobi file keeps Table 1's
-FAT_FEEDBACK = {"x": {"k0": 17480.0, "k1": 43.6, "Q11": 7.16e6},
-                "y": {"m": 0.40, "k0": 40720.0, "k1": 118.9, "Q11": 3.886e7}}
+# and k1, Q11 ~ k0^2, y's own mass; 4.14: the damping estimate at 300 Hz); the Jacobi file keeps Table 1's
+FAT_FEEDBACK = {"x": {"k0": 17480.0, "k1": 43.6, "f_vd": 300.0, "Q11": 7.16e6},
+                "y": {"m": 0.40, "k0": 40720.0, "k1": 118.9, "f_vd": 300.0, "Q11": 3.886e7}}
 
 
 def compile_c_host(directory: Path, source: str, *libs: str) -> Path:

@@ -27,7 +27,7 @@ def _spread(stem, scales=SCALES, plant=None):
     return {law: max(p) / min(p) for law, p in peaks.items()}
 
 
-@pytest.mark.parametrize("stem", ["x_cubic_5mms_jacobi", "y_cubic_5mms"])
+@pytest.mark.parametrize("stem", ["x_cubic_5mms_jacobi", "y_cubic_5mms", "x_cubic_5mms"])
 def test_a_slightly_different_speed_gives_nearly_the_same_error(stem):
     spread = _spread(stem)
     assert all(s <= 1.15 for s in spread.values()), spread
@@ -45,9 +45,9 @@ def test_with_an_ideal_encoder_the_loops_are_continuous(stem):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="x at 2 mm/s through the 0.1 um encoder: the count is a threshold at every "
-                   "0.1 um, and in the Stribeck band it decides where the slide sticks (fat 1.40, 1.30-1.82 um, "
+                   "0.1 um, and in the Stribeck band it decides where the slide sticks (fat 1.99, 0.95-1.90 um, "
                    "pid-karnopp 1.31 over 0.998-1.003; with an ideal encoder 1.02 and 1.00, the test above; "
-                   "docs/controllers.md section 5, 'The encoder's count')")
+                   "docs/controllers.md section 5, 'The encoder's count', and 4.14)")
 def test_x_at_2mms_is_continuous_too():
     spread = _spread("x_cubic_2mms", (0.998, 0.999, 1.0, 1.001, 1.003))
     assert all(s <= 1.15 for s in spread.values()), spread

@@ -5,10 +5,8 @@ libcosim runs in a subprocess (`pztsim run-ssp`): it loads the pythonfmu FMUs in
 whose Python modules must not mix with this test process's.
 """
 
-import json
 import re
 import shutil
-import tomllib
 import xml.etree.ElementTree as ET
 import zipfile
 
@@ -27,46 +25,12 @@ from pztsim.fmu.validate import own_checks
 pytestmark = pytest.mark.fmu
 
 SCN_5MMS = ROOT / "scenarios" / "x_cubic_5mms.toml"
+SCN_JACOBI = ROOT / "scenarios" / "x_cubic_5mms_jacobi.toml"
 NM = 1e-9
 NS = NAMESPACES
 
 
 # --- helpers ---------------------------------------------------------------------------------------------
-
-def dump_toml(doc: dict) -> str:
-    """A TOML writer for scenario documents (scalars, lists of numbers, tables, arrays of tables)."""
-    def val(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, (int, float)):
-            return repr(v)
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(val(x) for x in v) + "]"
-        raise TypeError(v)
-
-    def table(header, t):
-        out = [header] if header else []
-        out += [f"{k} = {val(v)}" for k, v in t.items() if not isinstance(v, dict)]
-        for k, v in t.items():
-            if isinstance(v, dict):
-                out += ["", *table(f"[{header.strip('[]')}.{k}]" if header else f"[{k}]", v)]
-        return out
-
-    lines = [f"{k} = {val(v)}" for k, v in doc.items() if not isinstance(v, (dict, list)) or
-             (isinstance(v, list) and not (v and isinstance(v[0], dict)))]
-    for k, v in doc.items():
-        if isinstance(v, dict):
-            lines += ["", *table(f"[{k}]", v)]
-        elif isinstance(v, list) and v and isinstance(v[0], dict):
-            for item in v:
-                lines += ["", f"[[{k}]]"] + [f"{a} = {val(b)}" for a, b in item.items() if not isinstance(b, dict)]
-                for a, b in item.items():
-                    if isinstance(b, dict):
-                        lines += [f"[{k}.{a}]"] + [f"{c} = {val(d)}" for c, d in b.items()]
-    return "\n".join(lines) + "\n"
-
 
 def read_results_csv(path):
     header = path.read_text().splitlines()[0].split(",")
@@ -201,12 +165,17 @@ def test_fmu_variable_tables_doc_is_generated_from_the_fmus(project_fmus, tmp_pa
 
 # --- the SSP archive -------------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def ssp_5mms_fat(project_fmus, tmp_path_factory):
-    out = tmp_path_factory.mktemp("ssp") / "x_cubic_5mms_fat.ssp"
-    assert main(["export-ssp", str(SCN_5MMS), "--label", "fat", "--out", str(out),
+def _export_fat(scenario, project_fmus, tmp_path_factory):
+    """The scenario's fat loop as an SSP archive (`pztsim export-ssp --label fat`)."""
+    out = tmp_path_factory.mktemp("ssp") / f"{scenario.stem}_fat.ssp"
+    assert main(["export-ssp", str(scenario), "--label", "fat", "--out", str(out),
                  "--fmu-dir", str(project_fmus)]) == 0
     return out
+
+
+@pytest.fixture(scope="module")
+def ssp_5mms_fat(project_fmus, tmp_path_factory):
+    return _export_fat(SCN_5MMS, project_fmus, tmp_path_factory)
 
 
 def test_ssp_archive_holds_the_closed_loop_and_the_scenario(ssp_5mms_fat):
@@ -335,20 +304,21 @@ def test_libcosim_applies_the_bound_parameters(ssp_5mms_fat, tmp_path):
         assert got[name][0] == expected, name
 
 
-def test_libcosim_agrees_with_the_jacobi_master_to_1_nm(ssp_5mms_fat, project_fmus, tmp_path):
-    """x_cubic_5mms with fat: the plant's position in libcosim and in `pztsim run` (coupling = "jacobi")."""
-    doc = tomllib.loads(SCN_5MMS.read_text())
-    doc["name"] = doc.get("name", SCN_5MMS.stem)
-    doc.setdefault("run", {})["coupling"] = "jacobi"
-    doc["controller"] = [c for c in doc["controller"] if c["label"] == "fat"]
-    jacobi = tmp_path / "x_cubic_5mms.toml"
-    jacobi.write_text(dump_toml(doc))
-    assert tomllib.loads(jacobi.read_text()) == doc
+@pytest.fixture(scope="module")
+def ssp_jacobi_fat(project_fmus, tmp_path_factory):
+    return _export_fat(SCN_JACOBI, project_fmus, tmp_path_factory)
+
+
+def test_libcosim_agrees_with_the_jacobi_master_to_1_nm(ssp_jacobi_fat, project_fmus, tmp_path):
+    """x_cubic_5mms_jacobi with fat: the plant's position in libcosim (which delays every connection by a step)
+    and in `pztsim run` (coupling = "jacobi").  The delayed host runs the file made for it (docs/other_tools.md):
+    the feedthrough files' tuned feedback rings under a step of delay, and a ringing loop amplifies the hosts'
+    different time roundings beyond any bound of 1 nm."""
     results = tmp_path / "results"
-    assert main(["run", str(jacobi), "--out", str(results), "--fmu-dir", str(project_fmus), "--no-progress",
-                 "--no-plots"]) == 0
-    ours = read_results_csv(results / doc["name"] / "fat.csv")
-    theirs = run_ssp(ssp_5mms_fat, ["plant.x_true", "plant.x", "fat.u"], tmp_path / "libcosim.csv")
+    assert main(["run", str(SCN_JACOBI), "--out", str(results), "--fmu-dir", str(project_fmus), "--no-progress",
+                 "--no-plots", "--only", "fat"]) == 0
+    ours = read_results_csv(results / SCN_JACOBI.stem / "fat.csv")
+    theirs = run_ssp(ssp_jacobi_fat, ["plant.x_true", "plant.x", "fat.u"], tmp_path / "libcosim.csv")
     assert len(theirs["time"]) == len(ours["time"])
     np.testing.assert_allclose(theirs["time"], ours["time"], rtol=0, atol=1e-12)
     assert np.ptp(ours["x_true"]) > 1e-3  # it moved

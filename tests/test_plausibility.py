@@ -68,6 +68,21 @@ def test_a_value_far_off_its_preset_is_a_warning_naming_the_likely_unit(tmp_path
                "a value in V/mm?" in w for w in pztsim.load_scenario(gain).warnings)
 
 
+def test_a_subnormal_or_huge_value_is_compared_not_divided(tmp_path):
+    """Found by tests/test_hostile.py's fuzzer: f_vd = 1e-320 over its default 150 Hz underflowed to a ratio of 0
+    (ZeroDivisionError, math domain error).  The warning takes the ratio in logs, for any finite pair."""
+    from pztsim.plausibility import far_off
+
+    assert far_off("f_vd", 1e-310, 150.0, "Hz", "the default") == "f_vd: 1e-310 Hz is 1/1e312 of the default 150 Hz"
+    assert far_off("f_vd", 1e308, 150.0, "Hz", "the default") == "f_vd: 1e+308 Hz is 1e306 x the default 150 Hz"
+    assert far_off("f_vd", 150e3, 150.0, "Hz", "the default") == \
+        "f_vd: 150000 Hz is 1000 x the default 150 Hz; a value in mHz?"
+    assert far_off("f_vd", -1e-310, 150.0, "Hz", "the default") is None  # another sign: the range checks' job
+    tiny = _edit(tmp_path, "friction_model = 2", "friction_model = 2\nKp = 1e-310")
+    assert any("Kp: 1e-310 V/m is 1/1e314 of PIDController's default 10000 V/m" in w
+               for w in pztsim.load_scenario(tiny).warnings)
+
+
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
 def test_every_committed_scenario_loads_without_a_warning(path):
     assert pztsim.load_scenario(path).warnings == ()

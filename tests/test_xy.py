@@ -239,13 +239,12 @@ def test_on_the_nominal_circle_learning_costs_at_most_half_a_micron(contours):
 
 @pytest.mark.fmu
 @pytest.mark.scenario
-@pytest.mark.xfail(strict=True, reason="with the tuned feedback and y's mass (docs/controllers.md 4.13) the square is "
-                   "1.10 um against its frozen twin's 0.90: y stops two encoder counts short at the last corner "
-                   "(0.41 against 0.80 with Table 1's m on y; 0.8 with Table 1's feedback)")
 def test_the_square_is_tracked_within_a_micron_with_every_corner_at_rest(contours):
     """Issue #14's target on the committed square, with the contour set the files carry (docs/controllers.md
     "The X-Y contour set"): contour error within 1 um, no worse than the same FAT without learning, and at rest
-    at every corner and at the end both axes within 0.3 um."""
+    at every corner and at the end both axes within 0.3 um.  Met again since the tuned rows' damping estimate is
+    at 4 x their loop's mode (4.14: 0.6 against the frozen twin's 1.1 um); with the 150 Hz estimate y stopped two
+    encoder counts short at the last corner (1.10 against 0.90)."""
     runs = contours["xy_square_5mm_5mms"]
     fat, frozen = runs["fat"].metrics, runs["fat-frozen"].metrics
     assert fat["max_contour_error_m"] <= 1 * UM

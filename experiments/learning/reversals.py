@@ -32,7 +32,7 @@ def ablation(scn, labels):
 
 # the FAT rows' feedback before docs/controllers.md 4.13: the law's defaults, Table 1's gains (the X-Y files' y had its
 # own mass and Q11 scaled by x's mass over y's)
-TABLE1 = {k: FAT_PARAMS[k].default for k in ("k0", "k1", "Q11", "m")}
+TABLE1 = {k: FAT_PARAMS[k].default for k in ("k0", "k1", "Q11", "m", "f_vd")}
 TABLE1_XY_Y = {**TABLE1, "m": 0.40, "Q11": 534375.0}  # 1.5e6 x 0.1425 / 0.40, as the files wrote it
 
 
