@@ -43,10 +43,26 @@ def test_with_an_ideal_encoder_the_loops_are_continuous(stem):
     assert all(s <= 1.15 for s in spread.values()), spread
 
 
+@pytest.mark.parametrize("stem", ["x_cubic_5mms", "y_cubic_5mms"])
+def test_a_speed_not_committed_ends_its_moves_continuously(stem):
+    """The committed rows at 4 mm/s: before the release at a hold (docs/controllers.md 3.9) a slide that slipped
+    past a move's end was kept going by the held sliding-level compensation, and where it came to rest decided the
+    run's max |e| (x: fat-frozen 1.47-4.40 um, pid-karnopp 2.45-8.10; y: fat-frozen 1.54-7.60 over 0.998-1.003);
+    measured with it 1.08, 1.02 and 1.25 x.  The FAT at x 4 mm/s is not in the test: 1.65 x, a stuck-step
+    overshoot at a move's end (3.9)."""
+    scn = pztsim.load_scenario(ROOT / "scenarios" / f"{stem}.toml").only("fat-frozen", "pid-karnopp")
+    peaks = {"fat-frozen": [], "pid-karnopp": []}
+    for k in (0.998, 0.999, 1.0005, 1.003):
+        runs = pztsim.run(scn.with_overrides(trajectory={"speed": 0.004 * k}), backend="plain").runs
+        for law in peaks:
+            peaks[law].append(runs[law].metrics["max_abs_error_m"])
+    assert all(max(p) / min(p) <= 1.3 for p in peaks.values()), peaks
+
+
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="x at 2 mm/s through the 0.1 um encoder: the count is a threshold at every "
                    "0.1 um, and in the Stribeck band it decides where the slide sticks (fat 1.99, 0.95-1.90 um, "
-                   "pid-karnopp 1.31 over 0.998-1.003; with an ideal encoder 1.02 and 1.00, the test above; "
+                   "pid-karnopp 1.56 over 0.998-1.003; with an ideal encoder 1.02 and 1.00, the test above; "
                    "docs/controllers.md section 5, 'The encoder's count', and 4.14)")
 def test_x_at_2mms_is_continuous_too():
     spread = _spread("x_cubic_2mms", (0.998, 0.999, 1.0, 1.001, 1.003))

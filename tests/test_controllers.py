@@ -183,7 +183,7 @@ def test_directional_basis_learns_a_force_that_flips_with_the_direction():
     F0 = 0.05
     new, law = _direction_run(FATLaw(friction_model=0, sigma_f=0.001, **DIRECTIONAL))
     # the paper's law without friction compensation: its eq (8) stuck step and stuck test have nothing to act on
-    eq8 = ("stick_gain", "stuck_velocity", "breakaway_release")
+    eq8 = ("stick_gain", "stuck_velocity", "breakaway_release", "hold_release")
     old, _ = _direction_run(FATLaw(friction_model=0, **{k: v for k, v in PAPER_PRESET.items() if k not in eq8}))
     still, _ = _direction_run(FATLaw(friction_model=0, Qf_inv=0.0))
     assert old[0] == pytest.approx(new[0], rel=0.05)  # move 1: nothing learned yet
@@ -457,9 +457,10 @@ def _break_away(law, held, x_ref=5e-6, speed=4e-4, n=12, h=0.0025):
 def test_breakaway_release_limits_the_held_force_to_the_kinetic_level(Law):
     """breakaway_release = 1: when the slide breaks away from eq (8)'s stuck branch while the reference is at rest,
     the compensation holding more than the kinetic friction of the direction of motion is set to that kinetic
-    friction (Fc_pos here), and held there; until the break-away every sample is the same as without it."""
-    off = _break_away(Law(friction_model=2, breakaway_release=0), 0.68)
-    on = _break_away(Law(friction_model=2, breakaway_release=1), 0.68)
+    friction (Fc_pos here), and held there; until the break-away every sample is the same as without it.  The
+    release at a hold is off here (it would release the force once the slide passes the reference, 3.9)."""
+    off = _break_away(Law(friction_model=2, breakaway_release=0, hold_release=0), 0.68)
+    on = _break_away(Law(friction_model=2, breakaway_release=1, hold_release=0), 0.68)
     k = next(i for i, (_, b, _) in enumerate(on) if b == LUGRE)  # the break-away sample
     assert k >= 1 and all(b != LUGRE for _, b, _ in on[:k])
     assert on[:k] == off[:k]
@@ -479,6 +480,45 @@ def test_breakaway_release_keeps_what_it_does_not_release(held, x_ref, speed):
     for Law in (FATLaw, PIDLaw):
         assert (_break_away(Law(friction_model=2, breakaway_release=1), held, x_ref, speed)
                 == _break_away(Law(friction_model=2, breakaway_release=0), held, x_ref, speed))
+
+
+def _slip_past_a_hold(law, slip, a_hold=0.0, h=0.0025, v=2e-3, n_move=200):
+    """A move at v that the slide follows to the count, then the reference holding still at its end (v_ref = 0,
+    a_ref = ``a_hold``) while the encoder shows the slide going on by ``slip`` per sample: (the total compensation
+    F_hat - f_hat, eq (8)'s branch, e) of each held sample."""
+    law.reset(0.0)
+    out = []
+    for k in range(n_move + 12):
+        t = k * h
+        x_ref, v_ref = (v * t, v) if k < n_move else (v * n_move * h, 0.0)
+        x_meas = x_ref if k < n_move else x_ref + slip * (k - n_move + 1)
+        law.compute(t, round(x_meas / 1e-7) * 1e-7, x_ref, v_ref, 0.0 if k < n_move else a_hold)
+        if k >= n_move:
+            out.append((law.F_hat - law.f_hat, law.branch, law.e))
+        law.advance(h)
+    return out
+
+
+@pytest.mark.parametrize("Law", [FATLaw, PIDLaw])
+def test_hold_release_frees_a_slide_that_passed_a_holding_reference(Law):
+    """hold_release = 1 (docs/controllers.md 3.9): the reference holds still after a move and the slide slips on
+    past it; at the first LuGre sample with the slide more than phi past, the held sliding-level compensation
+    (0.45 N here, pushing it further) is released to 0, and stays near 0 while the slide is past; without it the
+    compensation stays at the sliding level.  Until then every sample is the same."""
+    on = _slip_past_a_hold(Law(friction_model=2, hold_release=1), 1e-6)
+    off = _slip_past_a_hold(Law(friction_model=2, hold_release=0), 1e-6)
+    k = next(i for i, (_, b, e) in enumerate(on) if b == LUGRE and e < -0.05e-6)
+    assert on[:k] == off[:k]
+    assert on[k][0] == pytest.approx(0.0, abs=1e-12) and off[k][0] > 0.4
+    assert all(abs(c) < 0.02 for c, _, _ in on[k:]) and all(c > 0.4 for c, _, _ in off[k:])
+
+
+@pytest.mark.parametrize("slip, a_hold", [(-1e-6, 0.0),    # the slide comes back towards the reference: kept
+                                          (1e-6, 1e-3)])   # v_ref = 0 but a_ref != 0 (a move's first sample): no hold
+def test_hold_release_keeps_what_it_does_not_release(slip, a_hold):
+    for Law in (FATLaw, PIDLaw):
+        assert (_slip_past_a_hold(Law(friction_model=2, hold_release=1), slip, a_hold)
+                == _slip_past_a_hold(Law(friction_model=2, hold_release=0), slip, a_hold))
 
 
 def test_breakaway_release_needs_the_reference_at_rest():

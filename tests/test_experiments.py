@@ -103,7 +103,7 @@ def test_honest_comparisons_draws_the_stored_cases_and_runs_a_tiny_set(tmp_path,
     # the stored records are the FAT before the move table (docs/controllers.md 4.11): move_gain = 0, with Table 1's
     # feedback and the default damping estimate (the committed rows' tuned feedback came later, 4.13, 4.14)
     assert hc.main(["run", "--set", "heldout2", "--law", "fat", "--fat", "move_gain=0", "--fat", "k0=8000", "--fat",
-                    "k1=4", "--fat", "Q11=1.5e6", "--fat", "f_vd=150", "--only", "h000", "--only", "h020", "--out", str(out)]) == 0
+                    "k1=4", "--fat", "Q11=1.5e6", "--fat", "f_vd=150", "--fat", "hold_release=0", "--only", "h000", "--only", "h020", "--out", str(out)]) == 0
     run = json.loads(out.read_text())
     assert list(run["results"]) == [n for n in stored["cases"] if n.startswith(("h000", "h020"))]
     for name, r in run["results"].items():  # the stored records are this code's (to 1e-3 um)

@@ -207,12 +207,12 @@ def test_the_pid_paper_preset_is_eqs_7_8_as_published():
     these parts."""
     p = PIDLaw.preset("paper").p
     assert (p["friction_model"], p["friction_velocity"], p["stick_gain"], p["breakaway_release"], p["f_vd"],
-            p["stuck_velocity"]) == (2, 0, 0.0, 0, 0.0, 0)
+            p["stuck_velocity"], p["hold_release"]) == (2, 0, 0.0, 0, 0.0, 0, 0)
     fair = PIDLaw().p
     assert {k for k in p if p[k] != fair[k]} == {"friction_velocity", "stick_gain", "f_vd", "stuck_velocity",
-                                                  "breakaway_release"}
+                                                  "breakaway_release", "hold_release"}
     assert _run(PIDLaw.preset("paper")) == _run(PIDLaw(friction_velocity=0, stick_gain=0.0, f_vd=0.0,
-                                                       stuck_velocity=0, breakaway_release=0))
+                                                       stuck_velocity=0, breakaway_release=0, hold_release=0))
     assert _run(PIDLaw.preset("paper")) != _run(PIDLaw())
 
 

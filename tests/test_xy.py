@@ -268,6 +268,7 @@ def test_the_contour_files_carry_the_contour_set_and_each_axis_its_feedback():
 
 
 RELEASE_OFF = {"breakaway_release": 0}
+HOLD_OFF = {"hold_release": 0}  # the release at a hold (docs/controllers.md 3.9) catches the same slip
 # Table 1's feedback on each axis as the X-Y files had it before docs/controllers.md 4.13 (y: its slide's mass, Q11
 # scaled by x's mass over y's)
 TABLE1 = {"x": reversals.TABLE1, "y": reversals.TABLE1_XY_Y}
@@ -294,13 +295,17 @@ def test_the_release_removes_the_slip_after_a_break_away_at_a_corner(points, wit
     """Contours not in the repository where an axis stops short of a corner, eq (8) breaks it away and, without the
     release, the break-away force carries it 10-16 um past (docs/controllers.md "Release after a break-away at
     rest"): with it the slip is gone (the contour error at most 0.3 x without it, 3.0 and 1.9 um here) and every
-    corner at rest within 0.3 um."""
+    corner at rest within 0.3 um.  Both measured with the release at a hold off (3.9); that one alone, with the
+    break-away release off, catches the slip too once the axis is past the corner (2.6 and 3.6 um)."""
     path = {"path": {"points": [list(p) for p in points]}}
     # with Table 1's feedback, the files' before docs/controllers.md 4.13 (with the tuned one the slide is held at the
     # corner and the slip is under a micron with or without the release: 0.61 and 0.81 um on the 4 x 2 rectangle)
-    off = _fat_plain(SQUARE, **path, axes={a: {"controllers": {"fat": {**TABLE1[a], **RELEASE_OFF}}} for a in "xy"})
-    on = _fat_plain(SQUARE, **path, axes={a: {"controllers": {"fat": TABLE1[a]}} for a in "xy"})
-    off, on = off.metrics, on.metrics
+    off = _fat_plain(SQUARE, **path, axes={a: {"controllers": {"fat": {**TABLE1[a], **RELEASE_OFF, **HOLD_OFF}}}
+                                           for a in "xy"})
+    on = _fat_plain(SQUARE, **path, axes={a: {"controllers": {"fat": {**TABLE1[a], **HOLD_OFF}}} for a in "xy"})
+    hold = _fat_plain(SQUARE, **path, axes={a: {"controllers": {"fat": {**TABLE1[a], **RELEASE_OFF}}} for a in "xy"})
+    off, on, hold = off.metrics, on.metrics, hold.metrics
+    assert hold["max_contour_error_m"] <= 0.35 * off["max_contour_error_m"]
     # the slip, measured here as without_um; a stick-slip event, so bounded well below it, not to the count
     assert off["max_contour_error_m"] > 0.6 * without_um * UM
     assert on["max_contour_error_m"] <= 0.3 * off["max_contour_error_m"]

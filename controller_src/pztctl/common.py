@@ -86,7 +86,8 @@ class Sample(NamedTuple):
     f_hat: float      # N, the FAT's learned model error (0 for the PID)
     branch: int       # eq (8)'s branch (observer.LUGRE, STICK, SATURATED)
     v_f: float        # m/s, the velocity that drives the friction observer
-    release: int      # breakaway_release: 0, 1 broke away at rest this sample, 2 and the compensation was limited
+    release: int      # breakaway_release: 0, 1 broke away at rest this sample, 2 and the compensation was limited;
+                      # hold_release: 3 released while the reference holds
     ref_rest: bool    # the reference at rest by eq (8)'s test (read by the release policy)
 
 
@@ -192,8 +193,8 @@ class SampledLaw:
         de = self.feedback.velocity_error(read, x_ref, v_hat, de)  # for the update law
         u_fb, f_hat = self.feedback.force(t, e, de_d, v_ref, a_ref)
         Kc = self._Kc
-        F_hat, u_fb, branch, v_f, release, ref_rest = self.friction.compensate(e, v_hat, v_ref, v_hat - v_ref_hat,
-                                                                              u_fb, f_hat, Kc * self.u_prev)
+        F_hat, u_fb, branch, v_f, release, ref_rest = self.friction.compensate(
+            e, v_hat, v_ref, v_hat - v_ref_hat, u_fb, f_hat, Kc * self.u_prev, v_ref == 0.0 and a_ref == 0.0)
         u = (u_fb + F_hat - f_hat) / Kc
         umax = self._umax
         if u > umax:  # clip(u, u_max) written out

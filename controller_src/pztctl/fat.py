@@ -51,7 +51,7 @@ _T1 = paper.FAT_TABLE1
 # stuck test; the Fourier basis has no move table, movelearn.py)
 PAPER_PRESET = {"basis": PAPER_BASIS, "Q11": 2.0e6, "T_basis": 100.0, "sigma_f": _T1["sigma_f"], "stick_gain": 0.0,
                 "Qf_inv": _T1["Qf_inv"], "de_filtered": 0, "f_vd": 0.0, "stuck_velocity": 0,
-                "breakaway_release": 0}
+                "breakaway_release": 0, "hold_release": 0}
 # named compositions (FATLaw.preset(name, **more)); a new one is one entry here
 PRESETS = {"paper": PAPER_PRESET}
 

@@ -30,6 +30,11 @@ the slide moves (the LuGre branch with |e| > phi) limits the compensation F_hat 
 friction Fc of sgn(v_hat) if it holds more than that in that direction (the observer's bristles are set to
 carry it); a held force that opposes the motion or is below Fc is kept.  docs/controllers.md, "Release
 after a break-away at rest".
+Release at a hold (``hold_release``): 1: while the reference holds still (v_ref = a_ref = 0, the dwell after a
+move), a compensation F_hat - f_hat that pushes the slide away from the reference, (F_hat - f_hat) e < 0 with
+|e| > phi (the slide is past the reference by more than the encoder's half count), is released to 0 (the
+observer's bristles are set to carry f_hat): the friction of the slide's slip past the end then stops it
+instead of a held sliding-level force keeping it going; eq (8) walks it back.  docs/controllers.md 3.9.
 """
 
 from typing import NamedTuple
@@ -38,6 +43,7 @@ from .base import Choice, NoState, positive
 from .observer import KARNOPP_PARAMS, LUGRE, OBSERVER_PARAMS, LuGreObserver, karnopp
 
 NONE, LUGRE_MODEL, KARNOPP_MODEL = 0, 1, 2
+HELD_RELEASE = 3  # Compensation.release: the compensation released while the reference holds (hold_release)
 V_ESTIMATE, V_REFERENCE = 0, 1
 _new = tuple.__new__  # a NamedTuple made without its keyword-handling __new__ (the same record)
 
@@ -48,7 +54,8 @@ class Compensation(NamedTuple):
     u_fb: float       # N, the law's force to add (eq (8)'s stuck branches: the stuck step)
     branch: int       # eq (8)'s branch: observer.LUGRE, STICK or SATURATED (LUGRE without eq (8))
     v_f: float        # m/s, the velocity that drives the observer (0 without one)
-    release: int      # 0; 1 broke away from a stuck branch at rest this sample; 2 and the compensation was limited
+    release: int      # 0; 1 broke away from a stuck branch at rest this sample; 2 and the compensation was limited;
+                      # 3 released while the reference holds (hold_release)
     ref_rest: bool    # |v_ref| < delta, eq (8)'s own test (read by the release policy only)
 
 
@@ -196,7 +203,7 @@ class NoCompensation(NoState):
     NAME = "none"
     USES = ()
 
-    def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act):
+    def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act, holding):
         return _new(Compensation, (0.0, u_fb, LUGRE, 0.0, 0, False))
 
     def commit(self, s, h):
@@ -213,7 +220,7 @@ class LuGreCompensation(NoCompensation):
         self.observer = LuGreObserver(p)
         self.velocity = FRICTION_VELOCITY.part(p)
 
-    def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act):
+    def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act, holding):
         v_f = self.velocity(v_hat, v_ref)
         return _new(Compensation, (self.observer.force(v_f)[0], u_fb, LUGRE, v_f, 0, False))
 
@@ -239,8 +246,9 @@ class KarnoppCompensation(LuGreCompensation):
         self.stuck_step = STUCK_STEP.part(p)(p, self.observer, late)
         self.release = RELEASE.part(p)(p, self.observer)
         self.stuck_velocity = STUCK_VELOCITY.part(p)
+        self.hold_release = bool(int(p["hold_release"]))
 
-    def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act):
+    def compensate(self, e, v_hat, v_ref, dv, u_fb, f_hat, u_act, holding):
         v_f = self.velocity(v_hat, v_ref)
         F = self.observer.force(v_f)[0]
         rest = self.release.reference_at_rest(v_ref)
@@ -251,11 +259,15 @@ class KarnoppCompensation(LuGreCompensation):
             # the total compensation F_hat - f_hat is the stuck friction C
             return _new(Compensation, (C + f_hat, self.stuck_step(u_fb, C, e), branch, v_f, 0, rest))
         F, release = self.release.limit(F, f_hat, e, v_hat, rest)
+        if holding and self.hold_release and (F - f_hat) * e < 0.0 and abs(e) > self.phi:
+            # the reference holds still and the slide has passed it: a compensation pushing it further away is
+            # released (module docstring, hold_release)
+            return _new(Compensation, (f_hat, u_fb, LUGRE, v_f, HELD_RELEASE, rest))
         return _new(Compensation, (F, u_fb, LUGRE, v_f, release, rest))
 
     def commit(self, s, h):
         self.release.commit(s)
-        if s.branch != LUGRE or s.release == 2:
+        if s.branch != LUGRE or s.release >= 2:
             # stuck: the bristles carry F_hat (bumpless return to LuGre); released: the limited force
             self.observer.hold(s.F_hat)
         self.observer.advance(s.v_f, h)

@@ -35,7 +35,7 @@ from .base import Choice, positive
 from .observer import LUGRE
 
 DIRECTION_BASIS = 2
-LIMITED_RELEASE = 2
+LIMITED_RELEASE = 2  # Compensation.release of a limited or released compensation: 2 and 3 (friction.py)
 
 
 class NoIntegral:
@@ -90,7 +90,7 @@ class IntegralToMemory(NoHandover):
         self.v_dir = float(p["v_dir"])
 
     def commit(self, h, s, d, Z, integ, W):
-        if s.branch != LUGRE or s.release == LIMITED_RELEASE or d * s.v_ref <= self.v_dir:
+        if s.branch != LUGRE or s.release >= LIMITED_RELEASE or d * s.v_ref <= self.v_dir:
             return 0.0
         share = min(1.0, self.rate * h)
         D = share * self.ki * integ.value

@@ -36,7 +36,7 @@ from .base import Choice, NoState, Param, number, positive
 from .observer import LUGRE
 
 V_REST = 1e-9  # m/s: the reference at rest (a cubic's dwell has v_ref = 0 exactly)
-LIMITED_RELEASE = 2
+LIMITED_RELEASE = 2  # Compensation.release of a limited or released compensation: 2 and 3 (friction.py)
 DIRECTION_BASIS = 2
 PASSES = 2  # forward-backward passes of Q
 MAX_LENGTH = 60.0  # s, the cap's own bound (memory: 24000 samples per table at 400 Hz)
@@ -150,7 +150,7 @@ class MoveTable(NoMoveTable):
         if self.k >= 0 and not (d == self.dm and k == self.k + 1):
             self.learn()
         if 0 <= k < self.n_cap:
-            ok = s.branch == LUGRE and s.release != LIMITED_RELEASE
+            ok = s.branch == LUGRE and s.release < LIMITED_RELEASE
             self.record.append(self.fb if ok else 0.0)
             self.valid.append(ok)
         self.dm, self.k = d, k

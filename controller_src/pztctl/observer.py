@@ -98,6 +98,12 @@ KARNOPP_PARAMS = {
     "breakaway_release": Param(1, "", "Eq (8): when the slide breaks away from the stuck branch while the reference "
                                "is at rest, limit the held friction compensation to the kinetic friction Fc of the "
                                "direction of motion (0 = off)", "flag"),
+    # 1, both laws: while the reference holds still (v_ref = a_ref = 0: after a move), a compensation that pushes
+    # the slide away from the reference it has passed is released (docs/controllers.md 3.9, the end-of-move slip
+    # into the dwell); the paper presets keep 0
+    "hold_release": Param(1, "", "Eq (8): while the reference holds still (v_ref = a_ref = 0), release a friction "
+                          "compensation that pushes the slide away from the reference it has passed by more than "
+                          "phi (0 = off)", "flag"),
 }
 
 

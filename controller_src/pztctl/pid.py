@@ -33,7 +33,7 @@ PID_PARAMS = {
 # named compositions (PIDLaw.preset(name, **more)); a new one is one entry here
 PRESETS = {
     "paper": {"friction_model": KARNOPP_MODEL, "friction_velocity": V_ESTIMATE, "stick_gain": 0.0,
-              "breakaway_release": 0, "f_vd": 0.0, "stuck_velocity": 0},
+              "breakaway_release": 0, "f_vd": 0.0, "stuck_velocity": 0, "hold_release": 0},
 }
 
 
