@@ -43,7 +43,9 @@ from .base import Choice, NoState, positive
 from .observer import KARNOPP_PARAMS, LUGRE, OBSERVER_PARAMS, LuGreObserver, karnopp
 
 NONE, LUGRE_MODEL, KARNOPP_MODEL = 0, 1, 2
-HELD_RELEASE = 3  # Compensation.release: the compensation released while the reference holds (hold_release)
+# Compensation.release: 2 the compensation limited (breakaway_release), 3 released while the reference holds
+# (hold_release); the adaptation's parts skip a sample of either (handover.py, movelearn.py)
+LIMITED_RELEASE, HELD_RELEASE = 2, 3
 V_ESTIMATE, V_REFERENCE = 0, 1
 _new = tuple.__new__  # a NamedTuple made without its keyword-handling __new__ (the same record)
 
@@ -180,7 +182,7 @@ class BreakawayRelease(KeepHeld):
             # compensation holds beyond the kinetic friction of the direction of motion is released
             Fk = self.observer.kinetic_force(v_hat)
             if (F - f_hat) * Fk > 0.0 and abs(F - f_hat) > abs(Fk):
-                return Fk + f_hat, 2
+                return Fk + f_hat, LIMITED_RELEASE
             return F, 1
         return F, 0
 
@@ -267,7 +269,7 @@ class KarnoppCompensation(LuGreCompensation):
 
     def commit(self, s, h):
         self.release.commit(s)
-        if s.branch != LUGRE or s.release >= 2:
+        if s.branch != LUGRE or s.release >= LIMITED_RELEASE:
             # stuck: the bristles carry F_hat (bumpless return to LuGre); released: the limited force
             self.observer.hold(s.F_hat)
         self.observer.advance(s.v_f, h)

@@ -32,10 +32,10 @@ less integral.
 """
 
 from .base import Choice, positive
+from .friction import LIMITED_RELEASE
 from .observer import LUGRE
 
 DIRECTION_BASIS = 2
-LIMITED_RELEASE = 2  # Compensation.release of a limited or released compensation: 2 and 3 (friction.py)
 
 
 class NoIntegral:

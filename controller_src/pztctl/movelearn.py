@@ -33,10 +33,10 @@ frozen twin (Qf_inv = 0) has no table, nor has a law without the memory per dire
 import math
 
 from .base import Choice, NoState, Param, number, positive
+from .friction import LIMITED_RELEASE
 from .observer import LUGRE
 
 V_REST = 1e-9  # m/s: the reference at rest (a cubic's dwell has v_ref = 0 exactly)
-LIMITED_RELEASE = 2  # Compensation.release of a limited or released compensation: 2 and 3 (friction.py)
 DIRECTION_BASIS = 2
 PASSES = 2  # forward-backward passes of Q
 MAX_LENGTH = 60.0  # s, the cap's own bound (memory: 24000 samples per table at 400 Hz)
