@@ -14,15 +14,16 @@ SCALES = (0.999, 0.9995, 1.0, 1.002)
 LAWS = ("fat", "fat-frozen", "pid-karnopp")
 
 
-def _spread(stem, scales=SCALES, plant=None):
-    scn = pztsim.load_scenario(ROOT / "scenarios" / f"{stem}.toml")
+def _spread(stem, scales=SCALES, plant=None, speed=None, laws=LAWS):
+    """{law: max/min of max |e|} over the file's speed (or ``speed``) times each of ``scales``."""
+    scn = pztsim.load_scenario(ROOT / "scenarios" / f"{stem}.toml").only(*laws)
     if plant:
         scn = scn.with_overrides(plant=plant)
-    speed = scn.raw["trajectory"]["speed"]
-    peaks = {law: [] for law in LAWS}
+    speed = scn.raw["trajectory"]["speed"] if speed is None else speed
+    peaks = {law: [] for law in laws}
     for k in scales:
         runs = pztsim.run(scn.with_overrides(trajectory={"speed": speed * k}), backend="plain").runs
-        for law in LAWS:
+        for law in laws:
             peaks[law].append(runs[law].metrics["max_abs_error_m"])
     return {law: max(p) / min(p) for law, p in peaks.items()}
 
@@ -50,13 +51,8 @@ def test_a_speed_not_committed_ends_its_moves_continuously(stem):
     run's max |e| (x: fat-frozen 1.47-4.40 um, pid-karnopp 2.45-8.10; y: fat-frozen 1.54-7.60 over 0.998-1.003);
     measured with it 1.08, 1.02 and 1.25 x.  The FAT at x 4 mm/s is not in the test: 1.65 x, a stuck-step
     overshoot at a move's end (3.9)."""
-    scn = pztsim.load_scenario(ROOT / "scenarios" / f"{stem}.toml").only("fat-frozen", "pid-karnopp")
-    peaks = {"fat-frozen": [], "pid-karnopp": []}
-    for k in (0.998, 0.999, 1.0005, 1.003):
-        runs = pztsim.run(scn.with_overrides(trajectory={"speed": 0.004 * k}), backend="plain").runs
-        for law in peaks:
-            peaks[law].append(runs[law].metrics["max_abs_error_m"])
-    assert all(max(p) / min(p) <= 1.3 for p in peaks.values()), peaks
+    spread = _spread(stem, (0.998, 0.999, 1.0005, 1.003), speed=0.004, laws=("fat-frozen", "pid-karnopp"))
+    assert all(s <= 1.3 for s in spread.values()), spread
 
 
 @pytest.mark.slow
