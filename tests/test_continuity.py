@@ -14,15 +14,18 @@ SCALES = (0.999, 0.9995, 1.0, 1.002)
 LAWS = ("fat", "fat-frozen", "pid-karnopp")
 
 
-def _spread(stem, scales=SCALES, plant=None, speed=None, laws=LAWS):
-    """{law: max/min of max |e|} over the file's speed (or ``speed``) times each of ``scales``."""
+def _spread(stem, scales=SCALES, plant=None, speed=None, laws=LAWS, path=False):
+    """{law: max/min of max |e|} over the file's speed (or ``speed``) times each of ``scales``; with ``path`` the
+    waypoints times each scale instead (the moves' lengths, at the file's speed)."""
     scn = pztsim.load_scenario(ROOT / "scenarios" / f"{stem}.toml").only(*laws)
     if plant:
         scn = scn.with_overrides(plant=plant)
     speed = scn.raw["trajectory"]["speed"] if speed is None else speed
+    waypoints = scn.raw["trajectory"]["waypoints"]
     peaks = {law: [] for law in laws}
     for k in scales:
-        runs = pztsim.run(scn.with_overrides(trajectory={"speed": speed * k}), backend="plain").runs
+        change = {"waypoints": [w * k for w in waypoints]} if path else {"speed": speed * k}
+        runs = pztsim.run(scn.with_overrides(trajectory=change), backend="plain").runs
         for law in laws:
             peaks[law].append(runs[law].metrics["max_abs_error_m"])
     return {law: max(p) / min(p) for law, p in peaks.items()}
@@ -31,6 +34,15 @@ def _spread(stem, scales=SCALES, plant=None, speed=None, laws=LAWS):
 @pytest.mark.parametrize("stem", ["x_cubic_5mms_jacobi", "y_cubic_5mms", "x_cubic_5mms"])
 def test_a_slightly_different_speed_gives_nearly_the_same_error(stem):
     spread = _spread(stem)
+    assert all(s <= 1.15 for s in spread.values()), spread
+
+
+@pytest.mark.parametrize("stem", ["x_cubic_5mms_jacobi", "y_cubic_5mms", "x_cubic_5mms"])
+def test_a_slightly_different_path_gives_nearly_the_same_error(stem):
+    """The issue's other input: the moves 0.05-0.2 % longer or shorter at the same speed (measured on these scales
+    at most 1.09, y_cubic_5mms `fat`; over ten other scales 0.99825-1.00275 at most 1.13, docs/controllers.md
+    section 5, "Scales, paths and speeds not in the table")."""
+    spread = _spread(stem, path=True)
     assert all(s <= 1.15 for s in spread.values()), spread
 
 
