@@ -16,8 +16,11 @@ Checked here:
     in initialization mode so that the host can correct them and try again), doStep only after it and
     before terminate;
   - doStep: h finite and > 0, currentCommunicationPoint finite and equal to the end of the last step (or
-    the start time); after a step that failed with an exception, further steps are refused until an FMU
-    state is restored;
+    the start time) within a host's float noise (1e-6 h + 1e-12 |t|, never more than 1 % of h: a step is
+    never taken twice), and t + h representable (a time so large that the doubles there cannot resolve h
+    to 0.1 % of it, e.g. a start time of 1e20 s, where t + h == t, is refused, not stepped without
+    advancing; an epoch-style 1.7e9 s with h = 1 ms is resolved to 0.02 %); after a step that failed with an exception, further steps are refused until an FMU state
+    is restored;
   - setReal/setInteger: the value reference exists and has that type; outputs cannot be set; parameters
     (all fixed) only before exitInitializationMode (a later set is refused and not applied); a parameter
     value that is not finite is refused; a non-finite input is latched: the next doStep fails naming it;
@@ -331,9 +334,17 @@ class Facade(Fmi2Slave):
             self._error(f"fmi2DoStep: communicationStepSize = {h!r} s refused: expected a finite number > 0")
             return False
         expected = self._t_next
-        if not (math.isfinite(t) and abs(t - expected) <= 1e-6 * h + 1e-12 * abs(expected)):
+        # a host's float noise: a running sum t += h, or t0 + k h, differs from t + h by a few ulp(t); the |t| part
+        # is capped at 1 % of h, so that at large t no step can be repeated or skipped within it
+        noise = 1e-12 * abs(expected)
+        if not (math.isfinite(t) and abs(t - expected) <= 1e-6 * h + (noise if noise < 0.01 * h else 0.01 * h)):
             self._error(f"fmi2DoStep: currentCommunicationPoint = {t!r} s refused: expected {expected!r} s (the "
                         "start time or the end of the last step)")
+            return False
+        if abs(((t + h) - t) - h) > 1e-3 * h:
+            self._error(f"fmi2DoStep: communicationStepSize = {h!r} s refused at t = {t!r} s: the doubles there are "
+                        f"{math.ulp(t)!r} s apart, too coarse to advance by h to 0.1 % (start the experiment nearer "
+                        "t = 0)")
             return False
         try:
             ok = self.component.step(t, h)

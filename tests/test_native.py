@@ -299,6 +299,74 @@ def test_a_handle_that_is_not_a_live_instance_is_an_error_not_a_crash(host, unpa
                          r"this FMU \(freed, or not returned by its fmi2Instantiate\)", line), line
 
 
+NULL_ARRAYS_SCRIPT = textwrap.dedent("""\
+    import ctypes, sys
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+    from fmpy.logging import addLoggerProxy
+
+    d = extract(sys.argv[1])
+    md = read_model_description(d)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="null")
+    lines = []
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: lines.append(msg.decode()))
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(ctypes.byref(cb))
+    fmu.instantiate(loggingOn=False, callbacks=cb)
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    c, vr, R = fmu.component, (ctypes.c_uint32 * 1)(0), ctypes.c_double
+    calls = {
+        "getReal vr": lambda: fmu.dll.fmi2GetReal(c, None, 1, (R * 1)()),
+        "getReal value": lambda: fmu.dll.fmi2GetReal(c, vr, 1, None),
+        "setReal vr": lambda: fmu.dll.fmi2SetReal(c, None, 1, (R * 1)(0.0)),
+        "setReal value": lambda: fmu.dll.fmi2SetReal(c, vr, 1, None),
+        "getInteger value": lambda: fmu.dll.fmi2GetInteger(c, vr, 1, None),
+        "setInteger vr": lambda: fmu.dll.fmi2SetInteger(c, None, 1, (ctypes.c_int * 1)(0)),
+        "getBoolean value": lambda: fmu.dll.fmi2GetBoolean(c, vr, 1, None),
+        "setBoolean vr": lambda: fmu.dll.fmi2SetBoolean(c, None, 1, (ctypes.c_int * 1)(0)),
+        "getString value": lambda: fmu.dll.fmi2GetString(c, vr, 1, None),
+        "setString vr": lambda: fmu.dll.fmi2SetString(c, None, 1, (ctypes.c_char_p * 1)(b"")),
+        "getRealStatus value": lambda: fmu.dll.fmi2GetRealStatus(c, 0, None),
+        "getBooleanStatus value": lambda: fmu.dll.fmi2GetBooleanStatus(c, 0, None),
+        "getReal nothing": lambda: fmu.dll.fmi2GetReal(c, None, 0, None),  # nvr = 0: nothing to read, allowed
+    }
+    for name, call in calls.items():
+        n = len(lines)
+        print(name, call(), "|".join(lines[n:]), sep="; ", flush=True)
+    fmu.doStep(0.0, 0.0025)  # the instance still works
+    print("stepped", fmu.getReal([md.modelVariables[0].valueReference]))
+    fmu.terminate()
+    fmu.freeInstance()
+    print("survived")
+""")
+
+
+@pytest.mark.parametrize("name", ["PZTStage", "FATController"])
+def test_a_null_array_is_an_error_not_a_crash(project_fmus, tmp_path, name):
+    """FMI 2.0 requires vr[] and value[] when nvr > 0; given NULL, pythonfmu's binary wrote through it (exit 139
+    in the host, found by a misuse hunt): the shim refuses each with fmi2Error and one line naming the array."""
+    script = tmp_path / "null_arrays.py"
+    script.write_text(NULL_ARRAYS_SCRIPT)
+    proc = subprocess.run([sys.executable, str(script), str(project_fmus / f"{name}.fmu")], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, (proc.returncode, proc.stdout, proc.stderr[-3000:])
+    out = proc.stdout.splitlines()
+    assert out[-1] == "survived" and out[-2].startswith("stepped"), proc.stdout
+    for line in out[:-3]:
+        call, status, log = line.split("; ", 2)
+        array = call.split()[1]
+        assert status == "3", line  # fmi2Error
+        assert re.fullmatch(rf"fmi2{call.split()[0][0].upper() + call.split()[0][1:]}: refused: {array} is NULL.*",
+                            log), line
+    assert out[-3].split("; ")[1] == "0", out[-3]  # nvr = 0 with NULL arrays: fmi2OK
+
+
 # --- non-finite inputs ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name, variable", [("PIDController", "x_meas"), ("FATController", "x_ref"),
                                             ("PZTStage", "u")])
@@ -316,6 +384,115 @@ def test_a_non_finite_input_keeps_every_step_refused(project_fmus, name, variabl
         inst.do_step(0.0, 0.0025)
         outputs = inst.get([v for v in inst.names("output") if inst.model.variables[v].type == "Real"])
         assert all(math.isfinite(v) for v in outputs.values()), outputs
+    finally:
+        inst.close()
+
+
+# --- misuse found by a hunt (2026-12-25): each was a silently wrong run or a raw exception -------------------------
+def _instance(project_fmus, name, parameters=None, start=0.0):
+    inst = FmuInstance(FmuModel(project_fmus / f"{name}.fmu"), "misuse")
+    inst.instantiate(start, parameters)
+    return inst
+
+
+@pytest.mark.parametrize("name", ["PIDController", "FATController"])
+def test_a_finite_input_whose_sample_is_not_finite_is_refused_and_the_law_steps_on(project_fmus, name):
+    """x_meas = 1e308 m: finite, but the error's feedback overflows; before, the step was committed and every later
+    u was NaN for good (doStep fmi2OK)."""
+    inst = _instance(project_fmus, name)
+    try:
+        inst.exit_initialization()
+        inst.set({"x_ref": 1e-5, "x_meas": 0.0})
+        inst.do_step(0.0, 0.0025)
+        inst.set({"x_meas": 1e308})
+        with pytest.raises(FmuError, match=r"the law's sample is not finite at t = 0\.0025 s .*x_meas = 1e\+308 m.*"
+                                           r"step refused"):
+            inst.do_step(0.0025, 0.0025)
+        inst.set({"x_meas": 0.0})
+        for k in range(1, 5):  # the same step again, then on
+            inst.do_step(k * 0.0025, 0.0025)
+        assert math.isfinite(inst.get(["u"])["u"])
+    finally:
+        inst.close()
+
+
+@pytest.mark.parametrize("name, parameter", [("PZTStage", "M"), ("FATController", "m"), ("PIDController", "sigma0"),
+                                             ("PZTStage", "encoder_resolution")])
+def test_a_subnormal_parameter_is_refused_at_initialization(project_fmus, name, parameter):
+    """5e-324 passed the > 0 (>= 0) checks and made every step NaN (u) or a getReal OverflowError (x)."""
+    inst = _instance(project_fmus, name, {parameter: 5e-324})
+    try:
+        with pytest.raises(FmuError, match=rf"parameter {parameter}: expected 0 or a magnitude of at least "
+                                           r"2\.2250738585072014e-308 \(a subnormal double"):
+            inst.exit_initialization()
+    finally:
+        inst.close()
+
+
+@pytest.mark.parametrize("parameters", [{"speed": 5e-324}, {"speed": 1e-300}, {"speed": 1e308},
+                                        {"waypoints[2]": 1e308}, {"waypoints[2]": -1e308}])
+def test_a_cubic_whose_moves_a_double_cannot_hold_is_refused(project_fmus, parameters):
+    """Before: a NaN or inf a_ref when the move came (doStep fmi2OK), or a raw ZeroDivisionError / OverflowError."""
+    inst = _instance(project_fmus, "TrajectoryGenerator", {"n_waypoints": 3, "waypoints[1]": 0.0, "waypoints[2]": 0.005,
+                                                           "waypoints[3]": 0.0, **parameters})
+    try:
+        with pytest.raises(FmuError, match=r"speed: the move .* m/s has a time or an acceleration that is not a "
+                                           r"finite double"):
+            inst.exit_initialization()
+    finally:
+        inst.close()
+
+
+def test_a_start_time_too_large_to_step_is_refused_and_no_step_is_taken_twice(project_fmus):
+    """A start time of 1e20 s: t + h == t, and every step was fmi2OK without the time advancing.  At 1e10 s the
+    doubles still resolve a 2.5 ms step (to 4e-4 of it), but the host-noise slack of 1e-12 |t| (10 ms) let a host
+    repeat two steps: it is capped at 1 % of h."""
+    inst = _instance(project_fmus, "TrajectoryGenerator", start=1e20)
+    try:
+        inst.exit_initialization()
+        with pytest.raises(FmuError, match=r"communicationStepSize = 0\.0025 s refused at t = 1e\+20 s: the doubles "
+                                           r"there are 16384\.0 s apart, too coarse to advance by h"):
+            inst.do_step(1e20, 0.0025)
+    finally:
+        inst.close()
+    t0, h = 1e10, 0.0025
+    inst = _instance(project_fmus, "TrajectoryGenerator", start=t0)
+    try:
+        inst.exit_initialization()
+        inst.do_step(t0, h)
+        inst.do_step(t0 + h, h)
+        with pytest.raises(FmuError, match=r"currentCommunicationPoint = 10000000000\.0 s refused: expected "
+                                           r"10000000000\.005"):
+            inst.do_step(t0, h)
+    finally:
+        inst.close()
+
+
+def test_a_negative_drift_ends_the_plant_where_the_friction_level_reaches_0(project_fmus):
+    """offset_drift_rate = -1 /s: the level 1 + rate t is 0 at t = 1 s; before, the run failed there with the substep
+    budget or a raw ZeroDivisionError in getReal."""
+    inst = _instance(project_fmus, "PZTStage", {"offset_drift_rate": -1.0})
+    try:
+        inst.exit_initialization()
+        h = 0.0025
+        for k in range(399):  # up to t = 0.9975 s the level is positive
+            inst.do_step(k * h, h)
+        with pytest.raises(FmuError, match=r"the friction level 1 \+ offset_drift_rate t reaches 0 at t = 1\.0 s "
+                                           r"\(offset_drift_rate = -1\.0 1/s\): the step to 1\.0 s refused"):
+            inst.do_step(399 * h, h)
+    finally:
+        inst.close()
+
+
+def test_the_fat_takes_a_step_of_any_positive_size(project_fmus):
+    """h = 5e-324 s (legal FMI): the move table's length in samples overflowed, a raw 'cannot convert float infinity
+    to integer' that failed the instance."""
+    inst = _instance(project_fmus, "FATController")
+    try:
+        inst.exit_initialization()
+        inst.do_step(0.0, 5e-324)
+        inst.do_step(5e-324, 0.0025)
+        assert math.isfinite(inst.get(["u"])["u"])
     finally:
         inst.close()
 

@@ -78,9 +78,14 @@ def test_a_subnormal_or_huge_value_is_compared_not_divided(tmp_path):
     assert far_off("f_vd", 150e3, 150.0, "Hz", "the default") == \
         "f_vd: 150000 Hz is 1000 x the default 150 Hz; a value in mHz?"
     assert far_off("f_vd", -1e-310, 150.0, "Hz", "the default") is None  # another sign: the range checks' job
-    tiny = _edit(tmp_path, "friction_model = 2", "friction_model = 2\nKp = 1e-310")
-    assert any("Kp: 1e-310 V/m is 1/1e314 of PIDController's default 10000 V/m" in w
+    tiny = _edit(tmp_path, "friction_model = 2", "friction_model = 2\nKp = 1e-300")
+    assert any("Kp: 1e-300 V/m is 1/1e304 of PIDController's default 10000 V/m" in w
                for w in pztsim.load_scenario(tiny).warnings)
+    # a subnormal one is refused by the law's own check (as the FMU refuses it at exitInitializationMode)
+    subnormal = _edit(tmp_path, "friction_model = 2", "friction_model = 2\nKp = 1e-310")
+    with pytest.raises(pztsim.ScenarioError, match=r"pid-karnopp parameters: PIDController: parameter Kp: expected 0 "
+                                                   r"or a magnitude of at least 2\.2250738585072014e-308"):
+        pztsim.load_scenario(subnormal)
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])

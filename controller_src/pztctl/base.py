@@ -19,6 +19,7 @@ composition can be refused by name (``refuse_unused``) instead of being ignored.
 """
 
 import math
+import sys
 from collections import namedtuple
 
 Param = namedtuple("Param", "default unit description rule")
@@ -72,6 +73,10 @@ def validate(table, p, owner):
             ok = False
         if not ok:
             raise ControllerParameterError(f"{owner}: parameter {name}: expected a finite number, got {value!r}")
+        if value and abs(value) < sys.float_info.min:
+            raise ControllerParameterError(f"{owner}: parameter {name}: expected 0 or a magnitude of at least "
+                                           f"{sys.float_info.min!r} (a subnormal double has lost its precision), "
+                                           f"got {value!r}")
         if spec.rule == "positive" and not value > 0.0:
             raise ControllerParameterError(f"{owner}: parameter {name}: expected > 0, got {value!r}")
         if spec.rule == "nonneg" and not value >= 0.0:

@@ -15,6 +15,7 @@ a plain law (fat.py, pid.py); this module imports neither law, so an FMU loads o
 The reference generators are in reference_component.py.
 """
 
+from math import isfinite
 from operator import attrgetter
 
 from fmu_common.component import Component, Var, inputs, outputs
@@ -110,6 +111,17 @@ class ControllerComponent(Component):
             self.time = float(t)
             self._u = None
         self._sample()
+        s = self.law.pending  # the sample computed (law.compute commits nothing)
+        if not (isfinite(s.u) and isfinite(s.F_hat) and isfinite(s.f_hat) and isfinite(s.de)):
+            # finite inputs whose sample is not (x_meas = 1e308: the error's feedback overflows): committed, the
+            # law's states would stay non-finite for good; refused, the law is as before and steps again once the
+            # inputs are back in range
+            i = self.inputs
+            self.log(f"the law's sample is not finite at t = {t!r} s (u = {s.u!r}, F_hat = {s.F_hat!r} N, f_hat = "
+                     f"{s.f_hat!r} N, de = {s.de!r} m/s) for the inputs x_meas = {i['x_meas']!r} m, x_ref = "
+                     f"{i['x_ref']!r} m, v_ref = {i['v_ref']!r} m/s, a_ref = {i['a_ref']!r} m/s2; step refused",
+                     "error")
+            return False
         self.law.advance(h)  # with delay_compensation = 1 it also predicts the command for the coming step
         self.time = float(t) + float(h)
         self._u = None

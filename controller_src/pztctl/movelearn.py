@@ -36,6 +36,12 @@ from .base import Choice, NoState, Param, number, positive
 from .friction import LIMITED_RELEASE
 from .observer import LUGRE
 
+
+def _samples(ratio):
+    """A duration over the step as a whole number of samples, at most 2**53 (a ratio that overflows included)."""
+    return int(round(ratio)) if ratio < 2.0 ** 53 else 2 ** 53
+
+
 V_REST = 1e-9  # m/s: the reference at rest (a cubic's dwell has v_ref = 0 exactly)
 DIRECTION_BASIS = 2
 PASSES = 2  # forward-backward passes of Q
@@ -143,8 +149,9 @@ class MoveTable(NoMoveTable):
 
     def commit(self, h, s):
         if not self.n_cap:
-            self.n_cap = max(1, int(round(self.length / h)))
-            self.n_lead = int(round(self.lead / h))
+            # in samples, bounded: a step h of 5e-324 s (legal FMI, meaningless here) makes the ratios overflow
+            self.n_cap = max(1, _samples(self.length / h))
+            self.n_lead = _samples(self.lead / h)
             self.a = 1.0 - math.exp(-2.0 * math.pi * self.f_q * h)
         d, k = self._index(s.v_ref)  # the committed sample's (as in feedforward, unless set_state came between)
         if self.k >= 0 and not (d == self.dm and k == self.k + 1):

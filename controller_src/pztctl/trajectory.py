@@ -53,10 +53,20 @@ class CubicTrajectory:
         self.segments = []  # (t_start, T, coefficients, end position)
         t = self.dwell
         for a, b in zip(self.waypoints[:-1], self.waypoints[1:]):
-            T = abs(b - a) / self.speed
-            if T <= 0.0:
+            if a == b:
                 raise TrajectoryError(f"waypoints: consecutive equal positions {a!r}, {b!r}")
-            self.segments.append((t, T, cubic_coefficients(a, b, 0.0, 0.0, T), b))
+            T = abs(b - a) / self.speed
+            try:  # float ** raises OverflowError where * gives inf
+                coefficients = cubic_coefficients(a, b, 0.0, 0.0, T) if T * T * T > 0.0 else (math.inf,)
+            except OverflowError:
+                coefficients = (math.inf,)
+            if not (math.isfinite(T) and all(math.isfinite(c) for c in coefficients)):
+                # a move time or a coefficient a double cannot hold (a speed of 5e-324 m/s, of 1e308 m/s, waypoints
+                # of 1e308 m): refused here rather than a reference that is not finite when the move comes
+                raise TrajectoryError(f"speed: the move {a!r} -> {b!r} m at {self.speed!r} m/s has a time or an "
+                                      "acceleration that is not a finite double (expected a speed and positions "
+                                      "of plausible magnitude)")
+            self.segments.append((t, T, coefficients, b))
             t += T + self.dwell
         self.duration = t
         self.start = self.waypoints[0]
@@ -91,6 +101,9 @@ class SineTrajectory:
             raise TrajectoryError(f"cycles: expected a whole number >= 1, got {cycles!r}")
         if not dwell >= MIN_FINAL_REST:
             raise TrajectoryError(f"dwell: expected >= {MIN_FINAL_REST} s (every run ends at rest), got {dwell!r}")
+        if not math.isfinite(float(amplitude) * (2.0 * math.pi * float(frequency)) ** 2):
+            raise TrajectoryError(f"amplitude: {amplitude!r} m at {frequency!r} Hz has an acceleration that is not a "
+                                  "finite double (expected an amplitude and frequency of plausible magnitude)")
         self.A = float(amplitude)
         self.f = float(frequency)
         self.cycles = int(cycles)

@@ -28,6 +28,8 @@
      pass fmi2FreeInstance on (pythonfmu would release its Python objects a second time: a crash).
    - FMU states: fmi2SetFMUstate/fmi2FreeFMUstate of a state this instance did not hand out (or already
      freed) is fmi2Error instead of a use of freed memory; fmi2FreeFMUstate sets *state = NULL.
+   - Arrays: a get or set function given a NULL vr[] or value[] with nvr > 0 (a status function: a NULL value)
+     is fmi2Error with one logged line instead of a write through NULL.
    - Log messages reach the host's logger with every '%' doubled (pythonfmu passes the message as the printf
      format of FMI's logger); status warning and worse always, ok/info messages only with loggingOn.
    - Bounded resources: one copy of pythonfmu's binary per process (linux64: an already loaded copy with the
@@ -953,6 +955,37 @@ static fmi2Status finish(Inst *in, fmi2Status s)
         return finish(in, core.field args);                                                            \
     }
 
+/* the value and value-reference arrays of the get and set functions: FMI 2.0 requires both when nvr > 0 (a NULL
+   array with nvr > 0 would be read or written by pythonfmu's binary: a crash of the host) */
+#define FORWARD_ARRAYS(c, fn, field, vr, nvr, value, args)                                            \
+    {                                                                                                  \
+        ENTER(c, fn)                                                                                   \
+        if ((nvr) > 0 && (!(vr) || !(value))) {                                                        \
+            shim_error(in, "%s: refused: %s is NULL with nvr = %lu (expected an array of nvr elements)", \
+                       fn, !(vr) ? "vr" : "value", (unsigned long)(nvr));                              \
+            return ST_ERROR;                                                                              \
+        }                                                                                              \
+        if (!core.field) {                                                                             \
+            shim_error(in, "%s: not provided by pythonfmu's binary", fn);                             \
+            return ST_ERROR;                                                                              \
+        }                                                                                              \
+        return finish(in, core.field args);                                                            \
+    }
+
+#define FORWARD_POINTER(c, fn, field, value, args)                                                      \
+    {                                                                                                  \
+        ENTER(c, fn)                                                                                   \
+        if (!(value)) {                                                                                \
+            shim_error(in, "%s: refused: value is NULL (expected a pointer to write the status to)", fn); \
+            return ST_ERROR;                                                                              \
+        }                                                                                              \
+        if (!core.field) {                                                                             \
+            shim_error(in, "%s: not provided by pythonfmu's binary", fn);                             \
+            return ST_ERROR;                                                                              \
+        }                                                                                              \
+        return finish(in, core.field args);                                                            \
+    }
+
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
 
@@ -1100,30 +1133,30 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c)
 FORWARD(c, "fmi2Reset", reset, (in->inner))
 
 EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
-FORWARD(c, "fmi2GetReal", getReal, (in->inner, vr, nvr, value))
+FORWARD_ARRAYS(c, "fmi2GetReal", getReal, vr, nvr, value, (in->inner, vr, nvr, value))
 
 EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
-FORWARD(c, "fmi2GetInteger", getInteger, (in->inner, vr, nvr, value))
+FORWARD_ARRAYS(c, "fmi2GetInteger", getInteger, vr, nvr, value, (in->inner, vr, nvr, value))
 
 EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
-FORWARD(c, "fmi2GetBoolean", getBoolean, (in->inner, vr, nvr, value))
+FORWARD_ARRAYS(c, "fmi2GetBoolean", getBoolean, vr, nvr, value, (in->inner, vr, nvr, value))
 
 EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
-FORWARD(c, "fmi2GetString", getString, (in->inner, vr, nvr, value))
+FORWARD_ARRAYS(c, "fmi2GetString", getString, vr, nvr, value, (in->inner, vr, nvr, value))
 
 EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
-FORWARD(c, "fmi2SetReal", setReal, (in->inner, vr, nvr, value))
+FORWARD_ARRAYS(c, "fmi2SetReal", setReal, vr, nvr, value, (in->inner, vr, nvr, value))
 
 EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                  const fmi2Integer value[])
-FORWARD(c, "fmi2SetInteger", setInteger, (in->inner, vr, nvr, value))
+FORWARD_ARRAYS(c, "fmi2SetInteger", setInteger, vr, nvr, value, (in->inner, vr, nvr, value))
 
 EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                  const fmi2Boolean value[])
-FORWARD(c, "fmi2SetBoolean", setBoolean, (in->inner, vr, nvr, value))
+FORWARD_ARRAYS(c, "fmi2SetBoolean", setBoolean, vr, nvr, value, (in->inner, vr, nvr, value))
 
 EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
-FORWARD(c, "fmi2SetString", setString, (in->inner, vr, nvr, value))
+FORWARD_ARRAYS(c, "fmi2SetString", setString, vr, nvr, value, (in->inner, vr, nvr, value))
 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                              fmi2Boolean noSetFMUStatePriorToCurrentPoint)
@@ -1131,10 +1164,10 @@ FORWARD(c, "fmi2DoStep", doStep, (in->inner, currentCommunicationPoint, communic
                                 noSetFMUStatePriorToCurrentPoint))
 
 EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, fmi2StatusKind s, fmi2Real *value)
-FORWARD(c, "fmi2GetRealStatus", getRealStatus, (in->inner, s, value))
+FORWARD_POINTER(c, "fmi2GetRealStatus", getRealStatus, value, (in->inner, s, value))
 
 EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, fmi2StatusKind s, fmi2Boolean *value)
-FORWARD(c, "fmi2GetBooleanStatus", getBooleanStatus, (in->inner, s, value))
+FORWARD_POINTER(c, "fmi2GetBooleanStatus", getBooleanStatus, value, (in->inner, s, value))
 
 static int find_state(Inst *in, fmi2FMUstate s)
 {

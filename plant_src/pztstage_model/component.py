@@ -73,6 +73,12 @@ class StageComponent(Component):
 
     def _step(self, t, h):
         m = self.model
+        drift = m.p["offset_drift_rate"]
+        if drift < 0.0 and 1.0 + drift * (t + h) <= 0.0:
+            # the friction level (1 + offset_drift_rate t) reaches 0 at t = -1 / rate: the model ends there
+            self.log(f"the friction level 1 + offset_drift_rate t reaches 0 at t = {-1.0 / drift!r} s "
+                     f"(offset_drift_rate = {drift!r} 1/s): the step to {t + h!r} s refused", "error")
+            return False
         m.t = t  # the master's (integer-derived) time, not an accumulated sum of steps
         m.u = self.inputs["u"]
         m.F_ext = self.inputs["F_ext"]

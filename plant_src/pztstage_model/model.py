@@ -312,10 +312,11 @@ class PZTStageModel:
 
     # -- outputs --------------------------------------------------------------------------------------
     def x_meas(self):
-        """Encoder reading [m]: x plus the encoder noise, quantized to encoder_resolution (0 = ideal)."""
+        """Encoder reading [m]: x plus the encoder noise, quantized to encoder_resolution (0 = ideal); a state that is
+        not finite (a refused step's) is read as it is, for the facade to name the output."""
         q = self.p["encoder_resolution"]
         x = self.x + self.noise if self._noise_rms else self.x
-        return q * round(x / q) if q > 0.0 else x
+        return q * round(x / q) if q > 0.0 and math.isfinite(x) else x
 
     def friction_now(self):
         """LuGre friction force on the slide at the current state [N].

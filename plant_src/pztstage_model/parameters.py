@@ -1,6 +1,7 @@
 """The plant's parameter check: ``validate_parameters`` raises ParameterError naming the first nonsensical one."""
 
 import math
+import sys
 
 from .presets import INTEGER_PARAMETERS, PARAMETERS
 
@@ -20,6 +21,9 @@ def validate_parameters(p):
         value = p[name]
         if not math.isfinite(value):
             raise ParameterError(f"parameter {name}: expected a finite number, got {value!r}")
+        if value and abs(value) < sys.float_info.min:
+            raise ParameterError(f"parameter {name}: expected 0 or a magnitude of at least {sys.float_info.min!r} "
+                                 f"(a subnormal double has lost its precision), got {value!r}")
     if p["integrator"] not in INTEGRATORS:
         choices = ", ".join(f"{k} ({name})" for k, name in INTEGRATORS.items())
         raise ParameterError(f"parameter integrator: expected {choices}, got {p['integrator']!r}")
