@@ -19,7 +19,9 @@ from pathlib import Path
 
 from .errors import ScenarioError
 
-NAME_RE = re.compile(r"[A-Za-z0-9_.-]+")
+# at most 120 characters: a result folder is built as ".<name>.tmp.<pid>.<random>" beside its place (atomic.py)
+# and a file name holds 255 bytes
+NAME_RE = re.compile(r"[A-Za-z0-9_.-]{1,120}")
 # a suite's case name: a table row and, made file-safe, a scenario name; never a path (no '/', '\\', '..')
 CASE_NAME_RE = re.compile(r"[A-Za-z0-9_.+%=-]{1,80}")
 
@@ -47,7 +49,7 @@ def shown(value) -> str:
 
 
 def is_safe_name(value) -> bool:
-    """A name usable as a file or folder name: letters, digits, '_', '-', '.', not '.' or '..'."""
+    """A name usable as a file or folder name: 1 to 120 letters, digits, '_', '-', '.', not '.' or '..'."""
     return isinstance(value, str) and bool(NAME_RE.fullmatch(value)) and value not in (".", "..")
 
 
@@ -99,7 +101,7 @@ class Checker:
             self.fail(key, "a whole number" + (f" >= {minimum}" if minimum is not None else ""), value)
         return value
 
-    def name(self, value, key, what="a folder-safe name: letters, digits, '_', '-', '.' (not '.' or '..')"):
+    def name(self, value, key, what="a folder-safe name: 1 to 120 letters, digits, '_', '-', '.' (not '.' or '..')"):
         if not is_safe_name(value):
             self.fail(key, what, value)
         return value

@@ -15,12 +15,21 @@ import argparse
 import os
 import sys
 
-from .argtypes import non_negative_int, positive_int
+from .argtypes import OneLineParser, bounded_int, positive_int
 from .commands import (cmd_bench, cmd_compare, cmd_identify, cmd_report, cmd_run, cmd_scenarios, cmd_score, cmd_sweep,
                        cmd_tune, err)
 from .commands_fmu import (cmd_build, cmd_export_cross_check, cmd_export_ssp, cmd_new_controller, cmd_run_ssp,
                            cmd_tables, cmd_validate)
 from .errors import BuildError, FmuError, UserError
+
+
+# upper bounds of the counts the command line takes: what one machine can start or a run can hold, so that a typo
+# (an extra zero, a number pasted twice) is refused in one line instead of starting processes or running for ever
+WORKERS = bounded_int(1, 256, " (local Dask worker processes)")
+FIGURE_WORKERS = bounded_int(0, 64, " (spawned drawing processes)")
+STEPS = bounded_int(1, 10**7, " (communication steps: 7 hours at 400 Hz)")
+SEED = bounded_int(0, 2**32 - 1)
+GENERATIONS = bounded_int(1, 1000)
 
 
 def _add(sub, name, func, help_):
@@ -35,7 +44,7 @@ def make_parser() -> argparse.ArgumentParser:
     fmus = str(DEFAULT_OUT)
     fmu_help = ("where the project FMUs are, built there when missing or stale (default: the per-user cache, "
                 "%(default)s)")
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="pztsim", description="FMI 2.0 co-simulation of a piezoelectric friction-drive stage: build the FMUs, "
         "run scenario files, identify friction, validate and export the FMUs.")
     from . import __version__
@@ -74,7 +83,7 @@ def make_parser() -> argparse.ArgumentParser:
                    help="override one value of the scenario: plant.M=0.2, trajectory.speed=0.004, run.stop=2, "
                         "LABEL.PARAM=VALUE, axes.y.plant.M=0.5 (repeatable; SI units)")
     p.add_argument("--show", action="store_true", help="open the figures when they are written")
-    p.add_argument("--figure-workers", type=non_negative_int, default=0, metavar="N",
+    p.add_argument("--figure-workers", type=FIGURE_WORKERS, default=0, metavar="N",
                    help="processes that draw the figures while the runs go on (default 0: drawn in this process "
                         "after the runs; workers pay only where cores are idle)")
 
@@ -83,7 +92,7 @@ def make_parser() -> argparse.ArgumentParser:
     p = _add(sub, "bench", cmd_bench, "Print cost figures of the plant and of the closed loop, each as a ratio to "
                                        "the floor (three empty FMUs stepped with the loop's calls), from the "
                                        "benchmarks/ of a source checkout.")
-    p.add_argument("--steps", type=positive_int, default=4000, help="communication steps per measurement")
+    p.add_argument("--steps", type=STEPS, default=4000, help="communication steps per measurement")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
     p.add_argument("--sweep", action="store_true", help="sweep throughput instead: 40 samples on 2 local Dask "
                                                         "workers against the same 40 in one process")
@@ -106,7 +115,7 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port (default: a "
                                                           "local cluster)")
-    p.add_argument("--workers", type=positive_int, default=None, metavar="N",
+    p.add_argument("--workers", type=WORKERS, default=None, metavar="N",
                    help="local worker processes (default: the CPU count)")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -125,7 +134,7 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", action="append", metavar="LABEL=FMU", help="score your own controller FMU too "
                                                                               "(repeatable)")
     p.add_argument("--set", action="append", metavar="LABEL.PARAM=VALUE", help="a parameter of a --controller")
-    p.add_argument("--workers", type=positive_int, default=None, metavar="N", help="run the cases on N local Dask "
+    p.add_argument("--workers", type=WORKERS, default=None, metavar="N", help="run the cases on N local Dask "
                                                                                       "workers")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:port")
     p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results/)")
@@ -146,9 +155,9 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--param", action="append", required=True, metavar="NAME=LOW:HIGH[:log]",
                    help="a parameter to tune and its bounds (SI; :log searches log10) (repeatable)")
     p.add_argument("--as", dest="as_label", metavar="LABEL", help="the label of the written row (default: --label)")
-    p.add_argument("--seed", type=int, default=0, help="the search's seed (default 0)")
-    p.add_argument("--maxiter", type=positive_int, default=8, help="generations of the search (default 8)")
-    p.add_argument("--popsize", type=positive_int, default=6, help="candidates per generation and parameter "
+    p.add_argument("--seed", type=SEED, default=0, help="the search's seed (default 0)")
+    p.add_argument("--maxiter", type=GENERATIONS, default=8, help="generations of the search (default 8)")
+    p.add_argument("--popsize", type=GENERATIONS, default=6, help="candidates per generation and parameter "
                                                                    "(default 6)")
     p.add_argument("--out", metavar="FILE.toml", help="write the tuned row here (default: only print it)")
     p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help=fmu_help)
@@ -206,7 +215,7 @@ def make_parser() -> argparse.ArgumentParser:
                    help="the master (default: libcosim, via libcosimpy)")
     p.add_argument("--observe", action="append", required=True, metavar="ELEMENT.VAR",
                    help="a variable to record, e.g. plant.x_true (repeatable)")
-    p.add_argument("--steps", type=int, default=None, help="communication steps (default: the DefaultExperiment)")
+    p.add_argument("--steps", type=STEPS, default=None, help="communication steps (default: the DefaultExperiment)")
     p.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV to write")
     return parser
 

@@ -185,7 +185,10 @@ def cmd_compare(args) -> int:
 def cmd_identify(args) -> int:
     from .identification import format_summary, identify, load_job
 
+    from .runner import writable_dir
+
     job = load_job(Path(args.scenario))
+    writable_dir(Path(args.out), "--out")  # before the experiments, not after them
     make_bar = _progress_bar(not args.no_progress, "run")
     bar = make_bar(desc=f"identify {job.name}", total=job.plan.n_tasks) if make_bar else None
     try:
@@ -217,8 +220,11 @@ def _assignments(items, what: str) -> dict:
 
 
 def cmd_score(args) -> int:
+    from .report import marked_block
     from .score import score
 
+    if args.update:  # its markers checked before the cases run, not after
+        marked_block(Path(args.update), "<!-- score:begin -->", "<!-- score:end -->")
     params = _assignments(args.set, "--set")
     controllers = {}
     for item in args.controller or []:
@@ -260,6 +266,10 @@ def cmd_tune(args) -> int:
         controller = (Path(path), params.pop(label, {}))
     if params:
         raise UserError(f"--set {next(iter(params))}.*: expected the label of --controller")
+    if args.out:  # before the search, not after it
+        from .runner import writable_file
+
+        writable_file(Path(args.out), "--out")
     res = tune(args.cases, args.label, [parse_bound(p) for p in args.param], controller=controller, seed=args.seed,
                maxiter=args.maxiter, popsize=args.popsize, fmu_dir=Path(args.fmu_dir),
                progress=_progress_bar(not args.no_progress, "set"))
@@ -282,8 +292,11 @@ def cmd_tune(args) -> int:
 
 
 def cmd_sweep(args) -> int:
+    from .report import marked_block
     from .sweep import format_table, markdown_table, sweep
 
+    if args.update:  # its markers checked before the samples run, not after
+        marked_block(Path(args.update), "<!-- sweep:begin -->", "<!-- sweep:end -->")
     result = sweep(Path(args.spec), out=Path(args.out), scheduler=args.scheduler, workers=args.workers,
                    plots=not args.no_plots, progress=_progress_bar(not args.no_progress, "sample"),
                    fmu_dir=Path(args.fmu_dir))
@@ -302,8 +315,10 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .report import table, update_block
+    from .report import marked_block, table, update_block
 
+    if args.update:
+        marked_block(Path(args.update))
     text = table(Path(args.results), paper=args.paper)
     print(text)
     if args.update:

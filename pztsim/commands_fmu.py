@@ -15,6 +15,9 @@ def cmd_build(args) -> int:
     from .fmu.build import DEFAULT_OUT, build_all, build_script
     from .registry import FMUS
 
+    from .runner import writable_dir
+
+    writable_dir(Path(args.out or (DEFAULT_OUT if not args.scripts else ".")), "--out")
     if args.scripts:  # a user's own slave scripts
         if args.fmu:
             raise UserError("--fmu: names project FMUs; give either SCRIPT.py files or --fmu, not both")
@@ -72,6 +75,10 @@ def cmd_tables(args) -> int:
         if not args.out:
             return 0
     out = Path(args.out) if args.out else None
+    if out is not None and not args.check:
+        from .runner import writable_file
+
+        writable_file(out, "--out")
     if args.check:
         if out is None:
             raise UserError("fmu-tables --check: expected --out FILE.md to compare with")
@@ -93,6 +100,9 @@ def cmd_tables(args) -> int:
 def cmd_export_ssp(args) -> int:
     from .ssp.export import export_ssp
 
+    from .runner import writable_file
+
+    writable_file(Path(args.out), "--out")
     print(f"wrote {export_ssp(Path(args.scenario), args.label, Path(args.out), Path(args.fmu_dir))}")
     return 0
 
@@ -111,6 +121,9 @@ def cmd_export_cross_check(args) -> int:
 def cmd_run_ssp(args) -> int:
     from .ssp.run import run_ssp, write_observations
 
+    from .runner import writable_file
+
+    writable_file(Path(args.out), "--out")  # before the run, not after it
     times, cols = run_ssp(Path(args.ssp), args.tool, args.observe, args.steps)
     out = write_observations(Path(args.out), times, cols)
     print(f"wrote {out} ({len(times)} samples, {args.tool})")

@@ -14,12 +14,12 @@ at any depth; the summary's other fields (the scenario file's path, ...) are not
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import UserError
+from .jsonfile import load_json
 
 IGNORED_KEYS = frozenset({"wall_s"})  # measured, not simulated
 
@@ -92,10 +92,7 @@ def _same(x, y) -> bool:
 
 
 def _metrics(path: Path) -> dict:
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UserError(f"{path}: expected the summary.json of pztsim run, cannot read it ({exc})") from None
+    doc = load_json(path, "the summary.json of pztsim run", kind=None)
     doc = doc.get("runs", doc) if isinstance(doc, dict) else doc
     return dict(_leaves(doc))
 

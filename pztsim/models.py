@@ -30,13 +30,13 @@ slide's 3.6 um: docs/controllers.md, "The y break-away floor".
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 from fmu_common import paper
 
-from .errors import ScenarioError
+from .errors import ScenarioError, UserError
+from .jsonfile import load_json
 from .fmu.sources import project_file
 
 DIRECTIONS = ("pos", "neg")
@@ -101,10 +101,9 @@ def load_model(path: Path, where: str) -> dict:
     """The controller parameters of the identified.json at ``path``; ScenarioError naming ``where`` (the
     scenario file and key) when it is not a readable identification."""
     try:
-        summary = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise ScenarioError(f"{where}: {path}: expected an identified.json (pztsim identify), cannot read it ({exc})") \
-            from None
+        summary = load_json(path, "an identified.json (pztsim identify)")
+    except UserError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
     for d in DIRECTIONS:
         for k in ("alpha0", "alpha1", "sigma2", "vs"):
             v = summary.get(d, {}).get(k) if isinstance(summary.get(d), dict) else None

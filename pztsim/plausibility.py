@@ -73,10 +73,14 @@ def far_off(where: str, value: float, default: float, unit: str, whose: str) -> 
             f"{_hint(log_ratio, unit)}").replace("  ", " ")
 
 
-def check_run(c, step: float, stop: float):
+def check_step(c, step: float):
     lo, hi = STEP_RANGE_S
     if not lo <= step <= hi:
         c.fail("[run] step", f"a communication step of {lo:g} to {hi:g} s (the paper's 400 Hz: 0.0025 s)", step)
+
+
+def check_run(c, step: float, stop: float):
+    check_step(c, step)
     if stop > MAX_STOP_S:
         c.fail("[run] stop", f"at most {MAX_STOP_S:g} s of simulated time (pztsim's limit: "
                f"{MAX_STOP_S / step:.3g} samples at this step; split longer studies)", stop)

@@ -10,12 +10,12 @@ of FILE (the README), so the README's table is produced by a command and never t
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from .paper_results import PAPER_LAWS, PAPER_RESULTS
 from .atomic import atomic_file
 from .errors import UserError
+from .jsonfile import load_json
 from .units import UM
 
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
@@ -37,11 +37,13 @@ def table(results_dir: Path, paper: bool = False) -> str:
     xy = ["| scenario | controller | max contour e [µm] | rms contour e [µm] | quadrant glitch [µm] | corner e [µm] "
           "| max x / y e [µm] | steady x / y [µm] | corner rest x / y [µm] |", "|---|---|---|---|---|---|---|---|---|"]
     for path in summaries:
-        s = json.loads(path.read_text())
+        s = load_json(path, "the summary.json of `pztsim run`")
         if "sweep" in s:  # a `pztsim sweep` study in the same folder: its own block (`sweep --update`)
             continue
-        if "runs" not in s:
-            raise UserError(f"{path}: not a `pztsim run` summary (no key 'runs')")
+        if not (isinstance(s.get("runs"), dict) and isinstance(s.get("scenario"), str)
+                and all(isinstance(m, dict) for m in s["runs"].values())):
+            raise UserError(f"{path}: not a `pztsim run` summary (expected 'scenario' and a table 'runs' of "
+                            "{label: metrics})")
         for label, m in s["runs"].items():
             if paper and (s["scenario"] not in PAPER_RESULTS or label not in PAPER_LAWS):
                 continue
@@ -65,19 +67,27 @@ def table(results_dir: Path, paper: bool = False) -> str:
     return "\n".join(lines)
 
 
+def _marked(path: Path, begin: str, end: str) -> str:
+    """FILE's text, a UserError unless it is a readable UTF-8 file with ``begin`` and, after it, ``end``."""
+    try:
+        content = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: expected a text file with the markers {begin} and {end}, cannot read it "
+                        f"({str(exc)[:200]})") from None
+    if begin not in content or end not in content.split(begin, 1)[1]:
+        raise UserError(f"{path}: expected the markers {begin} and then {end}")
+    return content
+
+
 def marked_block(path: Path, begin: str = BEGIN, end: str = END) -> str:
     """The text between the markers of FILE (without the marker lines' newlines)."""
-    content = Path(path).read_text()
-    if begin not in content or end not in content:
-        raise UserError(f"{path}: expected the markers {begin} and {end}")
-    return content.split(begin, 1)[1].split(end, 1)[0].strip("\n")
+    return _marked(path, begin, end).split(begin, 1)[1].split(end, 1)[0].strip("\n")
 
 
 def update_block(path: Path, text: str, begin: str = BEGIN, end: str = END):
     """Rewrite the block between the markers of FILE with text (written atomically)."""
     path = Path(path)
-    marked_block(path, begin, end)
-    content = path.read_text()
+    content = _marked(path, begin, end)
     head, rest = content.split(begin, 1)
     _, tail = rest.split(end, 1)
     with atomic_file(path) as staged:

@@ -122,6 +122,18 @@ def writable_dir(path: Path, what: str) -> Path:
     return path
 
 
+def writable_file(path: Path, what: str) -> Path:
+    """Prove that the file ``path`` can be written (its folder created if needed, and writable; not a folder), or
+    raise UserError naming it: checked before the work that ends in writing it, not after."""
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{what} {path}: expected a file name, got a folder")
+    if not path.name or len(path.name.encode()) > 200:
+        raise UserError(f"{what} {path}: expected a file name of 1 to 200 bytes")
+    writable_dir(path.parent, what + " folder")
+    return path
+
+
 def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True, log=None) -> list[Prepared]:
     """Validate every scenario (paths or Scenario objects), build what is missing, load and check FMUs."""
     if backend not in BACKENDS:

@@ -261,12 +261,16 @@ def _run_table(doc: dict, c: Checker) -> tuple[dict, float, str, int]:
 
 def _run_stop(run: dict, step: float, duration: float, c: Checker) -> float:
     """[run] stop, a whole number of steps; default: the end of the reference rounded up to whole steps."""
+    plausibility.check_step(c, step)  # before any count of steps is formed (a step of 1e-320 s overflows it)
     if "stop" in run:
         stop = c.number(run["stop"], "[run] stop", positive=True)
         n = stop / step
-        if abs(n - round(n)) > 1e-9 * max(1.0, n):
-            c.fail("[run] stop", f"a whole number of steps of {step} s", stop)
+        if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
+            c.fail("[run] stop", f"a whole number (at least 1) of steps of {step} s", stop)
         return stop
+    if not duration <= plausibility.MAX_STOP_S:  # also inf and NaN: before math.ceil
+        c.fail("[run] stop", f"a reference that ends within {plausibility.MAX_STOP_S:g} s (this one lasts {duration!r} "
+               "s: its speed, dwell, frequency or cycles?), or [run] stop", duration)
     return math.ceil(duration / step - 1e-9) * step
 
 
@@ -349,6 +353,12 @@ def scenario_from_document(doc: dict, path: Path) -> Scenario:
                                              min(a.plant["v_max"] for a in axes.values()), step)
     stop = _run_stop(run, step, ref.duration, c)
     plausibility.check_run(c, step, stop)
+    for a, spec in axes.items():  # the plant refuses the step where 1 + rate t reaches 0: the file, before the run
+        rate = spec.plant["offset_drift_rate"]
+        if 1.0 + rate * stop <= 0.0:
+            c.fail(f"[{'axes.' + a + '.' if two_axes else ''}plant] offset_drift_rate",
+                   f"a drift that keeps the friction level 1 + rate t above 0 over the run's {stop:g} s (> {-1.0 / stop:.3g} "
+                   "1/s)", rate)
     controllers, ctrl_warnings = controller_specs(doc, c, axes, two_axes, coupling)
     identify = c.table(doc, "identify") if not two_axes else {}
     return Scenario(path=path, name=name, description=description, step=step, stop=stop, coupling=coupling,

@@ -90,7 +90,7 @@ def _controller_entries(doc, c: Checker) -> list:
         where = f"[[controller]] #{i + 1} "
         c.keys(ct, CONTROLLER_KEYS, where)
         label = ct.get("label")
-        c.name(label, where + "label", "a file-safe name: letters, digits, '_', '-', '.'")
+        c.name(label, where + "label", "a file-safe name: 1 to 120 letters, digits, '_', '-', '.'")
         if label in labels:
             c.fail(where + "label", "a label not used by another controller", label)
         labels.append(label)
@@ -116,6 +116,9 @@ def _controller_entries(doc, c: Checker) -> list:
         if not isinstance(params, dict):
             c.fail(f"[[controller]] {label} parameters", "a table of FMU parameter values", params)
         for k, v in params.items():
+            if fmu in CONTROLLERS and isinstance(v, bool):  # the project's laws have Real and Integer parameters only
+                c.fail(f"[[controller]] {label} parameters.{k}", f"a finite number ({fmu} has no Boolean parameter)",
+                       v)
             if not (is_number(v) or isinstance(v, bool)):
                 c.fail(f"[[controller]] {label} parameters.{k}", "a finite number or a boolean", v)
         entries.append((label, fmu, preset, same_as, dict(params)))

@@ -90,6 +90,23 @@ CASES = {
                             ["samples", f"at most {MAX_SAMPLES}"]),
     "sweep: 5 MB description": ("sweep", SWEEP.replace('description = "', 'description = "' + "x" * 5_000_000),
                                 ["description", f"at most {MAX_STRING_CHARS} characters"]),
+    # found by a longer fuzz (2026-12-25): tracebacks, a silent 0-step run, a value the project's laws do not have
+    "scenario: speed 1e308": ("run", SCN.replace("speed = 0.005 ", "speed = 1e308 "),
+                              ["[trajectory] speed: the move 0.0 -> 0.005 m", "not a finite double"]),
+    "scenario: speed 1e-200": ("run", SCN.replace("speed = 0.005 ", "speed = 1e-200 "), ["[trajectory] speed"]),
+    "scenario: dwell 1e308": ("run", SCN.replace("dwell = 0.5 ", "dwell = 1e308 "),
+                              ["[run] stop: expected a reference that ends within 3600 s"]),
+    "scenario: step 1e-320": ("run", SCN.replace("step = 0.0025", "step = 1e-320", 1),
+                              ["[run] step: expected a communication step of 1e-05 to 0.05 s"]),
+    "scenario: stop 1e-300": ("run", SCN.replace("[run]\n", "[run]\nstop = 1e-300\n"),
+                              ["[run] stop: expected a whole number (at least 1) of steps"]),
+    "scenario: name of 300 characters": ("run", SCN.replace('name = "x_cubic_5mms"', 'name = "' + "n" * 300 + '"'),
+                                         ["name: expected a folder-safe name: 1 to 120"]),
+    "scenario: Kp = true": ("run", SCN.replace("friction_model = 2\n", "friction_model = 2\nKp = true\n", 1),
+                            ["[[controller]] pid-karnopp parameters.Kp", "PIDController has no Boolean parameter"]),
+    "suite: a case's trajectory = 5": ("score", SUITE.replace('name = "x_cubic_2mms"\n',
+                                                              'name = "x_cubic_2mms"\ntrajectory = 5\n', 1),
+                                       ["[[case]] x_cubic_2mms trajectory: expected a table"]),
 }
 
 
@@ -129,6 +146,77 @@ def test_a_hostile_set_value_is_refused_like_a_file(value, words, tmp_path, caps
                            "--out", str(out), "--no-progress"], "delay_steps", *words)
     assert "0.001, 0.001" not in err and "xxxxxxxx" not in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["score", "s.toml", "--workers", "999999999999"], ["--workers: expected a whole number in 1 .. 256"]),
+    (["run", "s.toml", "--figure-workers", "99999999999999999999"], ["--figure-workers", "in 0 .. 64"]),
+    (["tune", "s.toml", "--label", "a", "--param", "Kp=1:2", "--seed", "-1"], ["--seed", "in 0 .. 4294967295"]),
+    (["tune", "s.toml", "--label", "a", "--param", "Kp=1:2", "--popsize", "99999999999999999999"], ["--popsize"]),
+    (["run-ssp", "a.ssp", "--observe", "a.b", "--steps", "0", "--out", "x.csv"], ["--steps", "in 1 .. 10000000"]),
+    (["run-ssp", "a.ssp", "--observe", "a.b", "--steps", "99999999999999999999", "--out", "x.csv"], ["--steps"]),
+    (["run"], ["the following arguments are required: scenario"]),
+])
+def test_a_command_line_count_beyond_its_bound_is_refused_in_one_line(argv, words, capsys):
+    """Found by a longer fuzz: --workers 1e23 built a LocalCluster spec of that many workers (1.35 GB in 5 s),
+    --figure-workers and --seed gave tracebacks, run-ssp --steps 0 an IndexError and 1e20 a run without end; and
+    every usage error was a 5-line usage block."""
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err and err.startswith(f"pztsim {argv[0]}: error: "), err
+    for w in words:
+        assert w in err, err
+
+
+def test_unreadable_json_and_marked_files_are_user_errors(tmp_path, capsys):
+    """report and compare read summary.json files, --update a marked Markdown file: each way they can be unreadable
+    was a traceback (JSONDecodeError, UnicodeDecodeError, RecursionError, AttributeError, KeyError, ValueError)."""
+    results = tmp_path / "results"
+    bad = {"json": "{bad json", "deep": "[" * 200_000 + "]" * 200_000, "list": "[1, 2]",
+           "runs": '{"scenario": "x", "runs": [1, 2]}', "no-scenario": '{"runs": {"a": {"axes": {}}}}'}
+    for name, text in bad.items():
+        folder = results / name
+        folder.mkdir(parents=True)
+        (folder / "summary.json").write_text(text)
+        refused(capsys, ["report", "--results", str(results)], "summary.json")
+        (folder / "summary.json").unlink()
+        folder.rmdir()
+    (results / "bin").mkdir()
+    (results / "bin" / "summary.json").write_bytes(b"\xff\xfe\x00junk")
+    refused(capsys, ["report", "--results", str(results)], "summary.json", "cannot read it")
+    deep = tmp_path / "deep" / "scn"
+    deep.mkdir(parents=True)
+    (deep / "fat.csv").write_text("time,x\n0,0\n")
+    (deep / "summary.json").write_text("[" * 200_000 + "]" * 200_000)
+    refused(capsys, ["compare", str(deep.parent), str(deep.parent)], "summary.json", "nested too deep")
+    reversed_ = tmp_path / "reversed.md"
+    reversed_.write_text("<!-- results:end -->\nfoo\n<!-- results:begin -->\n")
+    refused(capsys, ["report", "--results", str(results), "--update", str(reversed_)],
+            "expected the markers <!-- results:begin --> and then <!-- results:end -->")
+    binary = tmp_path / "binary.md"
+    binary.write_bytes(b"\xff\xfe\x00")
+    refused(capsys, ["report", "--results", str(results), "--update", str(binary)], "cannot read it")
+    refused(capsys, ["report", "--results", str(results), "--update", str(tmp_path / "missing.md")], "cannot read it")
+
+
+def test_a_two_axis_file_is_not_identified_as_one_axis(tmp_path, capsys):
+    """identify read only [plant] and identified the default x preset of an X-Y file (exit 0)."""
+    refused(capsys, ["identify", str(ROOT / "scenarios" / "xy_circle_1mm_0p5hz.toml"), "--out", str(tmp_path / "o"),
+                     "--no-progress"], "expected a one-axis scenario with a [plant] to identify")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("text, words", [("def f(:\n", ["not a Python script (line 1)"]),
+                                         ("x = 1\n", ["a class deriving from Fmi2Slave"]),
+                                         ("x = '\0'\n\0", ["not a Python script"])])
+def test_a_script_that_is_not_a_slave_is_refused_before_pythonfmu(text, words, tmp_path, capsys):
+    """pztsim build of a user script: pythonfmu's own 14-29-line traceback, exit 1."""
+    script = tmp_path / "Mine.py"
+    script.write_text(text)
+    refused(capsys, ["build", str(script), "--out", str(tmp_path / "fmus")], "Mine.py", *words)
+    assert not list((tmp_path / "fmus").glob("*.fmu"))
 
 
 def test_control_characters_of_a_name_are_escaped_not_printed(capsys):
@@ -280,13 +368,23 @@ VALUES = st.sampled_from(["0", "-1", "1e308", "-1e308", "nan", "inf", "-inf", "1
                           "99999999999999999999", '""', '"../up"', "[]", "{}", "true", "[1, 2]", '"x"'])
 
 
+# whole values of other types (a table where a number goes, a date, a string); a longer fuzz with these found the
+# tracebacks of docs/changelog.md, "hostile input found by a longer fuzz"
+RHS = st.sampled_from(["0", "-1", "1e308", "nan", "inf", "-0.0", "1e-320", "300000000", "1.5", "5",
+    '""', '"x"', '"../up"', '"PIDController"', '"FATController"', '"x_cubic_5mms"', "[]", "{}", "true", "false",
+    "[1, 2]", "[0.001, 0.001]", "[[1, 2], [3, 4]]", "[{}]", "[{a = 1}]", "{a = 1}", "{x = 1}", "{plant = {M = 1}}",
+    "{plant = 5}", "[\"a\"]", "1979-05-27", "1979-05-27T07:32:00Z", "07:32:00", "9223372036854775807",
+    "-9223372036854775808", "[1, \"a\"]", "{waypoints = 5}", "{M = 0.2}", "{Fc_pos = 1.1}", "[0, 0]", "[[]]"])
+
+
 @st.composite
 def mutated(draw, text):
     """The committed file with one to three mutations: a number replaced, a line dropped or duplicated,
-    brackets wrapped around a value, or text inserted."""
+    brackets wrapped around a value, text inserted, a whole value replaced by one of another type, a table
+    header preceded by a key of its name, or a key given twice."""
     for _ in range(draw(st.integers(1, 3))):
         lines = text.splitlines()
-        kind = draw(st.sampled_from(["number", "drop", "dup", "wrap", "insert"]))
+        kind = draw(st.sampled_from(["number", "drop", "dup", "wrap", "insert", "value", "value", "table", "key"]))
         if kind == "number":
             spots = list(NUMBER.finditer(text))
             if spots:
@@ -302,6 +400,22 @@ def mutated(draw, text):
                 m = spots[draw(st.integers(0, len(spots) - 1))]
                 n = draw(st.sampled_from([1, 2, MAX_DEPTH + 1, 3000]))
                 text = text[:m.start(1)] + "[" * n + m.group(1) + "]" * n + text[m.end(1):]
+        elif kind == "value":
+            spots = [m for m in re.finditer(r"= (.+)$", text, re.M)]
+            if spots:
+                m = spots[draw(st.integers(0, len(spots) - 1))]
+                text = text[:m.start(1)] + draw(RHS) + text[m.end(1):]
+        elif kind == "table":
+            spots = [m for m in re.finditer(r"^\[+([^\]]+)\]+$", text, re.M)]
+            if spots:
+                m = spots[draw(st.integers(0, len(spots) - 1))]
+                name = m.group(1).split(".")[-1]
+                text = text[:m.start()] + name + " = " + draw(RHS) + "\n" + text[m.start():]
+        elif kind == "key":
+            spots = [m for m in re.finditer(r"^([A-Za-z_][\w.]*) = ", text, re.M)]
+            if spots:
+                m = spots[draw(st.integers(0, len(spots) - 1))]
+                text = text[:m.start()] + m.group(1) + " = " + draw(RHS) + "\n" + text[m.start():]
         else:
             at = draw(st.integers(0, len(text)))
             text = text[:at] + draw(st.text(st.characters(codec="utf-8"), max_size=20)) + text[at:]

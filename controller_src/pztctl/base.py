@@ -73,7 +73,7 @@ def validate(table, p, owner):
             ok = False
         if not ok:
             raise ControllerParameterError(f"{owner}: parameter {name}: expected a finite number, got {value!r}")
-        if value and abs(value) < sys.float_info.min:
+        if spec.rule in ("positive", "nonneg") and value and abs(value) < sys.float_info.min:  # scales, not positions
             raise ControllerParameterError(f"{owner}: parameter {name}: expected 0 or a magnitude of at least "
                                            f"{sys.float_info.min!r} (a subnormal double has lost its precision), "
                                            f"got {value!r}")

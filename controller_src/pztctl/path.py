@@ -20,7 +20,7 @@ rest before the first segment and at every corner after a segment.
 
 import math
 
-from .trajectory import EVENT_TOLERANCE, MIN_FINAL_REST, TrajectoryError, cubic_coefficients
+from .trajectory import EVENT_TOLERANCE, MIN_FINAL_REST, TrajectoryError, move_coefficients
 
 
 def _check_positive(name, value, unit):
@@ -121,7 +121,8 @@ class PolylinePath:
             if L <= 0.0:
                 raise TrajectoryError(f"points: consecutive equal points {a!r}, {b!r}")
             T = L / self.speed
-            self.segments.append((t, T, a, ((b[0] - a[0]) / L, (b[1] - a[1]) / L), cubic_coefficients(0.0, L, 0.0, 0.0, T), b))
+            coefficients = move_coefficients(0.0, L, T, f"{a!r} -> {b!r} ({L!r} m) at {self.speed!r} m/s")
+            self.segments.append((t, T, a, ((b[0] - a[0]) / L, (b[1] - a[1]) / L), coefficients, b))
             t += T + self.dwell
         self.duration = t
         self.start = pts[0]

@@ -39,6 +39,20 @@ def cubic_coefficients(Li, Lf, dLi, dLf, T):
     return (Li, dLi, (3.0 * D - T * (2.0 * dLi + dLf)) / T ** 2, (-2.0 * D + T * (dLi + dLf)) / T ** 3)
 
 
+def move_coefficients(Li, Lf, T, move):
+    """Eq (19) for a move from rest to rest over T, refused (TrajectoryError naming ``move``) where its time or a
+    coefficient is not a finite double (a speed of 5e-324 or 1e308 m/s, positions of 1e308 m): a reference that is
+    not finite when the move comes, or a ZeroDivisionError, otherwise."""
+    try:  # float ** raises OverflowError where * gives inf
+        coefficients = cubic_coefficients(Li, Lf, 0.0, 0.0, T) if T * T * T > 0.0 else (math.inf,)
+    except OverflowError:
+        coefficients = (math.inf,)
+    if not (math.isfinite(T) and all(math.isfinite(c) for c in coefficients)):
+        raise TrajectoryError(f"speed: the move {move} has a time or an acceleration that is not a finite double "
+                              "(expected a speed and positions of plausible magnitude)")
+    return coefficients
+
+
 class CubicTrajectory:
     def __init__(self, waypoints, speed, dwell):
         if len(waypoints) < 2:
@@ -56,17 +70,7 @@ class CubicTrajectory:
             if a == b:
                 raise TrajectoryError(f"waypoints: consecutive equal positions {a!r}, {b!r}")
             T = abs(b - a) / self.speed
-            try:  # float ** raises OverflowError where * gives inf
-                coefficients = cubic_coefficients(a, b, 0.0, 0.0, T) if T * T * T > 0.0 else (math.inf,)
-            except OverflowError:
-                coefficients = (math.inf,)
-            if not (math.isfinite(T) and all(math.isfinite(c) for c in coefficients)):
-                # a move time or a coefficient a double cannot hold (a speed of 5e-324 m/s, of 1e308 m/s, waypoints
-                # of 1e308 m): refused here rather than a reference that is not finite when the move comes
-                raise TrajectoryError(f"speed: the move {a!r} -> {b!r} m at {self.speed!r} m/s has a time or an "
-                                      "acceleration that is not a finite double (expected a speed and positions "
-                                      "of plausible magnitude)")
-            self.segments.append((t, T, coefficients, b))
+            self.segments.append((t, T, move_coefficients(a, b, T, f"{a!r} -> {b!r} m at {self.speed!r} m/s"), b))
             t += T + self.dwell
         self.duration = t
         self.start = self.waypoints[0]

@@ -21,9 +21,6 @@ def validate_parameters(p):
         value = p[name]
         if not math.isfinite(value):
             raise ParameterError(f"parameter {name}: expected a finite number, got {value!r}")
-        if value and abs(value) < sys.float_info.min:
-            raise ParameterError(f"parameter {name}: expected 0 or a magnitude of at least {sys.float_info.min!r} "
-                                 f"(a subnormal double has lost its precision), got {value!r}")
     if p["integrator"] not in INTEGRATORS:
         choices = ", ".join(f"{k} ({name})" for k, name in INTEGRATORS.items())
         raise ParameterError(f"parameter integrator: expected {choices}, got {p['integrator']!r}")
@@ -33,6 +30,10 @@ def validate_parameters(p):
             raise ParameterError(f"parameter {name}: expected > 0, got {p[name]!r}")
     nonneg = ("Kfv", "v_max", "sigma1", "sigma1_vd", "sigma2_pos", "sigma2_neg", "encoder_resolution",
               "offset_ripple_period", "encoder_noise")
+    for name in (*positive, *nonneg):  # scales divided by or quantized with (positions may be any double)
+        if p[name] and abs(p[name]) < sys.float_info.min:
+            raise ParameterError(f"parameter {name}: expected 0 or a magnitude of at least {sys.float_info.min!r} "
+                                 f"(a subnormal double has lost its precision), got {p[name]!r}")
     for name in nonneg:
         if p[name] < 0.0:
             raise ParameterError(f"parameter {name}: expected >= 0, got {p[name]!r}")

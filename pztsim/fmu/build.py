@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..atomic import atomic_file
-from ..errors import BuildError
+from ..errors import BuildError, UserError
 from .model_description import TOOL_NAME, annotate, complete_model_description, mark_missing_shim, output_dependencies
 from . import sources
 from .documentation import DOC_ENTRY, index_html, script_docstring
@@ -257,5 +257,24 @@ def build_script(script, out_dir) -> Path:
     project's build (units from the descriptions, OUTPUT_DEPENDENCIES, the status shim, a content GUID)."""
     script = Path(script).resolve()
     if script.suffix != ".py" or not script.is_file():
-        raise BuildError(f"{script}: expected a pythonfmu slave script (a .py file)")
+        raise UserError(f"{script}: expected a pythonfmu slave script (a .py file)")
+    _check_slave_script(script)
     return build_one(FmuSpec(script.stem, script, ()), Path(out_dir))
+
+
+def _check_slave_script(script: Path):
+    """The user's mistakes a pythonfmu build would report as its own traceback, refused in one line: a file that
+    is not UTF-8 Python, a syntax error, no class ``<file stem>(...Fmi2Slave)`` (pythonfmu names the FMU after the
+    class, and looks for the one named like the file)."""
+    import ast
+
+    try:
+        tree = ast.parse(script.read_bytes(), filename=str(script))
+    except (SyntaxError, ValueError) as exc:  # ValueError: NUL bytes
+        where = f" (line {exc.lineno})" if getattr(exc, "lineno", None) else ""
+        raise UserError(f"{script}: not a Python script{where}: {str(exc).splitlines()[0][:200]}") from None
+    slaves = [n.name for n in tree.body if isinstance(n, ast.ClassDef) and any(
+        (b.attr if isinstance(b, ast.Attribute) else getattr(b, "id", "")) == "Fmi2Slave" for b in n.bases)]
+    if not slaves:
+        raise UserError(f"{script}: expected a pythonfmu slave: a class deriving from Fmi2Slave (pztsim new-controller "
+                        "writes one)")

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from pztctl.component import CONTROLLER_INPUTS
 
+from ..checks import shown
 from ..errors import UserError
 
 TEMPLATE = '''"""{name}: my position controller for the pztsim stage, an FMI 2.0 co-simulation slave (pythonfmu).
@@ -180,14 +181,16 @@ friction_model = 2
 
 def new_controller(name: str, out=".", build: bool = True) -> dict:
     """Write ``out/name/`` (the module docstring) and return {"script", "scenario", "fmu"} paths."""
-    if not (re.fullmatch(r"[A-Z][A-Za-z0-9_]*", name or "") and not keyword.iskeyword(name)):
-        raise UserError(f"new-controller {name!r}: expected a Python class name starting with a capital letter "
-                        "(letters, digits, _): it names the FMU and its slave class")
+    if not (re.fullmatch(r"[A-Z][A-Za-z0-9_]{0,99}", name or "") and not keyword.iskeyword(name)):
+        raise UserError(f"new-controller {shown(name)}: expected a Python class name of 1 to 100 characters starting "
+                        "with a capital letter (letters, digits, _): it names the FMU and its slave class")
     from ..registry import FMUS
 
     if name in FMUS:
         raise UserError(f"new-controller {name}: the name of a project FMU; choose another")
-    folder = Path(out) / name
+    from ..runner import writable_dir
+
+    folder = writable_dir(Path(out), "--out") / name
     if folder.exists():
         raise UserError(f"new-controller {name}: {folder} exists already; choose another name or --out")
     folder.mkdir(parents=True)

@@ -47,6 +47,7 @@ DEFAULT_SPEEDS = (0.0001, 0.000142, 0.000203, 0.000289, 0.000411, 0.000585, 0.00
 TRAVEL_MARGIN = 2.0 * MM  # m kept free at each travel limit
 DIRECTIONS = ("pos", "neg")
 SIGN = {"pos": 1.0, "neg": -1.0}
+MAX_RAMP_S = 600.0  # s: the longest dead-zone ramp (and velocity window) a plan may ask for
 KEYS = ("speeds", "settle", "settle_distance", "average", "Kp", "Ki", "window", "positions", "steady_tolerance",
         "dead_zone_positions", "dead_zone_rate", "dead_zone_criterion", "creep_range")
 
@@ -112,6 +113,9 @@ def load_job(path) -> Job:
     path = Path(path)
     doc = load_toml(path)
     name = Checker(path).name(doc.get("name", path.stem), "name")
+    if "axes" in doc or "path" in doc:  # an X-Y file: its plants are [axes.x.plant] / [axes.y.plant], not [plant]
+        raise ScenarioError(f"{path}: expected a one-axis scenario with a [plant] to identify (this one has "
+                            "[axes]/[path]: identify each axis from a file of its own, as data/identify/*.toml)")
     preset, plant, overrides = plant_parameters(doc, path)
     try:
         validate_parameters(plant)
@@ -159,6 +163,8 @@ def make_plan(path, table: dict, plant: dict) -> Plan:
     Kp = c.optional_number(table, "Kp", 40.0 * scale, minimum=0.0)
     Ki = c.optional_number(table, "Ki", 1.2e4 * scale, positive=True)
     window = c.whole(table.get("window", 1), "window", minimum=1)
+    if window * H > MAX_RAMP_S:
+        c.fail("window", f"a window of at most {int(MAX_RAMP_S / H)} samples ({MAX_RAMP_S:g} s)", window)
     lo, hi = plant["x_min"] + TRAVEL_MARGIN, plant["x_max"] - TRAVEL_MARGIN
     tol = c.optional_number(table, "steady_tolerance", 0.005, positive=True)
     probe = Plan(speeds, settle, settle_distance, average, Kp, Ki, window, (), tol, (), 0.2, 10 * UM, 7 * UM)
@@ -188,6 +194,9 @@ def make_plan(path, table: dict, plant: dict) -> Plan:
         if not lo <= x <= hi:
             c.fail("dead_zone_positions", f"positions inside the travel [{lo!r}, {hi!r}] m", x)
     rate = c.optional_number(table, "dead_zone_rate", 0.2, positive=True)
+    if plant["u_max"] / rate > MAX_RAMP_S:  # a ramp of every step to u_max, 16 of them: bounded before it starts
+        c.fail("dead_zone_rate", f"at least {plant['u_max'] / MAX_RAMP_S:.3g} V/s (a ramp to u_max = "
+               f"{plant['u_max']!r} V within {MAX_RAMP_S:g} s)", rate)
     crit = c.optional_number(table, "dead_zone_criterion", 10 * UM, positive=True)
     if q > 0 and crit < 2 * q:
         c.fail("dead_zone_criterion", f"at least 2 encoder counts ({2 * q!r} m)", crit)

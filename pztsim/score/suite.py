@@ -61,12 +61,19 @@ def _case(c: Checker, entry: dict, n: int, base: Path) -> Case:
         c.fail(f"[[case]] {name} scenario", "the path of a scenario file, relative to the suite, or the name of a "
                "bundled scenario (`pztsim scenarios`)", sc)
     scn = load_scenario(sc_path)
-    over = {k: dict(entry[k]) for k in ("plant", "trajectory", "path", "run") if k in entry}
+    over = {}
+    for k in ("plant", "trajectory", "path", "run"):
+        if k in entry:
+            if not isinstance(entry[k], dict):
+                c.fail(f"[[case]] {name} {k}", "a table of the scenario's [" + k + "] keys to override", entry[k])
+            over[k] = dict(entry[k])
     if "axes" in entry:  # two axes: per-axis overrides, as Scenario.with_overrides(axes=...) takes them
-        if not isinstance(entry["axes"], dict) or not scn.two_axes:
+        axes = entry["axes"]
+        if not (isinstance(axes, dict) and scn.two_axes and all(
+                isinstance(t, dict) and all(isinstance(v, dict) for v in t.values()) for t in axes.values())):
             c.fail(f"[[case]] {name} axes", "{axis: {plant = {...}, controllers = {...}}} of a two-axis scenario",
-                   entry["axes"])
-        over["axes"] = {a: {k: dict(v) for k, v in t.items()} for a, t in entry["axes"].items()}
+                   axes)
+        over["axes"] = {a: {k: dict(v) for k, v in t.items()} for a, t in axes.items()}
     if "friction" in entry:  # a factor on every axis's friction, or {axis: factor} (a per-axis mismatch)
         given = entry["friction"]
         factors = given if isinstance(given, dict) else {a: given for a in scn.axes}

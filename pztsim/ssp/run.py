@@ -8,6 +8,7 @@ masters" of the interoperability tests (tests/test_interop.py, docs/other_tools.
 from __future__ import annotations
 
 import csv
+import math
 import xml.etree.ElementTree as ET
 import zipfile
 from contextlib import contextmanager
@@ -55,8 +56,14 @@ def read_ssp_info(ssp: Path) -> SspInfo:
     fixed = root.find(f".//{qname('osp', 'FixedStepAlgorithm')}")
     if de is None or de.get("stopTime") is None or fixed is None:
         raise UserError(f"{ssp}: expected a DefaultExperiment with stopTime and an osp:FixedStepAlgorithm")
-    return SspInfo(root.get("name"), float(de.get("startTime", 0.0)), float(de.get("stopTime")),
-                   float(fixed.get("baseStepSize")), elements, parameters)
+    try:
+        start, stop, step = float(de.get("startTime", 0.0)), float(de.get("stopTime")), float(fixed.get("baseStepSize"))
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"{ssp}: the DefaultExperiment's times and the baseStepSize: expected numbers ({exc})") from None
+    if not (math.isfinite(start) and math.isfinite(stop) and step > 0.0 and 1.0 <= (stop - start) / step <= 1e7):
+        raise UserError(f"{ssp}: expected a DefaultExperiment of 1 to 1e7 steps of a baseStepSize > 0, got startTime "
+                        f"{start!r}, stopTime {stop!r}, baseStepSize {step!r}")
+    return SspInfo(root.get("name"), start, stop, step, elements, parameters)
 
 
 # --- second masters --------------------------------------------------------------------------------------

@@ -202,7 +202,7 @@ def _vary(c: Checker, entry, n: int, scn: Scenario) -> Vary:
         c.fail(f"{where} relative", f"a key with a number in the scenario ({key})", scn.reference.get(param))
     group = entry.get("group", key)
     if "group" in entry:
-        c.name(group, f"{where} group", "a group name: letters, digits, '_', '-', '.'")
+        c.name(group, f"{where} group", "a group name: 1 to 120 letters, digits, '_', '-', '.'")
         group = f"group:{group}"
     return Vary(key, section, label, param, kind, args, relative, group, where, axis)
 
