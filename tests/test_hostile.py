@@ -219,6 +219,26 @@ def test_a_script_that_is_not_a_slave_is_refused_before_pythonfmu(text, words, t
     assert not list((tmp_path / "fmus").glob("*.fmu"))
 
 
+MANY_KEYS = ["plant." + k for k in ("Kf", "Kfv", "u_max", "v_max", "sigma0", "sigma1", "Fc_pos", "Fs_pos", "vs_pos",
+                                    "sigma2_pos", "Fc_neg", "Fs_neg", "vs_neg", "sigma2_neg", "offset_ripple_period")] + [
+    f"controller.{lab}.{k}" for lab, keys in (("pid-karnopp", ("Kp", "KD", "f_vd")), ("pid-tuned", ("Kp", "KD", "KI")),
+                                               ("fat", ("k0", "k1", "Q11", "f_vd"))) for k in keys]
+
+
+def test_a_sweep_refusal_names_the_blamed_keys_only(tmp_path, capsys):
+    """A draw that breaks the scenario was reported with the values of every varied key: 2.1 kB at 39 keys, and
+    without bound with more.  Only the blamed keys (at most 8) and their values are shown."""
+    vary = '[[vary]]\nkey = "plant.M"\nuniform = [100.0, 200.0]\nrelative = true\n' + "".join(
+        f'[[vary]]\nkey = "{k}"\nuniform = [0.999, 1.001]\nrelative = true\n' for k in MANY_KEYS)
+    spec = hostile(tmp_path, "many.toml", f'name = "many"\nscenario = "{ROOT}/scenarios/x_cubic_5mms.toml"\n'
+                                          f"samples = 3\nseed = 1\n{vary}")
+    err = refused(capsys, ["sweep", str(spec), "--out", str(tmp_path / "o"), "--no-progress"],
+                  "[[vary]] #1 key plant.M: expected draws that make a valid scenario, got {'plant.M': ",
+                  "expected a moving mass")
+    assert "plant.Kf" not in err and len(err.encode()) < 600, err
+    assert not (tmp_path / "o").exists()
+
+
 def test_control_characters_of_a_name_are_escaped_not_printed(capsys):
     """A scenario name from the command line with an ESC sequence, a newline and a right-to-left override:
     one line, the characters escaped (they would recolour the terminal or forge a second line)."""

@@ -94,8 +94,12 @@ def sample_scenarios(spec: SweepSpec, bases: dict, fmu_dir=None) -> list[tuple[d
             scn = _scenario(spec, values, fmu_dir, check)
         except ScenarioError as exc:
             msg = str(exc).removeprefix(f"{spec.scenario.path}: ")
-            where = ", ".join(f"{v.where} key {v.key}" for v in _to_blame(spec, values, fmu_dir, check))
+            blamed = _to_blame(spec, values, fmu_dir, check)
+            # the blamed keys and their values only, at most 8 of them: one line under 2 kB however many keys vary
+            where = ", ".join(f"{v.where} key {v.key}" for v in blamed[:8]) + (
+                f" (and {len(blamed) - 8} more)" if len(blamed) > 8 else "")
+            got = {v.key: values[v.key] for v in blamed[:8]}
             raise ScenarioError(f"{spec.path}: {where}: expected draws that make a valid scenario, got "
-                                f"{values!r} at sample {i}: {msg}") from None
+                                f"{got!r} at sample {i}: {msg[:600]}") from None
         out.append((values, scn))
     return out
