@@ -19,8 +19,8 @@ Checked here:
     the start time) within a host's float noise (1e-6 h + 1e-12 |t|, never more than 1 % of h: a step is
     never taken twice), and t + h representable (a time so large that the doubles there cannot resolve h
     to 0.1 % of it, e.g. a start time of 1e20 s, where t + h == t, is refused, not stepped without
-    advancing; an epoch-style 1.7e9 s with h = 1 ms is resolved to 0.02 %); after a step that failed with an exception, further steps are refused until an FMU state
-    is restored;
+    advancing; an epoch-style 1.7e9 s with h = 1 ms is resolved to 0.02 %); after a step that failed with an
+    exception, further steps are refused until an FMU state is restored;
   - setReal/setInteger: the value reference exists and has that type; outputs cannot be set; parameters
     (all fixed) only before exitInitializationMode (a later set is refused and not applied); a parameter
     value that is not finite is refused; a non-finite input is latched: the next doStep fails naming it;
