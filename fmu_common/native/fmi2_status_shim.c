@@ -945,14 +945,18 @@ static fmi2Status finish(Inst *in, fmi2Status s)
     }                                                                                                  \
     in->worst = ST_OK;
 
+/* the forwarded call itself, after ENTER and a function's own checks */
+#define CALL_CORE(fn, field, args)                                                                     \
+    if (!core.field) {                                                                                 \
+        shim_error(in, "%s: not provided by pythonfmu's binary", fn);                                 \
+        return ST_ERROR;                                                                                  \
+    }                                                                                                  \
+    return finish(in, core.field args);
+
 #define FORWARD(c, fn, field, args)                                                                    \
     {                                                                                                  \
         ENTER(c, fn)                                                                                   \
-        if (!core.field) {                                                                             \
-            shim_error(in, "%s: not provided by pythonfmu's binary", fn);                             \
-            return ST_ERROR;                                                                              \
-        }                                                                                              \
-        return finish(in, core.field args);                                                            \
+        CALL_CORE(fn, field, args)                                                                     \
     }
 
 /* the value and value-reference arrays of the get and set functions: FMI 2.0 requires both when nvr > 0 (a NULL
@@ -965,11 +969,7 @@ static fmi2Status finish(Inst *in, fmi2Status s)
                        fn, !(vr) ? "vr" : "value", (unsigned long)(nvr));                              \
             return ST_ERROR;                                                                              \
         }                                                                                              \
-        if (!core.field) {                                                                             \
-            shim_error(in, "%s: not provided by pythonfmu's binary", fn);                             \
-            return ST_ERROR;                                                                              \
-        }                                                                                              \
-        return finish(in, core.field args);                                                            \
+        CALL_CORE(fn, field, args)                                                                     \
     }
 
 #define FORWARD_POINTER(c, fn, field, value, args)                                                      \
@@ -979,11 +979,7 @@ static fmi2Status finish(Inst *in, fmi2Status s)
             shim_error(in, "%s: refused: value is NULL (expected a pointer to write the status to)", fn); \
             return ST_ERROR;                                                                              \
         }                                                                                              \
-        if (!core.field) {                                                                             \
-            shim_error(in, "%s: not provided by pythonfmu's binary", fn);                             \
-            return ST_ERROR;                                                                              \
-        }                                                                                              \
-        return finish(in, core.field args);                                                            \
+        CALL_CORE(fn, field, args)                                                                     \
     }
 
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
