@@ -80,7 +80,7 @@ def check_step(c, step: float):
 
 
 def check_run(c, step: float, stop: float):
-    check_step(c, step)
+    """The run's length at its step (the step itself: ``check_step``, which the stop's computation calls first)."""
     if stop > MAX_STOP_S:
         c.fail("[run] stop", f"at most {MAX_STOP_S:g} s of simulated time (pztsim's limit: "
                f"{MAX_STOP_S / step:.3g} samples at this step; split longer studies)", stop)
