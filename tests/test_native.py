@@ -26,6 +26,7 @@ import sys
 import textwrap
 import urllib.parse
 import zipfile
+from contextlib import contextmanager
 from pathlib import Path
 from typing import NamedTuple
 
@@ -389,18 +390,27 @@ def test_a_non_finite_input_keeps_every_step_refused(project_fmus, name, variabl
 
 
 # --- misuse found by a hunt (2026-12-25): each was a silently wrong run or a raw exception -------------------------
+@contextmanager
 def _instance(project_fmus, name, parameters=None, start=0.0):
+    """An instantiated project FMU, closed after the block."""
     inst = FmuInstance(FmuModel(project_fmus / f"{name}.fmu"), "misuse")
     inst.instantiate(start, parameters)
-    return inst
+    try:
+        yield inst
+    finally:
+        inst.close()
+
+
+def _refused_at_initialization(project_fmus, name, parameters, match):
+    with _instance(project_fmus, name, parameters) as inst, pytest.raises(FmuError, match=match):
+        inst.exit_initialization()
 
 
 @pytest.mark.parametrize("name", ["PIDController", "FATController"])
 def test_a_finite_input_whose_sample_is_not_finite_is_refused_and_the_law_steps_on(project_fmus, name):
     """x_meas = 1e308 m: finite, but the error's feedback overflows; before, the step was committed and every later
     u was NaN for good (doStep fmi2OK)."""
-    inst = _instance(project_fmus, name)
-    try:
+    with _instance(project_fmus, name) as inst:
         inst.exit_initialization()
         inst.set({"x_ref": 1e-5, "x_meas": 0.0})
         inst.do_step(0.0, 0.0025)
@@ -412,67 +422,50 @@ def test_a_finite_input_whose_sample_is_not_finite_is_refused_and_the_law_steps_
         for k in range(1, 5):  # the same step again, then on
             inst.do_step(k * 0.0025, 0.0025)
         assert math.isfinite(inst.get(["u"])["u"])
-    finally:
-        inst.close()
 
 
 @pytest.mark.parametrize("name, parameter", [("PZTStage", "M"), ("FATController", "m"), ("PIDController", "sigma0"),
                                              ("PZTStage", "encoder_resolution")])
 def test_a_subnormal_parameter_is_refused_at_initialization(project_fmus, name, parameter):
     """5e-324 passed the > 0 (>= 0) checks and made every step NaN (u) or a getReal OverflowError (x)."""
-    inst = _instance(project_fmus, name, {parameter: 5e-324})
-    try:
-        with pytest.raises(FmuError, match=rf"parameter {parameter}: expected 0 or a magnitude of at least "
-                                           r"2\.2250738585072014e-308 \(a subnormal double"):
-            inst.exit_initialization()
-    finally:
-        inst.close()
+    _refused_at_initialization(project_fmus, name, {parameter: 5e-324},
+                               rf"parameter {parameter}: expected 0 or a magnitude of at least "
+                               r"2\.2250738585072014e-308 \(a subnormal double")
 
 
 @pytest.mark.parametrize("parameters", [{"speed": 5e-324}, {"speed": 1e-300}, {"speed": 1e308},
                                         {"waypoints[2]": 1e308}, {"waypoints[2]": -1e308}])
 def test_a_cubic_whose_moves_a_double_cannot_hold_is_refused(project_fmus, parameters):
     """Before: a NaN or inf a_ref when the move came (doStep fmi2OK), or a raw ZeroDivisionError / OverflowError."""
-    inst = _instance(project_fmus, "TrajectoryGenerator", {"n_waypoints": 3, "waypoints[1]": 0.0, "waypoints[2]": 0.005,
-                                                           "waypoints[3]": 0.0, **parameters})
-    try:
-        with pytest.raises(FmuError, match=r"speed: the move .* m/s has a time or an acceleration that is not a "
-                                           r"finite double"):
-            inst.exit_initialization()
-    finally:
-        inst.close()
+    _refused_at_initialization(project_fmus, "TrajectoryGenerator",
+                               {"n_waypoints": 3, "waypoints[1]": 0.0, "waypoints[2]": 0.005, "waypoints[3]": 0.0,
+                                **parameters},
+                               r"speed: the move .* m/s has a time or an acceleration that is not a finite double")
 
 
 def test_a_start_time_too_large_to_step_is_refused_and_no_step_is_taken_twice(project_fmus):
     """A start time of 1e20 s: t + h == t, and every step was fmi2OK without the time advancing.  At 1e10 s the
     doubles still resolve a 2.5 ms step (to 4e-4 of it), but the host-noise slack of 1e-12 |t| (10 ms) let a host
     repeat two steps: it is capped at 1 % of h."""
-    inst = _instance(project_fmus, "TrajectoryGenerator", start=1e20)
-    try:
+    with _instance(project_fmus, "TrajectoryGenerator", start=1e20) as inst:
         inst.exit_initialization()
         with pytest.raises(FmuError, match=r"communicationStepSize = 0\.0025 s refused at t = 1e\+20 s: the doubles "
                                            r"there are 16384\.0 s apart, too coarse to advance by h"):
             inst.do_step(1e20, 0.0025)
-    finally:
-        inst.close()
     t0, h = 1e10, 0.0025
-    inst = _instance(project_fmus, "TrajectoryGenerator", start=t0)
-    try:
+    with _instance(project_fmus, "TrajectoryGenerator", start=t0) as inst:
         inst.exit_initialization()
         inst.do_step(t0, h)
         inst.do_step(t0 + h, h)
         with pytest.raises(FmuError, match=r"currentCommunicationPoint = 10000000000\.0 s refused: expected "
                                            r"10000000000\.005"):
             inst.do_step(t0, h)
-    finally:
-        inst.close()
 
 
 def test_a_negative_drift_ends_the_plant_where_the_friction_level_reaches_0(project_fmus):
     """offset_drift_rate = -1 /s: the level 1 + rate t is 0 at t = 1 s; before, the run failed there with the substep
     budget or a raw ZeroDivisionError in getReal."""
-    inst = _instance(project_fmus, "PZTStage", {"offset_drift_rate": -1.0})
-    try:
+    with _instance(project_fmus, "PZTStage", {"offset_drift_rate": -1.0}) as inst:
         inst.exit_initialization()
         h = 0.0025
         for k in range(399):  # up to t = 0.9975 s the level is positive
@@ -480,21 +473,16 @@ def test_a_negative_drift_ends_the_plant_where_the_friction_level_reaches_0(proj
         with pytest.raises(FmuError, match=r"the friction level 1 \+ offset_drift_rate t reaches 0 at t = 1\.0 s "
                                            r"\(offset_drift_rate = -1\.0 1/s\): the step to 1\.0 s refused"):
             inst.do_step(399 * h, h)
-    finally:
-        inst.close()
 
 
 def test_the_fat_takes_a_step_of_any_positive_size(project_fmus):
     """h = 5e-324 s (legal FMI): the move table's length in samples overflowed, a raw 'cannot convert float infinity
     to integer' that failed the instance."""
-    inst = _instance(project_fmus, "FATController")
-    try:
+    with _instance(project_fmus, "FATController") as inst:
         inst.exit_initialization()
         inst.do_step(0.0, 5e-324)
         inst.do_step(5e-324, 0.0025)
         assert math.isfinite(inst.get(["u"])["u"])
-    finally:
-        inst.close()
 
 
 # --- bounded resources ------------------------------------------------------------------------------------------
