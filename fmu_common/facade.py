@@ -359,6 +359,11 @@ class Facade(Fmi2Slave):
 
     @_guarded("fmi2Terminate", _none)
     def terminate(self):
+        # FMI 2.0's state machine: after fmi2ExitInitializationMode (a step that failed included), once
+        if self._phase not in (STEP, FAILED):
+            self._error(f"fmi2Terminate: expected after fmi2ExitInitializationMode, once (now {self._phase}); "
+                        "fmi2Reset or fmi2FreeInstance end an instance in any state")
+            return
         self._phase = TERMINATED
 
     # -- FMU state ------------------------------------------------------------------------------------

@@ -5,6 +5,13 @@ from __future__ import annotations
 import argparse
 
 
+def path_text(text: str) -> str:
+    """A file or folder option: any non-empty text (``--out ""`` would be the working folder, unasked)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a file or folder path, got {text!r}")
+    return text
+
+
 def positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -50,8 +57,20 @@ def bounded_int(lo: int, hi: int, why: str = ""):
     return parse
 
 
+# an option with one of these metavars names a file or folder: it takes ``path_text`` unless it has a type
+PATH_METAVARS = ("DIR", "FILE", "PATH")
+
+
 class OneLineParser(argparse.ArgumentParser):
-    """An ArgumentParser whose usage errors are one line on stderr (exit 2), not the usage block."""
+    """An ArgumentParser whose usage errors are one line on stderr (exit 2), not the usage block; an option whose
+    metavar names a file or folder (DIR, FILE, FILE.csv, ...) refuses an empty path."""
+
+    def add_argument(self, *names, **kwargs):
+        metavar = kwargs.get("metavar")
+        if (names and names[0].startswith("-") and "type" not in kwargs and isinstance(metavar, str)
+                and metavar.partition(".")[0] in PATH_METAVARS):
+            kwargs["type"] = path_text
+        return super().add_argument(*names, **kwargs)
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

@@ -204,7 +204,7 @@ def load_toml(path, what: str = "scenario") -> dict:
                             f"{size / 2 ** 20:.1f} MB")
     try:
         with open(path, "rb") as f:
-            text = f.read(MAX_FILE_BYTES + 1).decode("utf-8")
+            text = f.read(MAX_FILE_BYTES + 1).decode("utf-8-sig")  # a leading BOM (Windows editors) read as none
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
     depth, line = bracket_depth(text)

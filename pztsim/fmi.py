@@ -191,6 +191,7 @@ class FmuInstance:
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._failed = False
         self._fatal = False
+        self._initialized = False  # fmi2Terminate is for an instance past fmi2ExitInitializationMode (FMI 2.0)
         self.time = start_time
         # The callbacks live as long as the process: a binary may keep the pointers past freeInstance (and
         # after fmi2Fatal no freeInstance is made at all); a freed ctypes callback would be called then.
@@ -214,9 +215,10 @@ class FmuInstance:
 
     def exit_initialization(self):
         self._call("exitInitializationMode")
+        self._initialized = True
 
     def close(self):
-        """terminate (when the instance is healthy) and freeInstance; never raises.
+        """terminate (when the instance is healthy and initialized) and freeInstance; never raises.
 
         After fmi2Fatal nothing is called: FMI allows only freeInstance then, but pythonfmu 0.7 crashes
         the process in it (and the instance's memory is the lesser loss).
@@ -227,7 +229,7 @@ class FmuInstance:
         if self._fatal:
             return
         try:
-            if not self._failed:
+            if self._initialized and not self._failed:
                 self._fmu.terminate()
         except Exception:
             pass

@@ -106,6 +106,23 @@ def check_plant(c, where: str, plant: dict, preset_values: dict, units: dict, pr
     return warnings
 
 
+def check_drift(c, where: str, plant: dict, stop: float):
+    """The friction level 1 + offset_drift_rate t over the run: above 0 (the plant refuses the step where it reaches
+    0) and, for a rising drift, every friction force below the drive's maximum at the run's end (else the slide
+    stops moving for good within the run: check_plant's rule, at the drifted level)."""
+    rate = plant["offset_drift_rate"]
+    level = 1.0 + rate * stop
+    if level <= 0.0:
+        c.fail(f"{where} offset_drift_rate", f"a drift that keeps the friction level 1 + rate t above 0 over the "
+               f"run's {stop:g} s (> {-1.0 / stop:.3g} 1/s)", rate)
+    drive = plant["Kf"] * plant["u_max"]
+    top = max(plant[k] for k in ("Fc_pos", "Fs_pos", "Fc_neg", "Fs_neg"))
+    if rate > 0.0 and top * level >= drive:
+        c.fail(f"{where} offset_drift_rate", f"a drift that keeps the friction below the drive's maximum Kf * u_max "
+               f"= {drive:g} N over the run's {stop:g} s (< {(drive / top - 1.0) / stop:.3g} 1/s: the largest friction "
+               f"force, {top:g} N, times 1 + rate t; the rig's drift is of the order of 0.002 1/s)", rate)
+
+
 def peak_speed(kind: str, table: dict, ref) -> tuple[float, str, str]:
     """(the reference's peak speed along its path [m/s], the key that sets it, what it is)."""
     if kind == "cubic":

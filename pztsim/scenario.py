@@ -149,7 +149,10 @@ class Scenario:
         if run:
             doc.setdefault("run", {}).update(run)
         for axis, tables in (axes or {}).items():
-            if axis not in self.axes or not self.two_axes:
+            if not self.two_axes:
+                raise ScenarioError(f"{self.path}: axes={{{axis!r}: ...}}: a one-axis scenario has no [axes] tables; "
+                                    "expected plant=, trajectory= or controllers= (--set plant.KEY=VALUE, ...)")
+            if axis not in self.axes:
                 raise ScenarioError(f"{self.path}: axes={{{axis!r}: ...}}: expected an axis of this two-axis scenario "
                                     f"({list(self.axes)})")
             entry = doc.setdefault("axes", {}).setdefault(axis, {})
@@ -354,11 +357,7 @@ def scenario_from_document(doc: dict, path: Path) -> Scenario:
     stop = _run_stop(run, step, ref.duration, c)
     plausibility.check_run(c, step, stop)
     for a, spec in axes.items():  # the plant refuses the step where 1 + rate t reaches 0: the file, before the run
-        rate = spec.plant["offset_drift_rate"]
-        if 1.0 + rate * stop <= 0.0:
-            c.fail(f"[{'axes.' + a + '.' if two_axes else ''}plant] offset_drift_rate",
-                   f"a drift that keeps the friction level 1 + rate t above 0 over the run's {stop:g} s (> {-1.0 / stop:.3g} "
-                   "1/s)", rate)
+        plausibility.check_drift(c, f"[{'axes.' + a + '.' if two_axes else ''}plant]", spec.plant, stop)
     controllers, ctrl_warnings = controller_specs(doc, c, axes, two_axes, coupling)
     identify = c.table(doc, "identify") if not two_axes else {}
     return Scenario(path=path, name=name, description=description, step=step, stop=stop, coupling=coupling,

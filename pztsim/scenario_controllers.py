@@ -16,7 +16,7 @@ from . import plausibility
 from .checks import Checker, is_number
 from .errors import ScenarioError
 from .models import FRICTION_PARAMETERS, paper_model
-from .registry import CONTROLLERS, law_class, law_presets
+from .registry import CONTROLLERS, FMUS, law_class, law_presets
 
 CONTROLLER_KEYS = {"label", "fmu", "preset", "same_as", "parameters"}
 
@@ -104,6 +104,9 @@ def _controller_entries(doc, c: Checker) -> list:
         if not isinstance(fmu, str) or not fmu:
             c.fail(f"[[controller]] {label} fmu", f"a project FMU name ({', '.join(CONTROLLERS)}) or a path to an .fmu",
                    fmu)
+        if fmu in FMUS and fmu not in CONTROLLERS:  # the plant or a reference generator: refused by name, here
+            c.fail(f"[[controller]] {label} fmu", f"a controller FMU ({', '.join(CONTROLLERS)}) or a path to your "
+                   f".fmu ({fmu} is the project's {FMUS[fmu].role})", fmu)
         if same_as is not None and fmu != next(e[1] for e in entries if e[0] == same_as):
             c.fail(f"[[controller]] {label} fmu", f"the FMU of {same_as} (same_as) or no fmu key", fmu)
         preset = ct.get("preset")

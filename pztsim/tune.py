@@ -36,11 +36,14 @@ class Bound:
     low: float
     high: float
     log: bool = False
+    integer: bool = False  # an Integer parameter: searched over the whole numbers LOW..HIGH (scipy's integrality)
 
     def to_search(self, v: float) -> float:
         return math.log10(v) if self.log else v
 
-    def from_search(self, s: float) -> float:
+    def from_search(self, s: float):
+        if self.integer:
+            return int(round(s))
         return 10.0 ** s if self.log else s
 
 
@@ -109,6 +112,48 @@ def check_bound(b: Bound) -> Bound:
     if b.log and b.low <= 0:
         raise UserError(f"--param {b.name}: log bounds must be > 0, got {b.low:g}:{b.high:g}")
     return b
+
+
+def _typed(bounds: list, kinds: dict) -> list:
+    """The bounds with each Integer parameter's marked (``kinds``: name -> FMI type; a name not in it is left to
+    the scenario's check, which names it).  UserError: a name given twice, a Boolean, an Integer's bounds not
+    whole numbers or log."""
+    names = [b.name for b in bounds]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise UserError(f"--param {twice[0]}: given more than once (expected one range per parameter)")
+    out = []
+    for b in bounds:
+        kind = kinds.get(b.name, "Real")
+        if kind == "Boolean":
+            raise UserError(f"--param {b.name}: a Boolean parameter cannot be searched (expected a Real or Integer "
+                            f"parameter; compare true and false as two rows)")
+        if kind in ("Integer", "Enumeration"):
+            if b.log or not (b.low.is_integer() and b.high.is_integer()):
+                raise UserError(f"--param {b.name}: an {kind} parameter: expected whole-number bounds LOW:HIGH "
+                                f"(no :log), got {b.low:g}:{b.high:g}{':log' if b.log else ''}")
+            b = Bound(b.name, b.low, b.high, False, True)
+        out.append(b)
+    return out
+
+
+def _kinds(fmu: str, controller) -> dict:
+    """{parameter name: FMI type} of a project controller (the variables its component declares, as its FMU
+    does) or a user's FMU (its model description; {} when it cannot be read: loading it refuses it then, naming
+    the file)."""
+    if controller is None:
+        from .registry import CONTROLLERS, component_class
+
+        if fmu not in CONTROLLERS:
+            return {}
+        return {v.name: v.kind for v in component_class(fmu).VARIABLES if v.causality == "parameter"}
+    from fmpy import read_model_description
+
+    try:
+        md = read_model_description(str(controller[0]), validate=False)
+    except Exception:  # noqa: BLE001 - fmpy raises many kinds for a broken file; prepare() names it
+        return {}
+    return {v.name: v.type for v in md.modelVariables if v.causality == "parameter"}
 
 
 def _row(scn, label: str) -> tuple[str, str | None, dict]:
@@ -202,6 +247,7 @@ def tune(cases, label: str, bounds, *, controller=None, seed: int = 0, maxiter: 
         fmu, preset, base = _row(scns[0][1], label)
     else:
         fmu, preset, base = str(controller[0]), None, dict(controller[1])
+    bounds = _typed(bounds, _kinds(fmu, controller))
     # every name is a parameter of the row, checked before the search (the scenario's validation names the key)
     mid = {b.name: b.from_search(0.5 * (b.to_search(b.low) + b.to_search(b.high))) for b in bounds}
     prepare([s.with_overrides(controllers={label: mid}) for _, s in scns], fmu_dir, backend=backend)
@@ -243,13 +289,13 @@ def tune(cases, label: str, bounds, *, controller=None, seed: int = 0, maxiter: 
     start, start_per = evaluate_set({})  # the row as it is
     try:
         res = differential_evolution(cost, list(zip(lo, hi)), seed=seed, maxiter=maxiter, popsize=popsize,
-                                     polish=False, tol=0.0, init="sobol",
+                                     polish=False, tol=0.0, init="sobol", integrality=[b.integer for b in bounds],
                                      x0=x0 if all(v is not None for v in x0) else None)
     finally:
         if bar is not None:
             bar.close()
     # the values as the row writes them (4 significant digits), and their cost, run again
-    tuned = {b.name: float(f"{b.from_search(v):.4g}") for b, v in zip(bounds, res.x)}
+    tuned = {b.name: b.from_search(v) if b.integer else float(f"{b.from_search(v):.4g}") for b, v in zip(bounds, res.x)}
     best, per = evaluate_set(tuned)
     if best > start and all(b.name in own for b in bounds):
         # never a row worse than the one it started from: a closed loop's cost can be rough at the scale of the

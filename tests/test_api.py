@@ -86,6 +86,10 @@ def test_with_overrides_revalidates_and_names_the_key():
         scn.with_overrides(plant={"M": -1.0})
     with pytest.raises(pztsim.ScenarioError, match=r"\[\[controller\]\] nope: no controller"):
         scn.with_overrides(controllers={"nope": {}})
+    with pytest.raises(pztsim.ScenarioError, match=r"a one-axis scenario has no \[axes\] tables; expected plant="):
+        scn.with_overrides(axes={"x": {"plant": {"M": 0.2}}})
+    with pytest.raises(pztsim.ScenarioError, match=r"path=: not a table of this 1-axis scenario"):
+        scn.with_overrides(path={"radius": 0.001})
     assert [c.label for c in scn.only("fat").controllers] == ["fat"]
 
 

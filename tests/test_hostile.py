@@ -156,6 +156,9 @@ def test_a_hostile_set_value_is_refused_like_a_file(value, words, tmp_path, caps
     (["run-ssp", "a.ssp", "--observe", "a.b", "--steps", "0", "--out", "x.csv"], ["--steps", "in 1 .. 10000000"]),
     (["run-ssp", "a.ssp", "--observe", "a.b", "--steps", "99999999999999999999", "--out", "x.csv"], ["--steps"]),
     (["run"], ["the following arguments are required: scenario"]),
+    (["run", "s.toml", "--out", ""], ["--out: expected a file or folder path, got ''"]),  # not the working folder
+    (["sweep", "s.toml", "--fmu-dir", " "], ["--fmu-dir: expected a file or folder path"]),
+    (["export-ssp", "s.toml", "--out", ""], ["--out: expected a file or folder path"]),
 ])
 def test_a_command_line_count_beyond_its_bound_is_refused_in_one_line(argv, words, capsys):
     """Found by a longer fuzz: --workers 1e23 built a LocalCluster spec of that many workers (1.35 GB in 5 s),
@@ -252,6 +255,17 @@ def test_a_long_value_is_described_not_echoed(tmp_path):
     with pytest.raises(UserError) as exc:
         load_scenario(path)
     assert "speed" in str(exc.value) and "a string of 3000 characters" in str(exc.value) and "5555" not in str(exc.value)
+
+
+def test_a_leading_byte_order_mark_is_read_as_none(tmp_path):
+    """Windows editors write UTF-8 with a BOM; tomllib reads it as an invalid statement at line 1 (the longer fuzz's
+    finding): the file loads as the same file without it (and a BOM later in the file is still TOML's error)."""
+    path = tmp_path / "s.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + SCN.encode())
+    assert load_scenario(path).raw == load_scenario(hostile(tmp_path, "plain.toml", SCN)).raw
+    path.write_bytes(SCN.encode() + b"\xef\xbb\xbf")
+    with pytest.raises(UserError, match="not valid TOML"):
+        load_scenario(path)
 
 
 def test_the_bracket_scan_skips_strings_and_comments():

@@ -197,6 +197,8 @@ BROKEN = [
     ("trajectory", '[trajectory]\nkind = "spline"\n', r"\[trajectory\] kind"),
     ("trajectory", '[trajectory]\nkind = "sine"\namplitude = 0.001\nfrequency = 0.5\n', r"\[trajectory\] cycles"),
     ("controller", '[[controller]]\nlabel = "p"\nfmu = "nowhere.fmu"\n', "fmu: expected a project FMU name"),
+    ("controller", '[[controller]]\nlabel = "p"\nfmu = "PZTStage"\n',
+     r"\[\[controller\]\] p fmu: expected a controller FMU .* \(PZTStage is the project's plant\)"),
     ("controller", '[[controller]]\nlabel = "p"\nfmu = "{fmu}"\n[controller.parameters]\nKi = 1.0\n',
      r"parameters\.Ki: expected a parameter of PGainController.fmu"),
     ("top", "this is not toml = = \n", "not valid TOML"),

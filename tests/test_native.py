@@ -406,6 +406,23 @@ def _refused_at_initialization(project_fmus, name, parameters, match):
         inst.exit_initialization()
 
 
+@pytest.mark.parametrize("name", ["PZTStage", "FATController"])
+def test_terminate_is_refused_before_initialization_and_a_second_time(project_fmus, name):
+    """FMI 2.0's state machine allows fmi2Terminate once, after fmi2ExitInitializationMode; before, both were fmi2OK
+    (the hunt's finding), and the instance stepped on after a terminate that came too early."""
+    with _instance(project_fmus, name) as inst:
+        with pytest.raises(FmuError, match=r"fmi2Terminate: expected after fmi2ExitInitializationMode, once \(now "
+                                           r"initialization mode\)"):
+            inst._call("terminate")
+        inst.exit_initialization()
+        inst.do_step(0.0, 0.0025)
+        inst._call("terminate")
+        with pytest.raises(FmuError, match=r"fmi2Terminate: expected .*\(now terminated\)"):
+            inst._call("terminate")
+        with pytest.raises(FmuError, match=r"refused: after fmi2Terminate"):
+            inst.do_step(0.0025, 0.0025)
+
+
 @pytest.mark.parametrize("name", ["PIDController", "FATController"])
 def test_a_finite_input_whose_sample_is_not_finite_is_refused_and_the_law_steps_on(project_fmus, name):
     """x_meas = 1e308 m: finite, but the error's feedback overflows; before, the step was committed and every later

@@ -33,6 +33,12 @@ def _edit(tmp_path, old, new, source=X5):
      r"expected a friction force below the drive's maximum Kf \* u_max = 10 N .*a value in mN\?\), got 610"),
     ("friction_model = 2", "friction_model = 2\nKc = 1000.0", r"\[\[controller\]\] pid-karnopp parameters\.Kc",
      r"expected a force constant within 10 x the plant's Kf = 1 N/V .*got 1000"),
+    ("offset_drift_rate = 0.002 ", "offset_drift_rate = 1e308 ", r"\[plant\] offset_drift_rate",
+     r"expected a drift that keeps the friction below the drive's maximum Kf \* u_max = 10 N over the run's 3\.5 s "
+     r"\(< 3\.43 1/s: .*\), got 1e\+308"),
+    ("offset_drift_rate = 0.002 ", "offset_drift_rate = -0.5 ", r"\[plant\] offset_drift_rate",
+     r"expected a drift that keeps the friction level 1 \+ rate t above 0 over the run's 3\.5 s \(> -0\.286 1/s\), "
+     r"got -0\.5"),
     ("step = 0.0025  ", "step = 1e-300  ", r"\[run\] step", r"expected a communication step of 1e-05 to 0\.05 s"),
     ('coupling = "feedthrough"', 'coupling = "feedthrough"\nstop = 1e6', r"\[run\] stop",
      r"expected at most 3600 s of simulated time"),

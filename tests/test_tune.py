@@ -10,7 +10,7 @@ import pytest
 import pztsim
 from conftest import ROOT
 from pztsim.cli import main
-from pztsim.tune import REST_WEIGHT, tune
+from pztsim.tune import FAILED_UM, REST_WEIGHT, tune
 from pztsim.units import UM
 
 X5 = ROOT / "scenarios" / "x_cubic_5mms.toml"
@@ -82,6 +82,31 @@ def test_tune_refuses_the_scorecards_mismatch_cases_and_bad_bounds(tmp_path, cap
         (["tune", str(X5), "--label", "nobody", "--param", "KI=1:2"], "[[controller]] nobody: no controller"),
     ]:
         assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert text in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_tune_searches_an_integer_parameter_over_its_whole_numbers(capsys):
+    """friction_model (an Integer choice) searched with KI: every candidate a whole number the law accepts (a
+    fractional one would fail validation and cost FAILED_UM), the row writing an integer; log or fractional
+    bounds on it, a Boolean, or one name given twice are refused before any run."""
+    res = tune([_short()], "pid-karnopp", {"friction_model": (0, 2), "KI": (1e3, 1e6, "log")}, maxiter=1, popsize=2,
+               seed=3)
+    assert isinstance(res.parameters["friction_model"], int) and res.parameters["friction_model"] in (0, 1, 2)
+    assert res.cost_um < 0.5 * FAILED_UM and all(c["cost_um"] < FAILED_UM for c in res.cases.values())
+    row = tomllib.loads(res.row())["controller"][0]["parameters"]
+    assert type(row["friction_model"]) is int
+    from pztsim.tune import Bound, _typed
+
+    with pytest.raises(pztsim.UserError, match="a Boolean parameter cannot be searched"):
+        _typed([Bound("on", 0.0, 1.0)], {"on": "Boolean"})
+    for argv, text in [
+        (["--param", "friction_model=0:2:log"], "log bounds must be > 0"),
+        (["--param", "friction_model=1:2:log"], "an Integer parameter: expected whole-number bounds"),
+        (["--param", "friction_model=0.5:2"], "an Integer parameter: expected whole-number bounds"),
+        (["--param", "KI=1:2", "--param", "KI=3:4"], "--param KI: given more than once"),
+    ]:
+        assert main(["tune", str(X5), "--label", "pid-karnopp", *argv]) == 2
         err = capsys.readouterr().err
         assert text in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
