@@ -406,6 +406,38 @@ def _refused_at_initialization(project_fmus, name, parameters, match):
         inst.exit_initialization()
 
 
+@pytest.mark.parametrize("name", ["PZTStage", "PIDController"])
+def test_debug_logging_takes_the_fmus_own_categories_only(project_fmus, name):
+    """fmi2SetDebugLogging accepted any category, a NULL one and a NULL array (the hunt's finding): the shim refuses
+    a name that is not one of modelDescription.xml's LogCategories (resources/log_categories.txt), naming them,
+    and keeps loggingOn as it was; the FMU's own names (and none) are fmi2OK."""
+    import ctypes
+
+    from fmpy.fmi1 import FMICallException
+
+    with zipfile.ZipFile(project_fmus / f"{name}.fmu") as z:
+        listed = re.findall(r'<Category name="([^"]+)"', z.read("modelDescription.xml").decode())
+        assert z.read("resources/log_categories.txt").decode().split() == listed and "logAll" in listed
+    with _instance(project_fmus, name) as inst:
+        def debug(categories, n=None):
+            array = (ctypes.c_char_p * len(categories))(*[c and c.encode() for c in categories]) if categories else None
+            return inst._fmu.fmi2SetDebugLogging(inst._fmu.component, 1, len(categories) if n is None else n, array)
+
+        assert debug(listed) == 0 and debug([]) == 0 and debug(["logStatusError"]) == 0
+        for categories, n, said in [(["logEverything"], None, r'unknown log category "logEverything" \(categories'
+                                                             r'\[0\]\); expected one of this FMU\'s LogCategories: '
+                                                             + ", ".join(listed)),
+                                    (["logAll", None], None, r"categories\[1\] is NULL"),
+                                    ([], 2, r"categories is NULL with nCategories = 2")]:
+            n_lines = len(inst.log_lines)
+            with pytest.raises(FMICallException, match="status 3"):
+                debug(categories, n)
+            assert re.fullmatch(rf"\[error\] fmi2SetDebugLogging: refused: {said}", inst.log_lines[n_lines]), \
+                inst.log_lines[n_lines:]
+        inst.exit_initialization()
+        inst.do_step(0.0, 0.0025)  # the instance works on
+
+
 @pytest.mark.parametrize("name", ["PZTStage", "FATController"])
 def test_terminate_is_refused_before_initialization_and_a_second_time(project_fmus, name):
     """FMI 2.0's state machine allows fmi2Terminate once, after fmi2ExitInitializationMode; before, both were fmi2OK

@@ -30,6 +30,9 @@
      freed) is fmi2Error instead of a use of freed memory; fmi2FreeFMUstate sets *state = NULL.
    - Arrays: a get or set function given a NULL vr[] or value[] with nvr > 0 (a status function: a NULL value)
      is fmi2Error with one logged line instead of a write through NULL.
+   - fmi2SetDebugLogging refuses a NULL categories array (nCategories > 0), a NULL category and a name that
+     is not one of the FMU's LogCategories (resources/log_categories.txt, written by `pztsim build`), with
+     loggingOn unchanged; an FMU without that file accepts any name, as before.
    - Log messages reach the host's logger with every '%' doubled (pythonfmu passes the message as the printf
      format of FMI's logger); status warning and worse always, ok/info messages only with loggingOn.
    - Bounded resources: one copy of pythonfmu's binary per process (linux64: an already loaded copy with the
@@ -806,6 +809,32 @@ static int read_guid(const char *resources, char *guid, size_t n, char *file, si
     return first_line(file, guid, n) && guid[0];
 }
 
+/* The FMU's log categories, from resources/log_categories.txt (pztsim build writes the names of
+   modelDescription.xml's LogCategories, one per line) into ``out`` as "\nname1\nname2\n"; 0 when the file is
+   missing or too long (every category is accepted then, as before the file existed). */
+static int read_categories(const char *resources, char *out, size_t n)
+{
+    char file[PATH_MAX_ + 32];
+    snprintf(file, sizeof file, "%s%clog_categories.txt", resources, SEP);
+    FILE *f = open_read(file);
+    if (!f)
+        return 0;
+    out[0] = '\n';
+    size_t got = fread(out + 1, 1, n - 3, f);
+    int whole = feof(f) && !ferror(f);
+    fclose(f);
+    if (!whole)
+        return 0;
+    size_t j = 1;
+    for (size_t i = 1; i <= got; ++i)
+        if (out[i] != '\r')
+            out[j++] = out[i];
+    if (out[j - 1] != '\n')
+        out[j++] = '\n';
+    out[j] = 0;
+    return 1;
+}
+
 /* --- instances ----------------------------------------------------------------------------------------- */
 typedef struct {
     uintptr_t handle;               /* what the host holds: a number, never a pointer */
@@ -816,6 +845,7 @@ typedef struct {
     int worst;                      /* worst status logged during the current call */
     int dead;                       /* pythonfmu returned fmi2Fatal */
     char name[256];
+    char categories[1024];          /* "\nlogAll\n...\n": the FMU's log categories; empty: not known */
     fmi2FMUstate states[MAX_STATES];
     int nstates;
 } Inst;
@@ -1061,6 +1091,8 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     in->mine.componentEnvironment = in;
     in->loggingOn = loggingOn;
     snprintf(in->name, sizeof in->name, "%s", name);
+    if (!read_categories(resources, in->categories, sizeof in->categories))
+        in->categories[0] = 0;
     /* pythonfmu strips "file://" (Windows: "file:///") and decodes "%20": give it the decoded path so */
     char plain[PATH_MAX_ + 16];
     snprintf(plain, sizeof plain, SEP == '/' ? "file://%s" : "file:///%s", resources);
@@ -1105,8 +1137,33 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, si
                                       const fmi2String categories[])
 {
     ENTER(c, "fmi2SetDebugLogging")
-    (void)nCategories;
-    (void)categories;
+    if (nCategories > 0 && !categories) {
+        shim_error(in, "fmi2SetDebugLogging: refused: categories is NULL with nCategories = %zu", nCategories);
+        return ST_ERROR;
+    }
+    for (size_t i = 0; i < nCategories; ++i) {
+        if (!categories[i]) {
+            shim_error(in, "fmi2SetDebugLogging: refused: categories[%zu] is NULL", i);
+            return ST_ERROR;
+        }
+        /* a name of the FMU's LogCategories (modelDescription.xml), when the FMU lists them */
+        char key[260];
+        int fits = snprintf(key, sizeof key, "\n%s\n", categories[i]) < (int)sizeof key;
+        if (in->categories[0] && (!fits || strchr(categories[i], '\n') || !strstr(in->categories, key))) {
+            char list[sizeof in->categories];
+            size_t j = 0;
+            for (const char *q = in->categories + 1; *q && j + 3 < sizeof list; ++q) {
+                if (*q == '\n') {
+                    if (q[1]) { list[j++] = ','; list[j++] = ' '; }
+                } else
+                    list[j++] = *q;
+            }
+            list[j] = 0;
+            shim_error(in, "fmi2SetDebugLogging: refused: unknown log category \"%.200s\" (categories[%zu]); "
+                           "expected one of this FMU's LogCategories: %s", categories[i], i, list);
+            return ST_ERROR;
+        }
+    }
     in->loggingOn = loggingOn;
     return ST_OK;
 }

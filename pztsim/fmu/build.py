@@ -54,6 +54,9 @@ _GUID_RE = re.compile(rb'guid="[^"]*"')
 # the GUID again, for the status shim's check of fmi2Instantiate's fmuGUID: hosts need not unpack
 # modelDescription.xml (fmpy.simulate_fmu unpacks resources/ and the platform's binaries only)
 GUID_RESOURCE = "resources/fmu_guid.txt"
+# the names of modelDescription.xml's LogCategories, one per line: the shim refuses any other in
+# fmi2SetDebugLogging (it reads resources/, as for the GUID)
+CATEGORIES_RESOURCE = "resources/log_categories.txt"
 _IMPORT_RE = re.compile(r"(?m)^(\s*)(from|import)(\s+)(" + "|".join(BUNDLED) + r")(?=[\s.])")
 
 
@@ -154,6 +157,7 @@ def finish_archive(built: Path, md: bytes, name: str, allow_missing_shim: bool =
         md = mark_missing_shim(md, missing)
     entries["modelDescription.xml"] = md
     entries[DOC_ENTRY] = index_html(md, docstring)  # before the GUID: the hash covers the page
+    entries[CATEGORIES_RESOURCE] = "".join(f"{c.get('name')}\n" for c in ET.fromstring(md).iter("Category")).encode()
     entries[GUID_RESOURCE] = b""
     guid = content_guid(entries)
     entries["modelDescription.xml"] = md.replace(b'guid=""', f'guid="{guid}"'.encode(), 1)
