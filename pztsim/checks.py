@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 import tomllib
 from pathlib import Path
 
@@ -32,9 +33,14 @@ MAX_LIST_ITEMS = 10_000  # waypoints take 16 at most; a sweep's values list of 1
 SHOWN_CHARS = 200  # a refused value longer than this is described, not echoed
 
 
+INT64 = 2 ** 63  # TOML's integers are 64-bit (TOML 1.0: an integer it cannot hold losslessly is an error)
+
+
 def is_number(value) -> bool:
-    """A finite int or float that is not a bool."""
-    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+    """A finite int (of TOML's 64 bits) or float that is not a bool."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    return -INT64 <= value < INT64 if isinstance(value, int) else math.isfinite(value)
 
 
 def shown(value) -> str:
@@ -44,6 +50,8 @@ def shown(value) -> str:
         what = {str: "a string of {} characters", bytes: "{} bytes", list: "a list of {} items",
                 tuple: "a list of {} items", dict: "a table of {} keys"}[type(value)]
         return what.format(len(value))
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 600:
+        return f"an integer of {value.bit_length()} bits"  # no repr: beyond 4300 digits it raises
     text = repr(value)
     return text if len(text) <= SHOWN_CHARS else f"a {type(value).__name__} of {len(text)} characters"
 
@@ -97,7 +105,8 @@ class Checker:
         return tuple(float(x) for x in v)
 
     def whole(self, value, key, minimum=None):
-        if isinstance(value, bool) or not isinstance(value, int) or (minimum is not None and value < minimum):
+        if (isinstance(value, bool) or not isinstance(value, int) or not -INT64 <= value < INT64
+                or (minimum is not None and value < minimum)):
             self.fail(key, "a whole number" + (f" >= {minimum}" if minimum is not None else ""), value)
         return value
 
@@ -166,7 +175,7 @@ def bracket_depth(text: str) -> tuple[int, int]:
 
 def check_document(doc: dict, path: Path):
     """Refuse (ScenarioError naming the key and the bound) a parsed document with a table nested deeper than
-    MAX_DEPTH, a key or string over MAX_STRING_CHARS or a list over MAX_LIST_ITEMS.  Iterative: a deep
+    MAX_DEPTH, a key or string over MAX_STRING_CHARS, a list over MAX_LIST_ITEMS or an integer beyond 64 bits.  Iterative: a deep
     document cannot exhaust the stack here."""
     todo = [((), doc, 0)]
     while todo:
@@ -188,6 +197,9 @@ def check_document(doc: dict, path: Path):
         elif isinstance(value, str) and len(value) > MAX_STRING_CHARS:
             raise ScenarioError(f"{path}: {where}: expected a string of at most {MAX_STRING_CHARS} characters, "
                                 f"got {len(value)}")
+        elif isinstance(value, int) and not isinstance(value, bool) and not -INT64 <= value < INT64:
+            raise ScenarioError(f"{path}: {where}: expected an integer of TOML's 64 bits (-2^63 .. 2^63 - 1), got "
+                                f"one of {value.bit_length() + 1} bits")
 
 
 def load_toml(path, what: str = "scenario") -> dict:
@@ -197,6 +209,8 @@ def load_toml(path, what: str = "scenario") -> dict:
     if path.is_dir():
         raise ScenarioError(f"{path}: expected a {what} .toml file, got a folder")
     if not path.is_file():
+        if path.exists():  # a FIFO, a device: there, but not a file to read
+            raise ScenarioError(f"{path}: expected a {what} file, got something that is not a regular file")
         raise ScenarioError(f"{path}: no such {what} file")
     size = path.stat().st_size
     if size > MAX_FILE_BYTES:
@@ -207,6 +221,8 @@ def load_toml(path, what: str = "scenario") -> dict:
             text = f.read(MAX_FILE_BYTES + 1).decode("utf-8-sig")  # a leading BOM (Windows editors) read as none
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
+    except OSError as exc:  # a file that cannot be read (no permission, /proc/self/mem)
+        raise ScenarioError(f"{path}: cannot read this {what} file ({exc.strerror or exc})") from None
     depth, line = bracket_depth(text)
     if depth > MAX_DEPTH:
         raise ScenarioError(f"{path}: line {line}: expected arrays and inline tables nested at most {MAX_DEPTH} "
@@ -215,6 +231,9 @@ def load_toml(path, what: str = "scenario") -> dict:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {shown(str(exc))}") from None
+    except ValueError:  # Python's limit on int(str): an integer of more than 4300 digits
+        raise ScenarioError(f"{path}: expected integers of TOML's 64 bits (-2^63 .. 2^63 - 1), got one of more than "
+                            f"{sys.get_int_max_str_digits()} digits") from None
     except RecursionError:  # the scan above should make this unreachable
         raise ScenarioError(f"{path}: expected TOML nested at most {MAX_DEPTH} deep, got deeper") from None
     check_document(doc, path)

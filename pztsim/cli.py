@@ -12,6 +12,7 @@ one line, nothing half-written).
 """
 
 import argparse
+import errno
 import os
 import sys
 
@@ -220,10 +221,18 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+LONG_WORD = 300  # a word (a path) of an error line longer than this is shown by its ends
+LONG_LINE = 1900  # an error line stays under 2 kB
+
+
 def _printable(text: str) -> str:
     """The control characters of what the user gave (a name, a path) escaped, as repr does: the error stays one
-    line and cannot drive the terminal (an ESC sequence, a right-to-left override)."""
-    return "".join(ch if ch.isprintable() else ascii(ch)[1:-1] for ch in text)
+    line and cannot drive the terminal (an ESC sequence, a right-to-left override); a word longer than LONG_WORD
+    (a path of 30 folders) shown by its ends, and the line cut at LONG_LINE characters."""
+    text = "".join(ch if ch.isprintable() else ascii(ch)[1:-1] for ch in text)
+    words = [w if len(w) <= LONG_WORD else f"{w[:120]}...{w[-120:]} ({len(w)} characters)" for w in text.split(" ")]
+    text = " ".join(words)
+    return text if len(text) <= LONG_LINE else f"{text[:LONG_LINE]}... ({len(text)} characters)"
 
 
 def main(argv=None) -> int:
@@ -240,11 +249,32 @@ def main(argv=None) -> int:
         err(f"pztsim {args.command}: error: {_printable(str(exc))}")
         return exc.exit_code
     except (BuildError, FmuError) as exc:
-        err(f"pztsim {args.command}: failed: {exc}")
+        err(f"pztsim {args.command}: failed: {_printable(str(exc))}")
         return 1
-    except OSError as exc:  # not the user's mistake: paths the user gave are checked before (UserError)
-        err(f"pztsim {args.command}: failed: {exc}")
+    except OSError as exc:  # paths the user gave are checked before (UserError); what is left is named here
+        text = _printable(_os_error(exc))
+        if exc.errno in _PATH_ERRNOS:  # a path the user gave that cannot be used: their mistake
+            err(f"pztsim {args.command}: error: {text}")
+            return 2
+        err(f"pztsim {args.command}: failed: {text}")
         return 1
+
+
+# OSErrors of a path given (too long, missing, not a folder, a loop of links, no permission, read-only)
+_PATH_ERRNOS = {errno.ENAMETOOLONG, errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.ELOOP, errno.EACCES,
+                errno.EPERM, errno.EROFS}
+
+
+def _os_error(exc: OSError) -> str:
+    """'path: reason' of an OSError, a long path shortened to its ends (the line stays short)."""
+    def short(name) -> str:
+        text = str(name)
+        return text if len(text) <= 200 else f"{text[:90]}...{text[-90:]} ({len(text)} characters)"
+
+    if exc.filename is None:
+        return str(exc)[:400]
+    names = short(exc.filename) + (f" -> {short(exc.filename2)}" if exc.filename2 is not None else "")
+    return f"{names}: {exc.strerror or type(exc).__name__}"
 
 
 def entry():

@@ -52,6 +52,9 @@ def _value(text: str, key: str):
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text
+    except ValueError:  # Python's limit on int(str): an integer of more than 4300 digits
+        raise UserError(f"--set: {name}: expected an integer of TOML's 64 bits (-2^63 .. 2^63 - 1), got one of "
+                        f"{len(text.strip())} characters") from None
     check_document({name: value}, "--set")
     return value
 

@@ -123,7 +123,12 @@ def cmd_run_ssp(args) -> int:
 
     from .runner import writable_file
 
-    writable_file(Path(args.out), "--out")  # before the run, not after it
+    out = Path(args.out)
+    if args.out.endswith(("/", "\\")):
+        raise UserError(f"--out {args.out}: expected a file name for the CSV, got a folder's")
+    if out.exists() and out.resolve() == Path(args.ssp).resolve():
+        raise UserError(f"--out {args.out}: is the archive given to run; expected another file for the CSV")
+    writable_file(out, "--out")  # before the run, not after it
     times, cols = run_ssp(Path(args.ssp), args.tool, args.observe, args.steps)
     out = write_observations(Path(args.out), times, cols)
     print(f"wrote {out} ({len(times)} samples, {args.tool})")

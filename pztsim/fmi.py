@@ -53,6 +53,11 @@ class FmuModel:
         path = Path(path)
         if not path.exists():
             raise UserError(f"FMU {path} does not exist")
+        from .archive import check_archive, check_document
+
+        for info in check_archive(path, "FMU"):  # before fmpy reads or unpacks it
+            if info.filename == "modelDescription.xml":
+                check_document(info, path, "FMU")
         try:
             self.md = read_model_description(str(path))
         except Exception as exc:  # fmpy raises many kinds for a broken file

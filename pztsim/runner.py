@@ -12,10 +12,12 @@ failed simulation, BuildError for a failed build, OSError for a failed write) an
 
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 
 from .fmu.build import DEFAULT_OUT, ensure_built
+from .checks import shown
 from .errors import ScenarioError, UserError
 from .fmi import FmuInstance, check_loads, load_fmu
 from .master import run_system
@@ -136,8 +138,8 @@ def writable_file(path: Path, what: str) -> Path:
 
 def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True, log=None) -> list[Prepared]:
     """Validate every scenario (paths or Scenario objects), build what is missing, load and check FMUs."""
-    if backend not in BACKENDS:
-        raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise UserError(f"backend: expected one of {BACKENDS}, got {shown(backend)}")
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
     scenarios = [s if isinstance(s, Scenario) else load_scenario(s) for s in scenarios]
     names = [s.name for s in scenarios]
@@ -145,13 +147,18 @@ def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True
     if dup:
         raise ScenarioError(f"scenario names {sorted(dup)} appear more than once; results would overwrite each other")
     if backend != "plain":
-        for s in scenarios:  # user FMUs exist? (before any build)
+        for s in scenarios:  # user FMUs exist, and are archives that can be opened? (before any build)
             for c in s.controllers:
-                resolve_controller_fmu(s, c.fmu, fmu_dir)
+                path = resolve_controller_fmu(s, c.fmu, fmu_dir)
+                if c.fmu not in FMUS:
+                    load_fmu(path)
         if build and backend == "fmu":
             needed = {PLANT} | {KINDS[s.reference_kind].fmu for s in scenarios} | \
                 {c.fmu for s in scenarios for c in s.controllers if c.fmu in FMUS}
-            writable_dir(fmu_dir, "--fmu-dir")
+            from .fmu import sources
+
+            writable_dir(fmu_dir, "--fmu-dir" if fmu_dir != sources.default_fmu_dir() else
+                         "the FMU cache (XDG_CACHE_HOME or ~/.cache, or give --fmu-dir)")
             ensure_built(sorted(needed), fmu_dir, log=log)
     return [Prepared(s, fmu_dir, backend) for s in scenarios]
 
@@ -173,6 +180,20 @@ def run_prepared(prep: Prepared, progress=None, on_run=None) -> ScenarioResult:
         if on_run is not None:
             on_run(scn, result.runs[spec.label])
     return result
+
+
+def _check_arguments(**given):
+    """The keyword arguments of ``run``: UserError naming the first of the wrong type (before any work)."""
+    for name, value in given.items():
+        if name in ("fmu_dir", "out"):
+            ok = value is None or isinstance(value, (str, os.PathLike))
+            expected = "a folder path (str or Path) or None"
+        elif name in ("progress", "log"):
+            ok, expected = value is None or callable(value), "a callable or None"
+        else:
+            ok, expected = isinstance(value, bool), "True or False"
+        if not ok:
+            raise UserError(f"run({name}=...): expected {expected}, got a value of type {type(value).__name__}")
 
 
 def run(scenario, *, fmu_dir=None, out=None, plots=False, progress=None, backend="fmu", build=True,
@@ -211,6 +232,7 @@ def run(scenario, *, fmu_dir=None, out=None, plots=False, progress=None, backend
     ScenarioError / UserError (the user's mistake: file, key, expected), FmuError (a failed simulation),
     BuildError (a failed FMU build), OSError (a failed write).
     """
+    _check_arguments(fmu_dir=fmu_dir, out=out, progress=progress, log=log, plots=plots, build=build)
     prep = prepare([scenario], fmu_dir, backend=backend, build=build, log=log)[0]
     if out is not None:
         writable_dir(out, "out")

@@ -34,13 +34,14 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from pztstage_model.model import ParameterError, validate_parameters
 from pztstage_model.presets import PARAMETERS as PLANT_PARAMETERS, PRESETS
 
-from .checks import Checker, load_toml
+from .checks import Checker, load_toml, shown
 from .errors import ScenarioError
 from . import plausibility
 from .models import default_model_file, load_model, resolve_model_file
@@ -138,6 +139,16 @@ class Scenario:
         name         a new scenario name
         Raises ScenarioError naming this scenario's file and the key.
         """
+        for key, value in (("plant", plant), ("trajectory", trajectory), ("path", path), ("controllers", controllers),
+                           ("run", run), ("axes", axes)):
+            if value is not None and not isinstance(value, dict):
+                raise ScenarioError(f"{self.path}: {key}=: expected a dict of {key} values, got a value of type "
+                                    f"{type(value).__name__}")
+        for group, tables in (("controllers", controllers or {}), ("axes", axes or {})):
+            bad = next((k for k, v in tables.items() if not isinstance(v, dict)), None)
+            if bad is not None:
+                raise ScenarioError(f"{self.path}: {group}={{{bad!r}: ...}}: expected a dict, got a value of type "
+                                    f"{type(tables[bad]).__name__}")
         doc = copy.deepcopy(self.raw)
         if name is not None:
             doc["name"] = name
@@ -190,6 +201,9 @@ def bundled_scenarios() -> dict:
 def scenario_path(name_or_path) -> Path:
     """The file of a scenario: ``name_or_path`` itself when it is a file or looks like a path (a folder part
     or a suffix), else the bundled scenario of that name ("x_cubic_5mms"); ScenarioError when neither."""
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise ScenarioError(f"scenario {shown(name_or_path)}: expected a file path or the name of a bundled scenario "
+                            f"(a str or a path), got a value of type {type(name_or_path).__name__}")
     path = Path(name_or_path)
     if path.exists() or path.suffix or len(path.parts) != 1:
         return path

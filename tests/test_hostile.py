@@ -362,7 +362,8 @@ def test_a_file_that_is_not_an_fmu_is_a_user_error(form, content, project_fmus, 
     argv = {"run": ["run", str(scn), "--out", str(out), *fmus, "--no-progress", "--no-plots"],
             "score --controller": ["score", "--controller", f"junk={fmu}", "--out", str(out), *fmus, "--no-progress"],
             "fmu-tables": ["fmu-tables", str(fmu), "--out", str(out)]}[form]
-    refused(capsys, argv, "Junk.fmu", "cannot read modelDescription.xml")
+    refused(capsys, argv, "Junk.fmu", {"not a zip": "not a readable zip archive",
+                                       "no modelDescription.xml": "cannot read modelDescription.xml"}[content])
     assert not out.exists()
 
 

@@ -16,6 +16,7 @@ import sys
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -237,7 +238,24 @@ def is_stale(spec: FmuSpec, fmu: Path) -> bool:
     """Missing, or built from other sources (or by another builder, Python or pythonfmu) than these: the
     digest it records is not ``spec.digest``.  The file's age does not matter: a prebuilt FMU of the same
     sources is current wherever it lies."""
-    return not fmu.exists() or built_from(fmu) != spec.digest
+    return not fmu.exists() or built_from(fmu) != spec.digest or not _intact(fmu)
+
+
+_INTACT: dict = {}  # (path, mtime_ns, size) -> bool: each file's CRCs read once per process (~8 ms an FMU)
+
+
+def _intact(fmu: Path) -> bool:
+    """Every entry of the archive reads back with its CRC (a byte flipped in a cached FMU: rebuilt, not refused
+    later as a binary that does not load)."""
+    try:
+        st = fmu.stat()
+        key = (str(fmu.resolve()), st.st_mtime_ns, st.st_size)
+        if key not in _INTACT:
+            with zipfile.ZipFile(fmu) as z:
+                _INTACT[key] = z.testzip() is None
+        return _INTACT[key]
+    except (OSError, zipfile.BadZipFile, ValueError, EOFError, zlib.error):
+        return False
 
 
 def ensure_built(names, out_dir: Path | None = None, log=None) -> dict[str, Path]:
@@ -250,7 +268,8 @@ def ensure_built(names, out_dir: Path | None = None, log=None) -> dict[str, Path
         fmu = Path(out_dir) / f"{name}.fmu"
         if is_stale(spec, fmu):
             if log:
-                log(f"building {name}.fmu into {out_dir} ({'missing' if not fmu.exists() else 'built from other sources'})")
+                why = "missing" if not fmu.exists() else "damaged" if not _intact(fmu) else "built from other sources"
+                log(f"building {name}.fmu into {out_dir} ({why})")
             build_one(spec, Path(out_dir))
         paths[name] = fmu
     return paths

@@ -64,10 +64,15 @@ def _read(fmu: Path):
     """(archive names, modelDescription root, fmpy's ModelDescription) or a problem text."""
     from fmpy import read_model_description
 
+    from ..archive import check_archive, read_document
+
     try:
+        check_archive(fmu, "FMU")
         with zipfile.ZipFile(fmu) as z:
             names = z.namelist()
-            root = ET.fromstring(z.read("modelDescription.xml"))
+            root = ET.fromstring(read_document(z, "modelDescription.xml", fmu))
+    except UserError as exc:
+        return str(exc).removeprefix(f"FMU {fmu}: ")
     except (OSError, zipfile.BadZipFile, KeyError, ET.ParseError) as exc:
         return f"not an FMU archive with a readable modelDescription.xml ({exc})"
     try:
@@ -227,6 +232,9 @@ def validate_fmu(fmu: Path) -> list[str]:
     ``pztsim build`` made (``built_by_pztsim``); [] when the FMU passes."""
     from fmpy.validation import validate_fmu as fmpy_validate
 
+    read = _read(fmu)  # the archive's own checks first: fmpy reads (and a host unpacks) whatever it holds
+    if isinstance(read, str):
+        return [read]
     try:
         problems = [f"fmpy: {p}" for p in fmpy_validate(str(fmu))]
     except Exception as exc:  # a file fmpy cannot open at all
@@ -241,6 +249,9 @@ def describe(fmu: Path) -> str:
     """One line: how many parameters, inputs and outputs the FMU has."""
     from fmpy import read_model_description
 
+    from ..archive import check_archive
+
+    check_archive(fmu, "FMU")
     md = read_model_description(str(fmu), validate=False)
     count = {c: sum(v.causality == c for v in md.modelVariables) for c in ("parameter", "input", "output")}
     return f"{count['parameter']} parameters, {count['input']} inputs, {count['output']} outputs"
@@ -264,6 +275,9 @@ def variable_table(fmu: Path) -> str:
     """A Markdown section for one FMU: what it is, then one row per variable (inputs, outputs, parameters)."""
     from fmpy import read_model_description
 
+    from ..archive import check_archive
+
+    check_archive(fmu, "FMU")
     try:
         md = read_model_description(str(fmu), validate=False)
     except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds for a broken file

@@ -12,9 +12,10 @@ import math
 import xml.etree.ElementTree as ET
 import zipfile
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..archive import check_archive, copy_entry, read_document
 from ..atomic import atomic_file
 from ..checks import shown
 from ..errors import FmuError, UserError
@@ -33,25 +34,71 @@ class SspInfo:
     step: float
     elements: dict  # element name -> FMU resource path in the archive
     parameters: dict  # element name -> {parameter: (type, text)}
+    connectors: dict = field(default_factory=dict)  # element name -> {connector name: kind}
+
+
+SSV_TYPES = {"Real": float, "Integer": int, "Boolean": lambda s: {"true": True, "1": True, "false": False,
+                                                                  "0": False}[s], "String": str}
+# the FMI 2.0 types a binding of each SSV type sets
+FMI_TYPES = {"Real": ("Real",), "Integer": ("Integer", "Enumeration"), "Boolean": ("Boolean",), "String": ("String",)}
+
+
+def _parameter(ssp, element: str, p) -> tuple[str, tuple[str, str]]:
+    """(name, (SSV type, value text)) of one ssv:Parameter, refused (UserError) unless it has a name and one
+    typed value of an SSV type whose text reads as that type (a finite number for a Real)."""
+    name = p.get("name")
+    typed = list(p)
+    kind = typed[0].tag.rpartition("}")[2] if len(typed) == 1 and typed[0].tag.startswith("{") else None
+    where = f"{ssp}: element {shown(element)} parameter {shown(name)}"
+    if not name or kind not in SSV_TYPES or typed[0].tag != qname("ssv", kind):
+        raise UserError(f"{where}: expected a named ssv:Parameter holding one ssv:Real, ssv:Integer, ssv:Boolean or "
+                        "ssv:String")
+    text = typed[0].get("value")
+    try:
+        value = SSV_TYPES[kind](text)
+        ok = not (kind == "Real" and not math.isfinite(value))
+    except (KeyError, TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise UserError(f"{where}: expected a value attribute that reads as {'a finite number' if kind == 'Real' else kind}"
+                        f", got {shown(text)}")
+    return name, (kind, text)
 
 
 def read_ssp_info(ssp: Path) -> SspInfo:
+    """The experiment, elements, connectors and parameter bindings of an SSP archive (the archive checked first,
+    pztsim/archive.py); UserError for anything a master would misread: a duplicate or unnamed element, a
+    parameter that is not one typed value, a connection to an element or connector the .ssd does not declare."""
     ssp = Path(ssp)
+    check_archive(ssp, "SSP archive")
     try:
         with zipfile.ZipFile(ssp) as z:
-            root = ET.fromstring(z.read("SystemStructure.ssd"))
+            root = ET.fromstring(read_document(z, "SystemStructure.ssd", ssp, "SSP archive"))
             elements, parameters = {}, {}
+            system = root.find(qname("ssd", "System"))  # a connection without an element is to the system's own
+            connectors = {None: {c.get("name"): c.get("kind") for c in (system.findall(
+                f"{qname('ssd', 'Connectors')}/{qname('ssd', 'Connector')}") if system is not None else ())}}
             for comp in root.iter(qname("ssd", "Component")):
-                elements[comp.get("name")] = comp.get("source")
-                params = parameters.setdefault(comp.get("name"), {})
+                name = comp.get("name")
+                if not name or name in elements:
+                    raise UserError(f"{ssp}: ssd:Component {shown(name)}: expected a unique, non-empty name")
+                elements[name] = comp.get("source")
+                connectors[name] = {c.get("name"): c.get("kind") for c in comp.iter(qname("ssd", "Connector"))}
+                params = parameters.setdefault(name, {})
                 for pb in comp.iter(qname("ssd", "ParameterBinding")):
-                    ps = ET.fromstring(z.read(pb.get("source"))) if pb.get("source") else pb.find(
-                        f"{qname('ssd', 'ParameterValues')}/{qname('ssv', 'ParameterSet')}")
-                    for p in ps.iter(qname("ssv", "Parameter")):
-                        typed = p[0]
-                        params[p.get("name")] = (typed.tag.split("}")[1], typed.get("value"))
+                    ps = ET.fromstring(read_document(z, pb.get("source"), ssp, "SSP archive")) if pb.get("source") \
+                        else pb.find(f"{qname('ssd', 'ParameterValues')}/{qname('ssv', 'ParameterSet')}")
+                    for p in (ps.iter(qname("ssv", "Parameter")) if ps is not None else ()):
+                        key, value = _parameter(ssp, name, p)
+                        params[key] = value
     except (OSError, zipfile.BadZipFile, KeyError, ET.ParseError) as exc:
         raise UserError(f"{ssp}: not a readable SSP archive with SystemStructure.ssd ({exc})") from None
+    for conn in root.iter(qname("ssd", "Connection")):
+        for end in ("start", "end"):
+            element, connector = conn.get(f"{end}Element"), conn.get(f"{end}Connector")
+            if element not in connectors or connector not in connectors[element]:
+                raise UserError(f"{ssp}: ssd:Connection {end}Element {shown(element)} {end}Connector "
+                                f"{shown(connector)}: expected a connector the .ssd declares on that element")
     de = root.find(qname("ssd", "DefaultExperiment"))
     fixed = root.find(f".//{qname('osp', 'FixedStepAlgorithm')}")
     if de is None or de.get("stopTime") is None or fixed is None:
@@ -63,7 +110,7 @@ def read_ssp_info(ssp: Path) -> SspInfo:
     if not (math.isfinite(start) and math.isfinite(stop) and step > 0.0 and 1.0 <= (stop - start) / step <= 1e7):
         raise UserError(f"{ssp}: expected a DefaultExperiment of 1 to 1e7 steps of a baseStepSize > 0, got startTime "
                         f"{start!r}, stopTime {stop!r}, baseStepSize {step!r}")
-    return SspInfo(root.get("name"), start, stop, step, elements, parameters)
+    return SspInfo(root.get("name"), start, stop, step, elements, parameters, connectors)
 
 
 # --- second masters --------------------------------------------------------------------------------------
@@ -74,6 +121,8 @@ def _split(observe):
         element, sep, var = item.partition(".")
         if not sep or not element or not var:
             raise UserError(f"--observe {item!r}: expected ELEMENT.VARIABLE, e.g. plant.x_true")
+        if (element, var) in out:
+            raise UserError(f"--observe {item!r}: given more than once (expected each variable once)")
         out.append((element, var))
     return out
 
@@ -220,8 +269,11 @@ def run_fmpy_ssp(ssp: Path, observe, n_steps: int | None = None) -> tuple[list, 
     params = []
     for element, ps in info.parameters.items():
         for name, (kind, text) in ps.items():
-            value = {"Real": float, "Integer": int, "Boolean": lambda s: 1.0 if s in ("true", "1") else 0.0}[kind](text)
-            params.append(Parameter(name=f"{element}.{name}", type=kind, value=value))
+            if kind == "String":
+                raise UserError(f"{ssp}: element {shown(element)} parameter {shown(name)}: fmpy.ssp sets no String "
+                                "parameters (run the archive --with libcosim or ecospy)")
+            value = SSV_TYPES[kind](text)  # read_ssp_info checked it
+            params.append(Parameter(name=f"{element}.{name}", type=kind, value=float(value) if kind == "Boolean" else value))
     # stop half a step early of the n-th step's end: fmpy.ssp accumulates time by addition
     stop = info.start + (n_steps - 0.5) * info.step
     with _fmpy_ssp_parameter_names_fixed():
@@ -269,7 +321,7 @@ def check_archive_fmus(ssp: Path) -> None:
     then, ecospy crashed (a junk binary) or stepped on without an instance (a junk pythonfmu binary)."""
     import tempfile
 
-    from ..fmi import check_loads
+    from ..fmi import check_loads, load_fmu
 
     info = read_ssp_info(ssp)
     with tempfile.TemporaryDirectory(prefix="pztsim_ssp_") as tmp, zipfile.ZipFile(ssp) as z:
@@ -278,12 +330,29 @@ def check_archive_fmus(ssp: Path) -> None:
             if not source or source not in z.namelist() or not name.endswith(".fmu"):
                 raise UserError(f"{ssp}: element {shown(element)}: expected an FMU in the archive, got source "
                                 f"{shown(source)}")
-            path = Path(tmp) / f"{len(list(Path(tmp).iterdir()))}_{name}"
-            path.write_bytes(z.read(source))
+            path = copy_entry(z, source, Path(tmp) / f"{len(list(Path(tmp).iterdir()))}_{name}")
             try:
                 check_loads(path)
             except UserError as exc:
                 raise UserError(f"{ssp}: element {element!r} ({source}): {exc}") from None
+            _check_bindings(ssp, element, source, load_fmu(path), info)
+
+
+def _check_bindings(ssp, element: str, source: str, model, info: SspInfo) -> None:
+    """Each connector of ``element`` a variable of its FMU, each parameter binding a parameter of a type its
+    value sets (UserError): libcosim and ecospy ignored an unknown or mistyped binding and ran with the FMU's
+    start value, exit 0."""
+    for name, kind in info.connectors.get(element, {}).items():
+        if name not in model.variables:
+            raise UserError(f"{ssp}: element {shown(element)} ({source}): connector {shown(name)}: expected a "
+                            f"variable of the FMU")
+    for name, (kind, _) in info.parameters.get(element, {}).items():
+        var = model.variables.get(name)
+        if var is None or var.causality != "parameter" or var.type not in FMI_TYPES[kind]:
+            got = "no such variable" if var is None else f"a {var.causality} {var.type}"
+            raise UserError(f"{ssp}: element {shown(element)} ({source}): parameter binding {shown(name)} "
+                            f"(ssv:{kind}): expected a parameter of the FMU of type {' or '.join(FMI_TYPES[kind])}, "
+                            f"got {got}")
 
 
 def write_observations(out, times, columns: dict) -> Path:
