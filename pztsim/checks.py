@@ -175,8 +175,8 @@ def bracket_depth(text: str) -> tuple[int, int]:
 
 def check_document(doc: dict, path: Path):
     """Refuse (ScenarioError naming the key and the bound) a parsed document with a table nested deeper than
-    MAX_DEPTH, a key or string over MAX_STRING_CHARS, a list over MAX_LIST_ITEMS or an integer beyond 64 bits.  Iterative: a deep
-    document cannot exhaust the stack here."""
+    MAX_DEPTH, a key or string over MAX_STRING_CHARS, a list over MAX_LIST_ITEMS or an integer beyond 64 bits.
+    Iterative: a deep document cannot exhaust the stack here."""
     todo = [((), doc, 0)]
     while todo:
         keys, value, depth = todo.pop()

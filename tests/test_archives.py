@@ -103,7 +103,8 @@ def test_an_xml_document_over_its_bound_is_not_read(project_fmus, tmp_path, caps
     scn = tmp_path / "s.toml"
     scn.write_text(X5.read_text().replace('fmu = "PIDController"', f'fmu = "{big}"', 1))
     _one_line_exit_2(capsys, ["run", str(scn), "--no-plots", "--no-progress", "--out", str(tmp_path / "r"),
-                              "--fmu-dir", str(project_fmus)], "modelDescription.xml' is 17 MB, expected an XML document of at most 16 MB")
+                              "--fmu-dir", str(project_fmus)],
+                     "modelDescription.xml' is 17 MB, expected an XML document of at most 16 MB")
 
 
 def _ssv(text: bytes, old: bytes, new: bytes) -> bytes:

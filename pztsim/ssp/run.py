@@ -60,8 +60,8 @@ def _parameter(ssp, element: str, p) -> tuple[str, tuple[str, str]]:
     except (KeyError, TypeError, ValueError, OverflowError):
         ok = False
     if not ok:
-        raise UserError(f"{where}: expected a value attribute that reads as {'a finite number' if kind == 'Real' else kind}"
-                        f", got {shown(text)}")
+        reads_as = "a finite number" if kind == "Real" else kind
+        raise UserError(f"{where}: expected a value attribute that reads as {reads_as}, got {shown(text)}")
     return name, (kind, text)
 
 
@@ -273,7 +273,8 @@ def run_fmpy_ssp(ssp: Path, observe, n_steps: int | None = None) -> tuple[list, 
                 raise UserError(f"{ssp}: element {shown(element)} parameter {shown(name)}: fmpy.ssp sets no String "
                                 "parameters (run the archive --with libcosim or ecospy)")
             value = SSV_TYPES[kind](text)  # read_ssp_info checked it
-            params.append(Parameter(name=f"{element}.{name}", type=kind, value=float(value) if kind == "Boolean" else value))
+            params.append(Parameter(name=f"{element}.{name}", type=kind,
+                                    value=float(value) if kind == "Boolean" else value))
     # stop half a step early of the n-th step's end: fmpy.ssp accumulates time by addition
     stop = info.start + (n_steps - 0.5) * info.step
     with _fmpy_ssp_parameter_names_fixed():
