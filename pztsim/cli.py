@@ -14,7 +14,9 @@ one line, nothing half-written).
 import argparse
 import errno
 import os
+import signal
 import sys
+import threading
 
 from .argtypes import OneLineParser, bounded_int, positive_int
 from .commands import (cmd_bench, cmd_compare, cmd_identify, cmd_report, cmd_run, cmd_scenarios, cmd_score, cmd_sweep,
@@ -235,16 +237,29 @@ def _printable(text: str) -> str:
     return text if len(text) <= LONG_LINE else f"{text[:LONG_LINE]}... ({len(text)} characters)"
 
 
+def _terminated(signum, frame):
+    from .master import Terminated
+
+    raise Terminated()
+
+
 def main(argv=None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM as Ctrl-C: the same clean-up (staging folders, unpacked FMUs, workers), exit 143
+        previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         return args.execute(args)
-    except KeyboardInterrupt:
-        # the master holds Ctrl-C until the FMUs are between two calls (master.deferred_interrupt); result
-        # folders are atomic: nothing half-written stays
-        err(f"pztsim {args.command}: interrupted")
-        return 130
+    except KeyboardInterrupt as exc:
+        # the master holds Ctrl-C and SIGTERM until the FMUs are between two calls (master.deferred_interrupt);
+        # result folders are atomic: nothing half-written stays
+        from .master import Terminated
+
+        terminated = isinstance(exc, Terminated)
+        err(f"pztsim {args.command}: {'terminated (SIGTERM)' if terminated else 'interrupted'}")
+        return 143 if terminated else 130
     except UserError as exc:
         err(f"pztsim {args.command}: error: {_printable(str(exc))}")
         return exc.exit_code
@@ -258,6 +273,9 @@ def main(argv=None) -> int:
             return 2
         err(f"pztsim {args.command}: failed: {text}")
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 # OSErrors of a path given (too long, missing, not a folder, a loop of links, no permission, read-only)

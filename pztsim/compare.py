@@ -60,7 +60,9 @@ def _folder(path, what: str) -> Path:
 
 
 def _names(a: Path, b: Path, pattern: str) -> list:
-    return sorted({str(p.relative_to(root)) for root in (a, b) for p in root.glob(pattern) if p.is_file()})
+    # not the hidden staging folders (.<name>.tmp.<pid>.<hex>) of a run being written or killed while writing
+    return sorted({str(p.relative_to(root)) for root in (a, b) for p in root.glob(pattern)
+                   if p.is_file() and not p.relative_to(root).parts[0].startswith(".")})
 
 
 def _missing(a: Path, b: Path, name: str) -> str | None:

@@ -73,12 +73,14 @@ def deferred_interrupt():
         yield hit
         return
     previous = signal.getsignal(signal.SIGINT)
+    previous_term = signal.getsignal(signal.SIGTERM)
 
     def handler(signum, frame):
         hit.append(signum)
 
     try:
         signal.signal(signal.SIGINT, handler)
+        signal.signal(signal.SIGTERM, handler)  # SIGTERM is held too, and raised as Terminated
     except ValueError:  # not the main interpreter's main thread
         yield hit
         return
@@ -86,6 +88,16 @@ def deferred_interrupt():
         yield hit
     finally:
         signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
+        signal.signal(signal.SIGTERM, previous_term if previous_term is not None else signal.SIG_DFL)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where a KeyboardInterrupt would be (the same clean-up: nothing half-written stays)."""
+
+
+def _interrupt(hit):
+    """The interrupt that ``hit`` (the signals held) asks for."""
+    return Terminated() if signal.SIGTERM in hit else KeyboardInterrupt()
 
 
 class _Plan:
@@ -265,7 +277,7 @@ def _loop(system, instances, trace, progress, t0, interrupted, summed=False):
     filled = 0
     try:
         if interrupted:
-            raise KeyboardInterrupt
+            raise _interrupt(interrupted)
         for c, inst in zip(system.components, order):
             inst.instantiate(t0, c.parameters, stop)
         plan = _Plan(system, instances)
@@ -298,7 +310,7 @@ def _loop(system, instances, trace, progress, t0, interrupted, summed=False):
             for step in steps:
                 step(t, h)
             if interrupted:
-                raise KeyboardInterrupt
+                raise _interrupt(interrupted)
             if progress and k % every == 0:
                 progress(every)
         if filled:

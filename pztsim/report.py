@@ -10,10 +10,12 @@ of FILE (the README), so the README's table is produced by a command and never t
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from .paper_results import PAPER_LAWS, PAPER_RESULTS
 from .atomic import atomic_file
+from .checks import shown
 from .errors import UserError
 from .jsonfile import load_json
 from .units import UM
@@ -25,11 +27,34 @@ def _um(v, digits=1):
     return "-" if v is None else f"{v / UM:.{digits}f}"
 
 
+# the metrics a row reads: numbers (None where a metric does not apply: "-")
+ROW_KEYS = ("max_abs_error_m", "first_move_max_error_m", "later_moves_max_error_m", "reversal_peak_m",
+            "steady_state_error_m", "control_tv_V_per_s")
+CONTOUR_KEYS = ("max_contour_error_m", "rms_contour_error_m", "quadrant_glitch_m", "corner_error_m")
+AXIS_KEYS = ("max_abs_error_m", "steady_state_error_m", "corner_steady_state_m")
+
+
+def _checked(path: Path, where: str, m: dict, keys, none: bool = True) -> None:
+    """Refuse (UserError naming the key) a metric of ``keys`` that is missing or not a finite number (or None)."""
+    for key in keys:
+        v = m.get(key, ...)
+        ok = (v is None and none) or (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))
+        if not ok:
+            got = "nothing" if v is ... else shown(v)
+            raise UserError(f"{path}: {where}{key}: expected a finite number{' or null' if none else ''} (a summary "
+                            f"written by `pztsim run`), got {got}")
+
+
+def _summaries(results_dir: Path) -> list:
+    """``*/summary.json`` under ``results_dir``, without the hidden staging folders of a run being written."""
+    return sorted(p for p in Path(results_dir).glob("*/summary.json") if not p.parent.name.startswith("."))
+
+
 def table(results_dir: Path, paper: bool = False) -> str:
     """The Markdown results table of every ``*/summary.json`` under ``results_dir``: the single-axis runs
     beside the paper's results, then the two-axis contours (if any).  ``paper``: only the rows of the paper's
     laws on the paper's runs."""
-    summaries = sorted(Path(results_dir).glob("*/summary.json"))
+    summaries = _summaries(results_dir)
     if not summaries:
         raise UserError(f"{results_dir}: no */summary.json; run `pztsim run scenarios/*.toml` first")
     lines = ["| scenario | controller | paper (real rig) | max abs e [µm] | move 1 [µm] | moves 2+ [µm] "
@@ -44,19 +69,30 @@ def table(results_dir: Path, paper: bool = False) -> str:
                 and all(isinstance(m, dict) for m in s["runs"].values())):
             raise UserError(f"{path}: not a `pztsim run` summary (expected 'scenario' and a table 'runs' of "
                             "{label: metrics})")
+        if s["scenario"] != path.parent.name:  # the paper's claims are attached by the scenario's name
+            raise UserError(f"{path}: the summary of scenario {shown(s['scenario'])} in the folder "
+                            f"{shown(path.parent.name)}; expected the folder `pztsim run` names after it")
         for label, m in s["runs"].items():
             if paper and (s["scenario"] not in PAPER_RESULTS or label not in PAPER_LAWS):
                 continue
             if not isinstance(m.get("axes"), dict) or "max_contour_error_m" not in m:
                 raise UserError(f"{path}: runs.{label}: a summary of an older pztsim (no 'axes' metrics); "
                                 "expected one written by this version: run `pztsim run` again")
-            if m["max_contour_error_m"] is not None:  # the contour's own table: its metrics are the contour's
+            _checked(path, f"runs.{label}.", m, ("max_contour_error_m",))
+            if m["max_contour_error_m"] is not None:
+                _checked(path, f"runs.{label}.", m, CONTOUR_KEYS)
+                for ax, am in m["axes"].items():
+                    if not isinstance(am, dict):
+                        raise UserError(f"{path}: runs.{label}.axes.{ax}: expected a table of metrics")
+                    _checked(path, f"runs.{label}.axes.{ax}.", am, AXIS_KEYS)  # the contour's own table: its metrics are the contour's
                 per = lambda key, digits=1: " / ".join(_um(ax[key], digits) for ax in m["axes"].values())  # noqa: E731
                 xy.append(f"| {s['scenario']} | {label} | {_um(m['max_contour_error_m'])} | "
                           f"{_um(m['rms_contour_error_m'], 2)} | {_um(m['quadrant_glitch_m'])} | "
                           f"{_um(m['corner_error_m'])} | {per('max_abs_error_m')} | "
                           f"{per('steady_state_error_m', 2)} | {per('corner_steady_state_m', 2)} |")
                 continue
+            _checked(path, f"runs.{label}.", m, ROW_KEYS)
+            _checked(path, f"runs.{label}.", m, ("control_tv_V_per_s",), none=False)
             claim = PAPER_RESULTS.get(s["scenario"], {}).get(label, "")
             lines.append(f"| {s['scenario']} | {label} | {claim} | {_um(m['max_abs_error_m'])} | "
                          f"{_um(m['first_move_max_error_m'])} | {_um(m['later_moves_max_error_m'])} | "

@@ -204,6 +204,46 @@ def test_unreadable_json_and_marked_files_are_user_errors(tmp_path, capsys):
     refused(capsys, ["report", "--results", str(results), "--update", str(tmp_path / "missing.md")], "cannot read it")
 
 
+def test_an_edited_summary_is_refused_by_key_and_a_staging_folder_is_not_a_result(tmp_path, capsys):
+    """report read whatever a summary.json held: a missing or null metric, a string in place of a number, a table
+    of axes that is not one were tracebacks (KeyError, TypeError); NaN and -inf were printed in the table, and a
+    summary whose scenario is not its folder's got that scenario's claims of the paper.  A run killed while
+    writing leaves a hidden staging folder (.<name>.tmp.<pid>.<hex>): report and compare listed it as a result."""
+    import json
+
+    short = load_scenario(ROOT / "scenarios" / "x_cubic_5mms.toml").with_overrides(
+        trajectory={"waypoints": [0.0, 0.001]}).only("pid-karnopp")
+    results = tmp_path / "results"
+    pztsim.run(short, backend="plain", out=results)
+    summary = results / "x_cubic_5mms" / "summary.json"
+    good = json.loads(summary.read_text())
+    for edit, said in [
+        (lambda m: m.pop("first_move_max_error_m"), "runs.pid-karnopp.first_move_max_error_m: expected a finite "
+                                                     "number or null (a summary written by `pztsim run`), got nothing"),
+        (lambda m: m.update(max_abs_error_m="3e-6"), "runs.pid-karnopp.max_abs_error_m: expected a finite number"),
+        (lambda m: m.update(max_abs_error_m=float("nan")), "got nan"),
+        (lambda m: m.update(reversal_peak_m=float("-inf")), "got -inf"),
+        (lambda m: m.update(control_tv_V_per_s=None), "control_tv_V_per_s: expected a finite number (a summary"),
+    ]:
+        doc = json.loads(json.dumps(good))
+        edit(doc["runs"]["pid-karnopp"])
+        summary.write_text(json.dumps(doc))
+        refused(capsys, ["report", "--results", str(results)], str(summary), said)
+    summary.write_text(json.dumps({**good, "scenario": "x_sine_1mm_0p5hz"}))
+    refused(capsys, ["report", "--results", str(results)], "the summary of scenario 'x_sine_1mm_0p5hz' in the folder "
+                                                           "'x_cubic_5mms'")
+    summary.write_text(json.dumps(good))
+    staging = results / ".x_sine_1mm_0p5hz.tmp.12345.0123abcd"
+    staging.mkdir()
+    (staging / "summary.json").write_text(json.dumps({**good, "scenario": "x_sine_1mm_0p5hz"}))
+    (staging / "pid-karnopp.csv").write_text("time\n0\n")
+    assert main(["report", "--results", str(results)]) == 0
+    out = capsys.readouterr().out
+    assert "| x_cubic_5mms | pid-karnopp |" in out and "x_sine" not in out
+    assert main(["compare", str(results), str(results)]) == 0
+    assert ".x_sine" not in capsys.readouterr().out
+
+
 def test_a_two_axis_file_is_not_identified_as_one_axis(tmp_path, capsys):
     """identify read only [plant] and identified the default x preset of an X-Y file (exit 0)."""
     refused(capsys, ["identify", str(ROOT / "scenarios" / "xy_circle_1mm_0p5hz.toml"), "--out", str(tmp_path / "o"),

@@ -76,6 +76,22 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_nothing(project_fmus, tmp_pat
     assert not (out / "faults").exists() and hidden(out) == []
 
 
+def test_sigterm_exits_143_with_one_line_and_leaves_nothing(project_fmus, tmp_path):
+    """SIGTERM (a job scheduler's, `kill`'s) ended the process at once: a staging folder with some CSVs stayed in
+    --out (which `report` listed) and unpacked FMUs in the temporary folder.  It is held and raised like Ctrl-C
+    now, with the same clean-up."""
+    out, tmp = tmp_path / "out", tmp_path / "tmp"
+    tmp.mkdir()
+    proc = start(run_args(scenario(tmp_path), out, project_fmus), env={**os.environ, "TMPDIR": str(tmp)})
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 143, (proc.returncode, stderr[-3000:])
+    assert stderr.strip().splitlines() == ["pztsim run: terminated (SIGTERM)"], stderr[-3000:]
+    assert not (out / "faults").exists() and hidden(out) == []
+    assert list(tmp.iterdir()) == []
+
+
 def test_a_killed_run_leaves_nothing_and_stale_partial_folders_are_removed_by_the_next_run(project_fmus, tmp_path):
     """The samples are spooled to an anonymous file while the loop runs, so a run killed in the stepping loop
     leaves nothing in --out; the folder a run killed while writing leaves (a hidden .<name>.tmp.<pid>.<hex>)

@@ -368,6 +368,54 @@ def test_a_null_array_is_an_error_not_a_crash(project_fmus, tmp_path, name):
     assert out[-3].split("; ")[1] == "0", out[-3]  # nvr = 0 with NULL arrays: fmi2OK
 
 
+FREE_RACE_SCRIPT = textwrap.dedent("""\
+    import ctypes, sys, threading, time
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    fmu = sys.argv[1]
+    md = read_model_description(fmu)
+    unzipped = extract(fmu)
+    vr_u = next(v.valueReference for v in md.modelVariables if v.name == "u")
+    outcomes = []
+    for rep in range(8):
+        s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="race")
+        s.instantiate(loggingOn=False)
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+
+        def stepper():
+            for k in range(100000):
+                try:
+                    s.fmi2SetReal(s.component, (ctypes.c_uint * 1)(vr_u), 1, (ctypes.c_double * 1)(1.0))
+                    s.fmi2DoStep(s.component, k * 0.0025, 0.0025, 0)
+                except Exception:
+                    outcomes.append("refused after the free")
+                    return
+            outcomes.append("never freed")
+
+        thread = threading.Thread(target=stepper)
+        thread.start()
+        time.sleep(0.01 + 0.003 * rep)
+        s.fmi2FreeInstance(s.component)
+        thread.join()
+    print(sorted(set(outcomes)))
+""")
+
+
+def test_freeing_an_instance_while_another_thread_steps_it_does_not_crash(project_fmus, tmp_path):
+    """FMI forbids concurrent calls on one instance, but a host that frees an instance while another thread is
+    inside its fmi2DoStep must not crash (the hunt: SIGSEGV in 5 of 8 runs, a malloc abort): the shim counts every
+    call busy on its instance, and fmi2FreeInstance waits for it; the stepping thread's next call is refused."""
+    script = tmp_path / "free_race.py"
+    script.write_text(FREE_RACE_SCRIPT)
+    proc = subprocess.run([sys.executable, str(script), str(project_fmus / "PZTStage.fmu")], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, (proc.returncode, proc.stdout[-500:], proc.stderr[-2000:])
+    assert proc.stdout.strip().splitlines()[-1] == "['refused after the free']", proc.stdout
+
+
 # --- non-finite inputs ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name, variable", [("PIDController", "x_meas"), ("FATController", "x_ref"),
                                             ("PZTStage", "u")])

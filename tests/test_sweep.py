@@ -400,6 +400,66 @@ def test_bad_client_is_a_user_error(tmp_path, project_fmus, external_cluster):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_scheduler_address_that_never_answers_is_refused_in_bounded_time(monkeypatch):
+    """A port that accepts and never speaks Dask (an HTTP server, a silent listener) held Client() for ever: the
+    connection has CONNECT_S (here 1 s) plus 5 s; a tls:// or ucx:// address without its set-up was a
+    TypeError traceback."""
+    import importlib
+
+    run = importlib.import_module("pztsim.sweep.run")
+    monkeypatch.setattr(run, "CONNECT_S", 1.0)
+    with socket.socket() as listener:
+        listener.bind(("127.0.0.1", 0))
+        listener.listen(4)
+        address = f"tcp://127.0.0.1:{listener.getsockname()[1]}"
+        t0 = time.monotonic()
+        with pytest.raises(UserError, match=rf"scheduler {address}: no Dask scheduler answered within 6 s"):
+            run._connect(address)
+        assert time.monotonic() - t0 < 20
+    for address in ("tls://127.0.0.1:1", "ucx://127.0.0.1:1"):
+        with pytest.raises(UserError, match=rf"scheduler {address}: expected the address of a running Dask "
+                                            r"scheduler \(tcp://host:port\), cannot connect \(TypeError"):
+            run._connect(address)
+
+
+def test_a_study_whose_scheduler_has_no_worker_left_is_stopped():
+    """A sweep on an external scheduler whose only worker died waited for ever (its tasks wait for a worker):
+    the watchdog cancels the study's futures once the scheduler has had no worker for NO_WORKER_S (here 0.3 s)
+    and says so; while workers come and go within the limit, nothing happens."""
+    import importlib
+
+    run = importlib.import_module("pztsim.sweep.run")
+
+    class Future:
+        cancelled = False
+
+        def cancel(self):
+            self.cancelled = True
+
+    class Client:
+        class scheduler:
+            address = "tcp://127.0.0.1:8786"
+
+        def __init__(self, workers):
+            self.workers = list(workers)
+
+        def nthreads(self):
+            return self.workers.pop(0) if len(self.workers) > 1 else self.workers[0]
+
+    futures = [Future(), Future()]
+    with run._Watchdog(Client([{"w": 1}, {}, {"w": 1}, {}]), futures, limit=0.3, every=0.05) as dog:
+        time.sleep(1.0)
+    with pytest.raises(UserError, match=r"the Dask scheduler tcp://127.0.0.1:8786 had no worker for 0.3 s; the "
+                                        r"study was stopped"):
+        dog.check()
+    assert all(f.cancelled for f in futures)
+    kept = [Future()]
+    with run._Watchdog(Client([{}, {"w": 1}, {}, {"w": 1}, {"w": 1}]), kept, limit=0.3, every=0.05) as dog:
+        time.sleep(0.6)
+    dog.check()
+    assert not kept[0].cancelled
+
+
 @pytest.fixture
 def inject_faults():
     """``inject_faults(spec_path, {"raise": [i], "kill": [i], "kill_once": [marker, i]})``: the sweeps that

@@ -16,6 +16,10 @@
      a NULL name or GUID, a resource URI that is not a file URI FMI 2.0 allows (file:///p, file:/p,
      file://localhost/p, percent-encoded), a resources folder that is missing or is not a pythonfmu one, a
      GUID other than the FMU's own (resources/fmu_guid.txt), and no usable Python.
+   - A call in progress: fmi2FreeInstance from another thread while a call is inside the same instance (FMI
+     forbids concurrent calls on one instance; a host that makes them crashed) waits for that call to return.
+     Every call counts itself busy on its instance from the lookup to its return (ENTER, with GCC's
+     cleanup attribute: this file needs gcc, clang or MinGW-w64's gcc).
    - Live instances only.  A handle is an opaque number, not a pointer, and every call looks it up among
      this binary's live instances: NULL, a freed handle (fmi2FreeInstance twice included), another
      binary's or a made-up handle is fmi2Error (fmi2FreeInstance: ignored) with one line on stderr (none
@@ -46,8 +50,8 @@
      pythonfmu sees it, so that helper never owns the interpreter and resetting it only joins a thread
      that has already ended.
 
-   Plain C99, no FMI or Python headers (the FMI 2.0 types are declared below; the few Python functions
-   are looked up by name). */
+   C99 with one GNU extension (the cleanup attribute; built with -std=gnu99), no FMI or Python headers (the
+   FMI 2.0 types are declared below; the few Python functions are looked up by name). */
 
 #define _GNU_SOURCE
 #include <stdarg.h>
@@ -66,6 +70,7 @@
 #include <link.h>
 #include <pthread.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 #endif
 
@@ -117,6 +122,7 @@ typedef HMODULE Lib;
 static SRWLOCK lock_ = SRWLOCK_INIT;
 static void lock(void) { AcquireSRWLockExclusive(&lock_); }
 static void unlock(void) { ReleaseSRWLockExclusive(&lock_); }
+static void pause_ms(void) { Sleep(1); }
 
 static wchar_t *widen(const char *s) /* UTF-8 -> a malloc'd UTF-16 string */
 {
@@ -187,6 +193,11 @@ typedef void *Lib;
 static pthread_mutex_t lock_ = PTHREAD_MUTEX_INITIALIZER;
 static void lock(void) { pthread_mutex_lock(&lock_); }
 static void unlock(void) { pthread_mutex_unlock(&lock_); }
+static void pause_ms(void)
+{
+    struct timespec ts = {0, 1000000};
+    nanosleep(&ts, NULL);
+}
 static Lib lib_open(const char *path, int global) { return dlopen(path, RTLD_NOW | (global ? RTLD_GLOBAL : RTLD_LOCAL)); }
 static void *lib_sym(Lib h, const char *name) { return dlsym(h ? h : RTLD_DEFAULT, name); }
 static void lib_close(Lib h) { dlclose(h); }
@@ -844,6 +855,7 @@ typedef struct {
     int loggingOn;
     int worst;                      /* worst status logged during the current call */
     int dead;                       /* pythonfmu returned fmi2Fatal */
+    int busy;                       /* calls inside this instance now (under the lock): freed only at 0 */
     char name[256];
     char categories[1024];          /* "\nlogAll\n...\n": the FMU's log categories; empty: not known */
     fmi2FMUstate states[MAX_STATES];
@@ -873,6 +885,46 @@ static Inst *find_live(fmi2Component c)
         }
     unlock();
     return in;
+}
+
+/* find_live, and the instance counted busy until the caller's scope ends (``leave``, by ENTER's cleanup): a
+   fmi2FreeInstance from another thread waits for the call to return instead of freeing what it uses */
+static Inst *enter_live(fmi2Component c)
+{
+    Inst *in = NULL;
+    lock();
+    for (size_t i = 0; i < nlive; ++i)
+        if (live[i]->handle == (uintptr_t)c) {
+            in = live[i];
+            in->busy++;
+            break;
+        }
+    unlock();
+    return in;
+}
+
+static void leave(Inst **in)
+{
+    if (*in) {
+        lock();
+        (*in)->busy--;
+        unlock();
+    }
+}
+
+/* after remove_live: wait (up to BUSY_WAIT_MS) until no call is inside ``in``; 1 when none is (it may be freed) */
+#define BUSY_WAIT_MS 30000
+static int wait_idle(Inst *in)
+{
+    for (int ms = 0; ms < BUSY_WAIT_MS; ++ms) {
+        lock();
+        int busy = in->busy;
+        unlock();
+        if (!busy)
+            return 1;
+        pause_ms();
+    }
+    return 0;
 }
 
 static int add_live(Inst *in)
@@ -963,7 +1015,7 @@ static fmi2Status finish(Inst *in, fmi2Status s)
 }
 
 #define ENTER(c, fn)                                                                                   \
-    Inst *in = find_live(c);                                                                           \
+    Inst *in __attribute__((cleanup(leave))) = enter_live(c);                                          \
     if (!in) {                                                                                         \
         not_live(fn, c);                                                                               \
         return ST_ERROR;                                                                                  \
@@ -1124,6 +1176,12 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
     Inst *in = find_live(c);
     if (!in || !remove_live(in)) {
         not_live("fmi2FreeInstance", c);
+        return;
+    }
+    /* a call of another thread still inside it (FMI forbids that; a host that does it must not crash) */
+    if (!wait_idle(in)) {
+        fprintf(stderr, "%s: fmi2FreeInstance(%s): a call is still inside the instance after %d s; the instance is "
+                        "left allocated\n", SHIM, in->name, BUSY_WAIT_MS / 1000);
         return;
     }
     if (!in->dead) { /* after fmi2Fatal pythonfmu already released the slave's Python objects: keep them */

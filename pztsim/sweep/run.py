@@ -94,16 +94,12 @@ def start_client(scheduler=None, workers=None, client=None, *, config=None) -> C
                             "within 60 s") from None
         return Connection(client, None, False)
     if scheduler is not None:
+        client = _connect(scheduler)
         try:
-            client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise UserError(f"scheduler {scheduler}: expected the address of a running Dask scheduler "
-                            f"(tcp://host:port), cannot connect ({exc})") from None
-        try:
-            client.wait_for_workers(1, timeout=60)
+            client.wait_for_workers(1, timeout=WORKER_WAIT_S)
         except TimeoutError:
             client.close()
-            raise UserError(f"scheduler {scheduler}: no Dask worker joined within 60 s") from None
+            raise UserError(f"scheduler {scheduler}: no Dask worker joined within {WORKER_WAIT_S:g} s") from None
         return Connection(client, None, True)
     n = workers or os.cpu_count() or 1
     with dask.config.set(LOCAL_CLUSTER_CONFIG if config is None else config):
@@ -112,6 +108,87 @@ def start_client(scheduler=None, workers=None, client=None, *, config=None) -> C
                                scheduler_kwargs={"dashboard_address": SCHEDULER_HTTP_ADDRESS})
         client = Client(cluster)
     return Connection(client, cluster, True)
+
+
+# A scheduler's address: the connection within CONNECT_S (distributed's own timeout bounds the TCP connect, not the
+# handshake: a port that accepts and never speaks Dask held Client() for ever), a worker within WORKER_WAIT_S
+# after it (both within a minute); during a study, a scheduler without a worker for NO_WORKER_S fails it (a sweep
+# whose only worker died waited for ever).
+CONNECT_S = 20.0
+WORKER_WAIT_S = 35.0
+NO_WORKER_S = 60.0
+
+
+def _connect(scheduler: str):
+    """A distributed.Client of ``scheduler`` within CONNECT_S, or UserError naming the address (any failure of
+    distributed's, a TypeError for a tls:// address without its context included, is the address's)."""
+    import threading
+
+    from distributed import Client
+
+    made: dict = {}
+
+    def connect():
+        try:
+            made["client"] = Client(scheduler, timeout=f"{CONNECT_S:g}s")
+        except BaseException as exc:  # noqa: BLE001 - reported below as the address's problem
+            made["error"] = exc
+
+    thread = threading.Thread(target=connect, name="pztsim-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_S + 5.0)
+    if thread.is_alive():
+        raise UserError(f"scheduler {scheduler}: no Dask scheduler answered within {CONNECT_S + 5.0:g} s (expected the "
+                        "address of a running Dask scheduler, tcp://host:port)")
+    if "error" in made:
+        why = " ".join(f"{type(made['error']).__name__}: {made['error']}".split())[:300]
+        raise UserError(f"scheduler {scheduler}: expected the address of a running Dask scheduler (tcp://host:port), "
+                        f"cannot connect ({why})") from None
+    return made["client"]
+
+
+class _Watchdog:
+    """Cancels ``futures`` once the scheduler has had no worker (or has not answered) for NO_WORKER_S: the tasks
+    would wait for ever.  ``tripped`` says why, for the loop that then meets the cancelled futures."""
+
+    def __init__(self, client, futures, limit: float = NO_WORKER_S, every: float = 2.0):
+        import threading
+
+        self.client, self.futures, self.limit, self.every = client, futures, limit, every
+        self.tripped = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._watch, name="pztsim-watchdog", daemon=True)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+    def _watch(self):
+        alone_since = None
+        while not self._stop.wait(self.every):
+            try:
+                n = len(self.client.nthreads())
+            except Exception:  # noqa: BLE001 - a scheduler that does not answer has no worker for us
+                n = 0
+            if n:
+                alone_since = None
+                continue
+            alone_since = alone_since if alone_since is not None else time.monotonic()
+            if time.monotonic() - alone_since >= self.limit:
+                self.tripped = (f"the Dask scheduler {self.client.scheduler.address} had no worker for "
+                                f"{self.limit:g} s; the study was stopped")
+                for f in list(self.futures):
+                    f.cancel()
+                return
+
+    def check(self):
+        """Raise UserError when the watchdog stopped the study."""
+        if self.tripped:
+            raise UserError(self.tripped)
 
 
 def _check_arguments(workers, scheduler, client):
@@ -165,35 +242,41 @@ def _collect(client, spec: SweepSpec, work: _Work, batches: list, bar) -> _Colle
     pending: dict = {}
     got = _Collected({}, {}, {})
 
+    futures = []
+
     def submit(batch, key, retries):
         f = client.submit(run_batch, work.digest, work.user, batch, key=key, retries=retries, pure=False)
         pending[f.key] = batch
+        futures.append(f)
         return f
 
-    futures = [submit(b, f"pztsim-sweep-{token}-{k}", 1) for k, b in enumerate(batches)]
+    for k, b in enumerate(batches):
+        submit(b, f"pztsim-sweep-{token}-{k}", 1)
     try:
-        ac = as_completed(futures)
+        ac = as_completed(list(futures))
         split = 0
-        for fut in ac:
-            batch = pending.pop(fut.key)
-            if fut.status == "finished":
-                for index, res, secs, cpu in fut.result():
-                    got.results[index] = res
-                    got.run_s[index] = secs
-                    got.run_cpu[index] = cpu
-                if bar is not None:
-                    bar.update(len(batch))
-            elif len(batch) > 1 or not fut.key.startswith(f"pztsim-sweep-{token}-s"):
-                for item in batch:  # Dask gave up on the batch: each sample once more, alone
-                    split += 1
-                    ac.add(submit([item], f"pztsim-sweep-{token}-s{split}", 0))
-            else:
-                err = one_line(fut.exception())
-                for index, _ in batch:
-                    got.results[index] = {ct.label: f"worker lost: {err}" for ct in spec.scenario.controllers}
-                if bar is not None:
-                    bar.update(len(batch))
-            fut.release()
+        with _Watchdog(client, futures) as dog:
+            for fut in ac:
+                dog.check()
+                batch = pending.pop(fut.key)
+                if fut.status == "finished":
+                    for index, res, secs, cpu in fut.result():
+                        got.results[index] = res
+                        got.run_s[index] = secs
+                        got.run_cpu[index] = cpu
+                    if bar is not None:
+                        bar.update(len(batch))
+                elif len(batch) > 1 or not fut.key.startswith(f"pztsim-sweep-{token}-s"):
+                    for item in batch:  # Dask gave up on the batch: each sample once more, alone
+                        split += 1
+                        ac.add(submit([item], f"pztsim-sweep-{token}-s{split}", 0))
+                else:
+                    err = one_line(fut.exception())
+                    for index, _ in batch:
+                        got.results[index] = {ct.label: f"worker lost: {err}" for ct in spec.scenario.controllers}
+                    if bar is not None:
+                        bar.update(len(batch))
+                fut.release()
     finally:
         for f in futures:
             f.cancel()
@@ -286,15 +369,18 @@ def run_scenarios(scenarios: list, *, fmu_dir=None, workers=None, scheduler=None
         token = hashlib.sha256(f"{work.digest}{time.time_ns()}{os.getpid()}".encode()).hexdigest()[:12]
         futures = {conn.client.submit(run_batch, work.digest, work.user, [(i, s)], key=f"pztsim-run-{token}-{i}",
                                       retries=1, pure=False): i for i, s in enumerate(scenarios)}
-        for fut in as_completed(list(futures)):
-            i = futures[fut]
-            if fut.status == "finished":
-                (_, res, _, _), = fut.result()
-                results[i] = res
-            else:
-                results[i] = {ct.label: f"worker lost: {one_line(fut.exception())}" for ct in scenarios[i].controllers}
-            if bar is not None:
-                bar.update(1)
+        with _Watchdog(conn.client, list(futures)) as dog:
+            for fut in as_completed(list(futures)):
+                dog.check()
+                i = futures[fut]
+                if fut.status == "finished":
+                    (_, res, _, _), = fut.result()
+                    results[i] = res
+                else:
+                    results[i] = {ct.label: f"worker lost: {one_line(fut.exception())}"
+                                  for ct in scenarios[i].controllers}
+                if bar is not None:
+                    bar.update(1)
     finally:
         if bar is not None:
             bar.close()
