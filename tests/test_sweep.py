@@ -422,6 +422,13 @@ def test_a_scheduler_address_that_never_answers_is_refused_in_bounded_time(monke
             run._connect(address)
 
 
+def test_a_refused_scheduler_leaves_no_out_folder(tmp_path, project_fmus):
+    out = tmp_path / "results"
+    with pytest.raises(UserError, match=r"scheduler tls://127.0.0.1:1: expected the address"):
+        sweep(write(tmp_path), fmu_dir=project_fmus, build=False, out=out, scheduler="tls://127.0.0.1:1")
+    assert not out.exists()
+
+
 def test_a_study_whose_scheduler_has_no_worker_left_is_stopped():
     """A sweep on an external scheduler whose only worker died waited for ever (its tasks wait for a worker):
     the watchdog cancels the study's futures once the scheduler has had no worker for NO_WORKER_S (here 0.3 s)

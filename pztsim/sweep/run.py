@@ -8,6 +8,7 @@ batches (``_batches``), submit them and collect what comes back (``_collect``), 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
@@ -321,10 +322,17 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
     spec = spec_or_path if isinstance(spec_or_path, SweepSpec) else load_spec(spec_or_path)
     _check_arguments(workers, scheduler, client)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
+    created = out is not None and not Path(out).exists()  # made by the writability check: removed on a refusal
     work = _prepare(spec, fmu_dir, build, out)
 
     t0 = time.perf_counter()
-    conn = start_client(scheduler, workers, client)
+    try:
+        conn = start_client(scheduler, workers, client)
+    except BaseException:
+        if created:
+            with contextlib.suppress(OSError):
+                Path(out).rmdir()  # only when still empty
+        raise
     bar = None
     try:
         _register_fmus(conn.client, work)
