@@ -307,6 +307,10 @@ def entry():
     if fmi.FATAL_SEEN:
         sys.stdout.flush()
         sys.stderr.flush()
+        try:  # what atexit would remove: the folders the FMUs were unpacked into (files only, no FMU call)
+            fmi.release_all()
+        except Exception:  # noqa: BLE001 - leaving matters more than tidying
+            pass
         os._exit(code)
     sys.exit(code)
 

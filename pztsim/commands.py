@@ -114,13 +114,14 @@ def cmd_run(args) -> int:
         preps = prepare(scenarios, Path(args.fmu_dir), log=lambda m: err(f"pztsim: {m}"))
         for prep in preps:  # every FMU loads here, or nothing is written (not even --out)
             prep.check_loads()
-        writable_dir(Path(args.out), "--out")
+        out = Path(args.out).absolute()  # now: a user's FMU may change the working folder during the runs
+        writable_dir(out, "--out")
         for prep in preps:
             for line in prep.scn.warnings:
                 err(f"pztsim run: warning: {line}")
             result = run_prepared(prep, progress=_progress_bar(not args.no_progress),
                                   on_run=pool.add_run if pool else None)
-            folder = result.write(Path(args.out), plots=plots, figures=pool.figures_of(prep.scn) if pool else None)
+            folder = result.write(out, plots=plots, figures=pool.figures_of(prep.scn) if pool else None)
             for label, r in result.runs.items():
                 for line in r.warnings:
                     err(f"pztsim: {prep.scn.name}/{label}: {line}")

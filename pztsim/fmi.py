@@ -46,6 +46,12 @@ def binary_path(identifier: str) -> str:
     return f"binaries/{platform}/{identifier}{sharedLibraryExtension}"
 
 
+# an instance's log kept for the messages that name it: its last LOG_LINES_KEPT .. 2x lines, each cut at
+# LOG_LINE_BYTES (a user's FMU logging 10 kB a step grew a 150 s run to 890 MB)
+LOG_LINES_KEPT = 1000
+LOG_LINE_BYTES = 4096
+
+
 class FmuModel:
     """A loaded FMU file: model description, variable table, extracted folder (shared by instances)."""
 
@@ -174,9 +180,11 @@ class FmuInstance:
     def _make_logger(lines: list):
         """The fmi2 logger callback: appends "[status] message" to ``lines`` (not to self, see instantiate)."""
         def logger(component, instance_name, status, category, message):
-            text = message.decode("utf-8", "replace") if message else ""
+            text = message[:LOG_LINE_BYTES].decode("utf-8", "replace") if message else ""
             label = _STATUS[status] if 0 <= status < 6 else str(status)
             lines.append(f"[{label}] {text}")
+            if len(lines) > 2 * LOG_LINES_KEPT:  # the last ones are what an error names: memory stays bounded
+                del lines[:LOG_LINES_KEPT]
         return logger
 
     # -- life cycle -------------------------------------------------------------------------------------

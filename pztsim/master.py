@@ -46,7 +46,7 @@ from operator import itemgetter
 
 import numpy as np
 
-from .errors import UserError
+from .errors import FmuError, UserError
 from .trace import BLOCK_ROWS, Trace
 
 
@@ -65,8 +65,10 @@ def deferred_interrupt():
 
     Python raises KeyboardInterrupt in whatever Python code runs when the signal arrives, and inside an
     FMU (its slave is Python code in this interpreter) that is an exception in the FMU: fmi2Fatal (or
-    fmi2Error), reported as a failed simulation.  Here the signal only sets a flag; the loop checks it
-    after every step and raises KeyboardInterrupt itself.  Only in the main thread (where Python runs
+    fmi2Error), reported as a failed simulation.  Here the first signal (SIGINT or SIGTERM) only sets a flag;
+    the loop checks it after every step and raises KeyboardInterrupt itself.  A second one raises at once,
+    wherever Python runs: a user's FMU whose doStep never returns is stopped so (the loop reports the failed
+    call as the interrupt).  Only in the main thread (where Python runs
     signal handlers); elsewhere the flag never rises."""
     hit = []
     if threading.current_thread() is not threading.main_thread():
@@ -77,6 +79,8 @@ def deferred_interrupt():
 
     def handler(signum, frame):
         hit.append(signum)
+        if len(hit) > 1:  # a second signal: an FMU that does not return (a user's doStep in a loop) is stopped
+            raise _interrupt(hit)  # inside the FMU's Python code: the call fails, the loop re-raises it
 
     try:
         signal.signal(signal.SIGINT, handler)
@@ -318,6 +322,10 @@ def _loop(system, instances, trace, progress, t0, interrupted, summed=False):
         wall = _time.perf_counter() - begin
         for inst in order:
             inst.close()
+    except FmuError:
+        if interrupted:  # the second signal's interrupt, raised inside an FMU's call: the call failed because of it
+            raise _interrupt(interrupted) from None
+        raise
     finally:
         for inst in order:
             inst.close()

@@ -18,7 +18,7 @@ from .atomic import atomic_file
 from .checks import shown
 from .errors import UserError
 from .jsonfile import load_json
-from .units import UM
+from .units import UM, fixed
 
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 
@@ -97,7 +97,7 @@ def table(results_dir: Path, paper: bool = False) -> str:
             lines.append(f"| {s['scenario']} | {label} | {claim} | {_um(m['max_abs_error_m'])} | "
                          f"{_um(m['first_move_max_error_m'])} | {_um(m['later_moves_max_error_m'])} | "
                          f"{_um(m['reversal_peak_m'])} | "
-                         f"{_um(m['steady_state_error_m'], 2)} | {m['control_tv_V_per_s']:.1f} |")
+                         f"{_um(m['steady_state_error_m'], 2)} | {fixed(m['control_tv_V_per_s'], 1)} |")
     if len(xy) > 2:
         lines += ["", "Two axes together (X-Y contours; the paper tests each axis alone):", "", *xy]
     return "\n".join(lines)

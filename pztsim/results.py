@@ -28,7 +28,7 @@ from .atomic import atomic_folder
 from .metrics import (REST_LIMIT_M, SATURATION_LIMIT_S, axis_metrics, contour_error, contour_metrics,
                       run_metrics)
 from .system import column_name
-from .units import UM
+from .units import UM, fixed
 
 
 @dataclass
@@ -239,7 +239,7 @@ def format_table(name: str, runs: dict, quantum: float | None = None) -> str:
         m = r.metrics
         rows.append([name, label, _um(m["max_abs_error_m"]), _um(m["first_move_max_error_m"]),
                      _um(m["later_moves_max_error_m"]), _um(m["rms_error_m"]), _um(m["steady_state_error_m"], 3),
-                     _um(m["reversal_peak_m"]), _um(m["max_contour_error_m"]), f"{m['control_tv_V_per_s']:.2f}",
+                     _um(m["reversal_peak_m"]), _um(m["max_contour_error_m"]), fixed(m['control_tv_V_per_s'], 2),
                      f"{m['wall_s']:.2f}", _regulates(m)])
     q = "the encoder's step" if not quantum else f"{quantum / UM:g} µm"
     legend = TABLE_LEGEND.format(quantum=q, rest=REST_LIMIT_M / UM, sat=SATURATION_LIMIT_S)

@@ -163,12 +163,15 @@ def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True
     return [Prepared(s, fmu_dir, backend) for s in scenarios]
 
 
-def run_prepared(prep: Prepared, progress=None, on_run=None) -> ScenarioResult:
-    """Run every controller of a prepared scenario.  ``progress(desc=..., total=...)`` makes a bar;
-    ``on_run(scenario, run)`` is called with each RunData as it is done (the CLI starts its figure then)."""
+def run_prepared(prep: Prepared, progress=None, on_run=None, labels=None) -> ScenarioResult:
+    """Run every controller of a prepared scenario (``labels``: only those).  ``progress(desc=..., total=...)``
+    makes a bar; ``on_run(scenario, run)`` is called with each RunData as it is done (the CLI starts its figure
+    then)."""
     scn = prep.scn
     result = ScenarioResult(scn, Runs())
     for spec in scn.controllers:
+        if labels is not None and spec.label not in labels:
+            continue
         system = prep.system(spec.label)
         bar = progress(desc=f"{scn.name}/{spec.label}", total=scn.n_steps) if progress else None
         try:
@@ -233,6 +236,7 @@ def run(scenario, *, fmu_dir=None, out=None, plots=False, progress=None, backend
     BuildError (a failed FMU build), OSError (a failed write).
     """
     _check_arguments(fmu_dir=fmu_dir, out=out, progress=progress, log=log, plots=plots, build=build)
+    out = Path(out).absolute() if out is not None else None  # now: a user's FMU may change the working folder
     prep = prepare([scenario], fmu_dir, backend=backend, build=build, log=log)[0]
     if out is not None:
         writable_dir(out, "out")

@@ -284,9 +284,13 @@ def tune(cases, label: str, bounds, *, controller=None, seed: int = 0, maxiter: 
 
     lo = [b.to_search(b.low) for b in bounds]
     hi = [b.to_search(b.high) for b in bounds]
-    own = {**_defaults(fmu if controller is None else None), **base}
+    own = {**(_defaults(fmu) if controller is None else _start_values(controller)), **base}
     x0 = [b.to_search(own[b.name]) if b.name in own and b.low <= own[b.name] <= b.high else None for b in bounds]
     start, start_per = evaluate_set({})  # the row as it is
+    if all("error" in c for c in start_per.values()):  # nothing to compare a candidate with: a failing FMU
+        first = next(iter(start_per.items()))
+        raise UserError(f"tune: every training run of {label} as it is failed ({first[0]}: {first[1]['error']}); "
+                        "expected a controller that runs the training cases")
     try:
         res = differential_evolution(cost, list(zip(lo, hi)), seed=seed, maxiter=maxiter, popsize=popsize,
                                      polish=False, tol=0.0, init="sobol", integrality=[b.integer for b in bounds],
@@ -304,6 +308,25 @@ def tune(cases, label: str, bounds, *, controller=None, seed: int = 0, maxiter: 
         return TuneResult(label, fmu, preset, base, kept, start, start, start_per, count[0], seed, bounds,
                           improved=False)
     return TuneResult(label, fmu, preset, base, tuned, best, start, per, count[0], seed, bounds)
+
+
+def _start_values(controller) -> dict:
+    """{parameter: start value} of a user's FMU (its model description; {} when it cannot be read)."""
+    from fmpy import read_model_description
+
+    try:
+        md = read_model_description(str(controller[0]), validate=False)
+    except Exception:  # noqa: BLE001 - loading it refused it already, naming the file
+        return {}
+    convert = {"Real": float, "Integer": int, "Enumeration": int}
+    out = {}
+    for v in md.modelVariables:
+        if v.causality == "parameter" and v.type in convert and v.start is not None:
+            try:
+                out[v.name] = convert[v.type](v.start)
+            except (TypeError, ValueError):
+                pass
+    return out
 
 
 def _defaults(fmu) -> dict:

@@ -11,3 +11,9 @@ MM = 1e-3  # m per mm
 UM = 1e-6  # m per um
 NM = 1e-9  # m per nm
 MM_S = 1e-3  # m/s per mm/s
+
+
+def fixed(value: float, digits: int) -> str:
+    """``value`` with ``digits`` decimals for a table, in 3 significant digits beyond 1e9 (a command of 1e300 V
+    printed 300 digits and made the table 500 characters wide)."""
+    return f"{value:.{digits}f}" if abs(value) < 1e9 else f"{value:.3g}"

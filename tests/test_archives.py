@@ -228,3 +228,41 @@ def test_a_damaged_cached_fmu_is_rebuilt_not_refused(project_fmus, tmp_path):
     assert lines == [f"building PIDController.fmu into {tmp_path} (damaged)"]
     with zipfile.ZipFile(fmu) as z:
         assert z.testzip() is None
+
+
+def test_an_fmus_log_is_bounded_and_a_huge_number_is_shown_short():
+    """A user's FMU logging 10 kB a step kept every line (a 150 s run: 890 MB); a command of 1e300 V printed its
+    total variation as 300 digits in the run's and the scorecard's tables."""
+    from pztsim.fmi import LOG_LINE_BYTES, LOG_LINES_KEPT, FmuInstance
+    from pztsim.units import fixed
+
+    lines: list = []
+    logger = FmuInstance._make_logger(lines)
+    for k in range(5 * LOG_LINES_KEPT):
+        logger(None, b"mine", 0, b"logAll", f"{k} ".encode() + b"x" * 10_000)
+    assert LOG_LINES_KEPT <= len(lines) <= 2 * LOG_LINES_KEPT
+    assert lines[-1].startswith(f"[ok] {5 * LOG_LINES_KEPT - 1} ") and max(map(len, lines)) < LOG_LINE_BYTES + 10
+    assert fixed(1e300, 1) == "1e+300" and fixed(12.345, 1) == "12.3" and fixed(-2.5e12, 2) == "-2.5e+12"
+
+
+def test_the_results_land_in_out_as_given_when_the_working_folder_changes(tmp_path, monkeypatch):
+    """A user's FMU that changes the working folder during its steps sent a relative --out's results elsewhere
+    (exit 0, the printed path the old one): --out is made absolute before the runs."""
+    import os
+
+    import pztsim.runner as runner
+
+    real = runner.run_prepared
+
+    def moving(prep, *args, **kwargs):
+        os.chdir(tmp_path / "elsewhere")
+        return real(prep, *args, **kwargs)
+
+    (tmp_path / "here").mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "here")
+    monkeypatch.setattr(runner, "run_prepared", moving)
+    short = pztsim.load_scenario(X5).with_overrides(trajectory={"waypoints": [0.0, 0.001]}).only("pid-karnopp")
+    pztsim.run(short, backend="plain", out="results")
+    assert (tmp_path / "here" / "results" / "x_cubic_5mms" / "summary.json").is_file()
+    assert not (tmp_path / "elsewhere" / "results").exists()

@@ -499,3 +499,14 @@ def test_the_fit_check_refuses_what_is_not_an_identification():
     with pytest.raises(ident.IdentificationError, match=r"the fit of pos leaves a residual of 20 mN rms, above the "
                                                          r"data's own noise 2\.89 mN"):
         ident.check_fit(loud, pts, "f.toml")
+
+
+@pytest.mark.fmu
+def test_what_the_runs_find_is_named_with_the_file(tmp_path, fmu_dir):
+    """A refusal found while the runs go (a drift of 5 %/s leaves the stage unable to move in one direction at
+    the plan's speeds) named the key but not the file; the refusals made before the runs always named it."""
+    path = tmp_path / "drift.toml"
+    path.write_text('name = "drift"\n[plant]\npreset = "x"\noffset_drift_rate = 0.05\n')
+    with pytest.raises(ident.IdentificationError, match=rf"^{re.escape(str(path))}: \[identify\] speeds: the stage "
+                                                          r"did not move in direction neg"):
+        ident.identify(path, fmu_dir=fmu_dir)

@@ -92,6 +92,30 @@ def test_sigterm_exits_143_with_one_line_and_leaves_nothing(project_fmus, tmp_pa
     assert list(tmp.iterdir()) == []
 
 
+@pytest.mark.parametrize("sig, code, said", [(signal.SIGINT, 130, "interrupted"),
+                                              (signal.SIGTERM, 143, "terminated (SIGTERM)")])
+def test_a_second_signal_stops_a_user_fmu_that_never_returns(pgain_fmu, project_fmus, tmp_path, sig, code, said):
+    """A user's controller whose doStep never returns (here: from t = 0.5 s on): the first signal is held until the
+    step returns, which it never does, so pztsim could not be stopped (the hunt: still running 11 minutes after
+    three Ctrl-C).  A second signal raises at once inside the FMU's Python; the run ends as interrupted, with
+    the unpacked FMUs removed."""
+    scn = tmp_path / "hang.toml"
+    scn.write_text(LONG.format(name="hang", cycles=4).split("[[controller]]")[0]
+                   + f'[[controller]]\nlabel = "mine"\nfmu = "{pgain_fmu}"\n[controller.parameters]\nhang_at = 0.5\n')
+    out, tmp = tmp_path / "out", tmp_path / "tmp"
+    tmp.mkdir()
+    proc = start(run_args(scn, out, project_fmus), env={**os.environ, "TMPDIR": str(tmp)})
+    time.sleep(4.0)  # stuck in the step at 0.5 s by now
+    proc.send_signal(sig)
+    time.sleep(1.0)
+    assert proc.poll() is None  # the first signal waits for the step
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, (proc.returncode, stderr[-3000:])
+    assert stderr.strip().splitlines() == [f"pztsim run: {said}"], stderr[-3000:]
+    assert not (out / "hang").exists() and hidden(out) == [] and list(tmp.iterdir()) == []
+
+
 def test_a_killed_run_leaves_nothing_and_stale_partial_folders_are_removed_by_the_next_run(project_fmus, tmp_path):
     """The samples are spooled to an anonymous file while the loop runs, so a run killed in the stepping loop
     leaves nothing in --out; the folder a run killed while writing leaves (a hidden .<name>.tmp.<pid>.<hex>)

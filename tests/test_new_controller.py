@@ -113,3 +113,10 @@ def test_bad_names_are_refused(tmp_path, capsys):
     assert main(["new-controller", "FATController", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "capital letter" in err[0] and "project FMU" in err[1]
+    # a name the template binds or reads (an import, a table, a built-in) made a script that does not build
+    # (`Real`: a TypeError from inside pythonfmu) and left its folder behind
+    for name in ("Real", "INPUTS", "Fmi2Causality", "Exception"):
+        assert main(["new-controller", name, "--out", str(tmp_path)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "a name the template itself uses" in err[0], err
+    assert list(tmp_path.iterdir()) == []

@@ -169,6 +169,21 @@ def test_the_auto_back_end_scores_as_the_fmu_back_end_with_a_users_fmu(tmp_path,
                 {k: v for k, v in metrics.items() if k not in drop}, (case, label)
 
 
+@pytest.mark.fmu
+def test_a_users_fmu_that_fails_fails_its_own_cells_only(tmp_path, project_fmus, pgain_fmu):
+    """A user's FMU that fails mid-run (fail_at: its doStep returns fmi2Discard at 0.5 s): the case's row was
+    {every label: that error}, so the project's baseline counted as failed, silently, and the targets were computed
+    on it.  Each run is its own cell now."""
+    suite = pztsim.load_suite(_suite(tmp_path, MINI))
+    card = pztsim.score(suite, controllers={"mine": (pgain_fmu, {"fail_at": 0.5})}, fmu_dir=project_fmus,
+                        plots=False)
+    plain = pztsim.score(suite, backend="plain", plots=False)
+    for case, row in card.rows.items():
+        assert isinstance(row["mine"], str) and "fmi2DoStep failed with status discard" in row["mine"], row["mine"]
+        for label in ("pid-karnopp", "fat", "fat-frozen"):
+            assert row[label]["max_abs_error_m"] == plain.rows[case][label]["max_abs_error_m"], (case, label)
+
+
 @pytest.mark.parametrize("body, match", [
     ('\n[[case]]\nname = "a"\nscenario = "nowhere.toml"\n', r"suite\.toml: \[\[case\]\] a scenario: expected the path"),
     (f'\n[[case]]\nname = "a"\nscenario = "{X5}"\nkind = "nomial"\n', r"\[\[case\]\] a kind: expected one of"),

@@ -134,3 +134,17 @@ def test_tune_cli_tunes_a_users_fmu_and_writes_a_row_that_loads(project_fmus, tm
     scn.write_text(short.read_text().split("[[controller]]")[0] + text)
     res = pztsim.run(scn, fmu_dir=project_fmus).runs["mine"].metrics
     assert (res["max_abs_error_m"] + REST_WEIGHT * res["steady_state_error_m"]) / UM == pytest.approx(after, abs=1e-3)
+
+
+@pytest.mark.fmu
+def test_tune_keeps_a_users_fmu_at_its_own_start_values_and_refuses_one_that_always_fails(pgain_fmu, tmp_path):
+    """A user's FMU's parameters have their start values in its model description: tune compared the search's best
+    with them only for the project's laws, so a worse row was written for a user's FMU (13.6 -> 14.0 um in the
+    hunt).  And an FMU whose every run fails gave a 'tuned' row at the failure cost, exit 0."""
+    short = _short().only("pid-karnopp")
+    res = tune([short], "mine", {"Kp": (1.0, 10.0, "log")}, controller=(pgain_fmu, {}), maxiter=1, popsize=2)
+    assert not res.improved and res.parameters == {"Kp": 1000.0}  # PGainController's start value
+    with pytest.raises(pztsim.UserError, match=r"tune: every training run of mine as it is failed \(x_short: .*"
+                                               r"fmi2DoStep failed with status discard"):
+        tune([short], "mine", {"Kp": (1e3, 1e4, "log")}, controller=(pgain_fmu, {"fail_at": 0.5}), maxiter=1,
+             popsize=2)

@@ -179,6 +179,24 @@ friction_model = 2
 '''
 
 
+def _template_names() -> set:
+    """The names the slave script binds or reads at module level besides its class (``Real``, ``INPUTS``, ...) and
+    Python's built-ins: a class of one of these names would shadow it (``Real`` made a script that cannot build)."""
+    import ast
+    import builtins
+
+    tree = ast.parse(TEMPLATE.format(name="NameOfTheClass", inputs={}, u_deps=[], input_list=""))
+    names = set(dir(builtins))
+    for node in tree.body:
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            names |= {(a.asname or a.name).split(".")[0] for a in node.names}
+        elif isinstance(node, ast.Assign):
+            names |= {t.id for t in node.targets if isinstance(t, ast.Name)}
+        elif isinstance(node, (ast.FunctionDef, ast.ClassDef)) and node.name != "NameOfTheClass":
+            names.add(node.name)
+    return names
+
+
 def new_controller(name: str, out=".", build: bool = True) -> dict:
     """Write ``out/name/`` (the module docstring) and return {"script", "scenario", "fmu"} paths."""
     if not (re.fullmatch(r"[A-Z][A-Za-z0-9_]{0,99}", name or "") and not keyword.iskeyword(name)):
@@ -188,6 +206,9 @@ def new_controller(name: str, out=".", build: bool = True) -> dict:
 
     if name in FMUS:
         raise UserError(f"new-controller {name}: the name of a project FMU; choose another")
+    if name in _template_names():
+        raise UserError(f"new-controller {name}: a name the template itself uses (an import, a table or a Python "
+                        "built-in); choose another")
     from ..runner import writable_dir
 
     folder = writable_dir(Path(out), "--out") / name

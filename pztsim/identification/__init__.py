@@ -66,8 +66,13 @@ def identify(scenario_or_path, *, fmu_dir=None, out=None, plots=False, progress=
     fmu = ensure_built(["PZTStage"], Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT)["PZTStage"]
     t0 = _time.perf_counter()
     tick = (lambda: progress(1)) if progress is not None else None
-    exp = run_experiment(job, fmu, progress=tick)
-    creeps = [fit_creep(job.plant["Kf"] * b.u, b.x, job.plan.creep_range) for b in exp.break_aways]
+    try:  # what the runs find (no motion in a direction, too few ramp samples): named with the file
+        exp = run_experiment(job, fmu, progress=tick)
+        creeps = [fit_creep(job.plant["Kf"] * b.u, b.x, job.plan.creep_range) for b in exp.break_aways]
+    except IdentificationError as exc:
+        if str(exc).startswith(str(job.path)):
+            raise
+        raise IdentificationError(f"{job.path}: {exc}") from None
     summary = summarize(job, exp, creeps, _time.perf_counter() - t0)
     check_fit(summary, exp.points, str(job.path))
     result = IdentificationResult(job, summary, exp.points, exp.break_aways, creeps)

@@ -33,7 +33,7 @@ import numpy as np
 from matplotlib.patches import Patch
 
 from ..metrics import FINAL_REST_S, REVERSAL_WINDOW_S, reversal_times
-from ..units import UM
+from ..units import UM, fixed
 
 # --- one colour per controller ---------------------------------------------------------------------------
 CONTROLLER_COLORS = {
@@ -302,7 +302,7 @@ def axis_metric_lines(m: dict, move_word: str = "move", brief: bool = False) -> 
     if m.get("reversal_peak_m") is not None:
         lines.append(f"reversal peak {um(m['reversal_peak_m'])} µm")
     lines.append(f"steady-state e {um(m['steady_state_error_m'])} µm")
-    lines.append(f"TV(u) {m['control_tv_V_per_s']:.2f} V/s")
+    lines.append(f"TV(u) {fixed(m['control_tv_V_per_s'], 2)} V/s")
     return lines
 
 
@@ -319,7 +319,7 @@ def contour_metric_lines(m: dict, split=None, move_word: str = "move") -> list:
         lines.append(f"corner error {um(m['corner_error_m'])} µm")
     lines.append(f"axis max |e| x/y {xy('max_abs_error_m')} µm")
     lines.append(f"steady-state x/y {xy('steady_state_error_m')} µm")
-    lines.append(f"TV(u) x/y {xy('control_tv_V_per_s', lambda v: f'{v:.2f}')} V/s")
+    lines.append(f"TV(u) x/y {xy('control_tv_V_per_s', lambda v: fixed(v, 2))} V/s")
     return lines
 
 

@@ -94,13 +94,15 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="auto"
         bar = progress(desc=f"score {suite.name}", total=len(cases)) if progress else None
         try:
             for (case, scn), prep in zip(cases, preps):
-                try:
-                    runs = run_prepared(prep).runs
-                    rows[case.name] = {ct.label: runs[ct.label].metrics for ct in scn.controllers}
-                except Exception as exc:  # noqa: BLE001 - one failed case is a row, not the end of the scorecard
-                    if isinstance(exc, UserError):
-                        raise
-                    rows[case.name] = {ct.label: _one_line(exc) for ct in scn.controllers}
+                row = {}
+                for ct in scn.controllers:  # each run on its own: a user's FMU that fails fails its own cell only
+                    try:
+                        row[ct.label] = run_prepared(prep, labels=[ct.label]).runs[ct.label].metrics
+                    except Exception as exc:  # noqa: BLE001 - one failed run is a cell, not the end of the scorecard
+                        if isinstance(exc, UserError):
+                            raise
+                        row[ct.label] = _one_line(exc)
+                rows[case.name] = row
                 if bar is not None:
                     bar.update(1)
         finally:

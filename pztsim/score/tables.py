@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..units import UM
+from ..units import UM, fixed
 from .families import REPEAT_KEY, TRANSFER_KEY, family_markdown, family_text
 
 
@@ -25,7 +25,7 @@ def _cells(card, case, label):
         return ["failed", "", "", "", "", "", ""]
     top, first, transfer, repeats, rest, contour = _headline(m)
     return [_um(top), _um(first), _um(transfer), _um(repeats), _um(rest, 2), _um(contour),
-            f"{m['control_tv_V_per_s']:.1f}"]
+            fixed(m['control_tv_V_per_s'], 1)]
 
 
 def _targets_markdown(card, limit: int | None = None) -> list:

@@ -4,6 +4,8 @@ It stands for "any FMU with the controller interface" that a user drops into a s
 and gives the coupling tests a law whose every output is known exactly from its inputs.
 """
 
+import time
+
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
 OUTPUT_DEPENDENCIES = {"u": ["x_meas", "x_ref"], "e": ["x_meas", "x_ref"]}
@@ -19,16 +21,20 @@ class PGainController(Fmi2Slave):
         self.Kp = 1000.0
         self.u_max = 10.0
         self.fail_at = 0.0
+        self.hang_at = 0.0
         for name, unit in (("x_meas", "m"), ("x_ref", "m"), ("v_ref", "m/s"), ("a_ref", "m/s2")):
             self.register_variable(Real(name, causality=Fmi2Causality.input, description=f"{name} [{unit}]"))
         self.register_variable(Real("u", causality=Fmi2Causality.output, description="Command [V]",
                                     getter=lambda: max(-self.u_max, min(self.u_max, self.Kp * (self.x_ref - self.x_meas)))))
         self.register_variable(Real("e", causality=Fmi2Causality.output, description="Error [m]",
                                     getter=lambda: self.x_ref - self.x_meas))
-        for name, unit in (("Kp", "V/m"), ("u_max", "V"), ("fail_at", "s")):
+        for name, unit in (("Kp", "V/m"), ("u_max", "V"), ("fail_at", "s"), ("hang_at", "s")):
             self.register_variable(Real(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                                         description=f"{name} [{unit}]"))
 
     def do_step(self, current_time, step_size):
-        # fail_at > 0: refuse the step at that time (a controller that breaks mid-run, for tests)
+        # fail_at > 0: refuse the step at that time (a controller that breaks mid-run, for tests); hang_at > 0: never
+        # return from the step at that time (a controller stuck in a loop)
+        while 0.0 < self.hang_at <= current_time:
+            time.sleep(0.5)
         return not (0.0 < self.fail_at <= current_time)
