@@ -874,34 +874,26 @@ static uintptr_t new_handle(void)
     return (uintptr_t)((0xA5Full << 52) | (tag << 32) | (uint64_t)(++serial));
 }
 
-static Inst *find_live(fmi2Component c)
+/* the live instance of handle c (NULL: none), counted one call busier by ``busy`` (1 or 0) under the same lock */
+static Inst *lookup_live(fmi2Component c, int busy)
 {
     Inst *in = NULL;
     lock();
     for (size_t i = 0; i < nlive; ++i)
         if (live[i]->handle == (uintptr_t)c) {
             in = live[i];
+            in->busy += busy;
             break;
         }
     unlock();
     return in;
 }
 
+static Inst *find_live(fmi2Component c) { return lookup_live(c, 0); }
+
 /* find_live, and the instance counted busy until the caller's scope ends (``leave``, by ENTER's cleanup): a
    fmi2FreeInstance from another thread waits for the call to return instead of freeing what it uses */
-static Inst *enter_live(fmi2Component c)
-{
-    Inst *in = NULL;
-    lock();
-    for (size_t i = 0; i < nlive; ++i)
-        if (live[i]->handle == (uintptr_t)c) {
-            in = live[i];
-            in->busy++;
-            break;
-        }
-    unlock();
-    return in;
-}
+static Inst *enter_live(fmi2Component c) { return lookup_live(c, 1); }
 
 static void leave(Inst **in)
 {
