@@ -105,8 +105,7 @@ class Checker:
         return tuple(float(x) for x in v)
 
     def whole(self, value, key, minimum=None):
-        if (isinstance(value, bool) or not isinstance(value, int) or not -INT64 <= value < INT64
-                or (minimum is not None and value < minimum)):
+        if not (isinstance(value, int) and is_number(value)) or (minimum is not None and value < minimum):
             self.fail(key, "a whole number" + (f" >= {minimum}" if minimum is not None else ""), value)
         return value
 

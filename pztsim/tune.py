@@ -147,13 +147,19 @@ def _kinds(fmu: str, controller) -> dict:
         if fmu not in CONTROLLERS:
             return {}
         return {v.name: v.kind for v in component_class(fmu).VARIABLES if v.causality == "parameter"}
+    return {v.name: v.type for v in _user_parameters(controller)}
+
+
+def _user_parameters(controller) -> list:
+    """The parameter variables of a user's FMU (fmpy's, from its model description; [] when it cannot be read:
+    loading it refuses it then, naming the file)."""
     from fmpy import read_model_description
 
     try:
         md = read_model_description(str(controller[0]), validate=False)
     except Exception:  # noqa: BLE001 - fmpy raises many kinds for a broken file; prepare() names it
-        return {}
-    return {v.name: v.type for v in md.modelVariables if v.causality == "parameter"}
+        return []
+    return [v for v in md.modelVariables if v.causality == "parameter"]
 
 
 def _row(scn, label: str) -> tuple[str, str | None, dict]:
@@ -312,16 +318,10 @@ def tune(cases, label: str, bounds, *, controller=None, seed: int = 0, maxiter: 
 
 def _start_values(controller) -> dict:
     """{parameter: start value} of a user's FMU (its model description; {} when it cannot be read)."""
-    from fmpy import read_model_description
-
-    try:
-        md = read_model_description(str(controller[0]), validate=False)
-    except Exception:  # noqa: BLE001 - loading it refused it already, naming the file
-        return {}
     convert = {"Real": float, "Integer": int, "Enumeration": int}
     out = {}
-    for v in md.modelVariables:
-        if v.causality == "parameter" and v.type in convert and v.start is not None:
+    for v in _user_parameters(controller):
+        if v.type in convert and v.start is not None:
             try:
                 out[v.name] = convert[v.type](v.start)
             except (TypeError, ValueError):

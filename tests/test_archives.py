@@ -198,11 +198,13 @@ def test_the_api_refuses_a_wrong_type_as_a_user_error_before_any_work(call, said
         call(pztsim.load_scenario(X5))
 
 
-def test_a_path_error_is_one_short_line_and_the_users_mistake(tmp_path, capsys):
+@pytest.mark.fmu
+def test_a_path_error_is_one_short_line_and_the_users_mistake(project_fmus, tmp_path, capsys):
     """A path of 30 folders of 200 characters: exit 1 with a 6 kB line (the whole path, ENAMETOOLONG); a path that
     is there but is not a regular file was 'no such scenario file'."""
     long = tmp_path / "/".join(["a" * 200] * 30)
-    err = _one_line_exit_2(capsys, ["run", str(X5), "--no-plots", "--no-progress", "--out", str(long)], "--out")
+    err = _one_line_exit_2(capsys, ["run", str(X5), "--no-plots", "--no-progress", "--out", str(long), "--fmu-dir",
+                                    str(project_fmus)], "--out")  # (the cache's FMUs would be built first, saying so)
     assert "characters)" in err
     _one_line_exit_2(capsys, ["run", f"{long}.toml"], "characters)")
     _one_line_exit_2(capsys, ["run", "/dev/zero"], "/dev/zero: expected a scenario file, got something that is not "
