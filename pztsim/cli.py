@@ -284,14 +284,10 @@ _PATH_ERRNOS = {errno.ENAMETOOLONG, errno.ENOENT, errno.ENOTDIR, errno.EISDIR, e
 
 
 def _os_error(exc: OSError) -> str:
-    """'path: reason' of an OSError, a long path shortened to its ends (the line stays short)."""
-    def short(name) -> str:
-        text = str(name)
-        return text if len(text) <= 200 else f"{text[:90]}...{text[-90:]} ({len(text)} characters)"
-
+    """'path: reason' of an OSError (a long path is shortened by ``_printable``, as every word of an error line)."""
     if exc.filename is None:
-        return str(exc)[:400]
-    names = short(exc.filename) + (f" -> {short(exc.filename2)}" if exc.filename2 is not None else "")
+        return str(exc)
+    names = str(exc.filename) + (f" -> {exc.filename2}" if exc.filename2 is not None else "")
     return f"{names}: {exc.strerror or type(exc).__name__}"
 
 

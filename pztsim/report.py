@@ -10,12 +10,11 @@ of FILE (the README), so the README's table is produced by a command and never t
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from .paper_results import PAPER_LAWS, PAPER_RESULTS
 from .atomic import atomic_file
-from .checks import shown
+from .checks import is_number, shown
 from .errors import UserError
 from .jsonfile import load_json
 from .units import UM, fixed
@@ -38,7 +37,7 @@ def _checked(path: Path, where: str, m: dict, keys, none: bool = True) -> None:
     """Refuse (UserError naming the key) a metric of ``keys`` that is missing or not a finite number (or None)."""
     for key in keys:
         v = m.get(key, ...)
-        ok = (v is None and none) or (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))
+        ok = (v is None and none) or is_number(v)
         if not ok:
             got = "nothing" if v is ... else shown(v)
             raise UserError(f"{path}: {where}{key}: expected a finite number{' or null' if none else ''} (a summary "
