@@ -40,7 +40,9 @@ def test_plant_step_against_an_empty_fmu(project_fmus):
     r = bench_plant(project_fmus, steps=200)
     assert set(r["runs"]) == {"closed_loop", "stick_slip"}
     for run in r["runs"].values():
-        assert run["fmu_us"] > run["direct_us"] > 0 and run["empty_fmu_us"] > 0
+        # timings only > 0: which is faster is the benchmark's figure, not a test's (a loaded CI machine
+        # once timed the FMU below the plain class, 30.5 against 40.4 us)
+        assert run["fmu_us"] > 0 and run["direct_us"] > 0 and run["empty_fmu_us"] > 0
         assert run["ratio_fmu_to_empty"] == pytest.approx(run["fmu_us"] / run["empty_fmu_us"])
         assert run["final_x_true_difference_m"] == 0.0  # the FMU runs the same code as the plain class
         assert run["substeps_per_step"] >= 1.0
