@@ -184,13 +184,14 @@ def make_parser() -> argparse.ArgumentParser:
     p = _add(sub, "fmu-tables", cmd_tables, "Write the variable tables of the FMUs (Markdown), generated "
                                               "from their modelDescription.xml.")
     p.add_argument("paths", nargs="*", metavar="PATH", help="folders or .fmu files (default: --fmu-dir)")
-    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="the FMUs when no PATH is given (default: the "
+    p.add_argument("--fmu-dir", default=fmus, metavar="DIR", help="when no PATH is given: the project's FMUs here, "
+                                                                   "built first if missing or stale (default: the "
                                                                    "per-user cache, %(default)s)")
     p.add_argument("--out", metavar="FILE.md", help="write here (default: standard output)")
     p.add_argument("--update", metavar="FILE", help="rewrite the block between <!-- fmu-tables:begin --> and "
                                                     "<!-- fmu-tables:end --> of FILE (the README)")
-    p.add_argument("--check", action="store_true", help="compare with --out instead of writing; exit 1 if it "
-                                                        "differs")
+    p.add_argument("--check", action="store_true", help="compare with --out FILE.md and/or the --update FILE's "
+                                                        "block instead of writing; exit 1 if one differs")
 
     p = _add(sub, "report", cmd_report, "Print the paper's results beside this project's (Markdown table).")
     p.add_argument("--results", default="results", metavar="DIR", help="results folder (default: results/)")
@@ -243,6 +244,30 @@ def _terminated(signum, frame):
     raise Terminated()
 
 
+class ExitRefused(BaseException):
+    """os._exit called in pztsim's own process while a command runs: by a user's FMU (its Python runs in this
+    process), which would end pztsim with that code, no result and no word. Raised instead, inside the FMU's
+    call, which pythonfmu turns into the call's failure; the FmuError then names it."""
+
+
+_EXITS_REFUSED: list = []  # the codes of the os._exit calls refused during the command
+
+
+def _guard_exit(real_exit):
+    """os._exit for the command's duration: refused in this process, the real one in a forked child (a
+    multiprocessing child ends through os._exit)."""
+    pid = os.getpid()
+
+    def refused_exit(code=0, *args):
+        if os.getpid() != pid:
+            real_exit(code, *args)
+        _EXITS_REFUSED.append(code)
+        raise ExitRefused(f"os._exit({code!r}) called in pztsim's process (by an FMU): refused, it would "
+                          "end pztsim with no result")
+
+    return refused_exit
+
+
 def main(argv=None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
@@ -250,6 +275,9 @@ def main(argv=None) -> int:
     if threading.current_thread() is threading.main_thread():
         # SIGTERM as Ctrl-C: the same clean-up (staging folders, unpacked FMUs, workers), exit 143
         previous = signal.signal(signal.SIGTERM, _terminated)
+    real_exit = os._exit
+    os._exit = _guard_exit(real_exit)
+    _EXITS_REFUSED.clear()
     try:
         return args.execute(args)
     except KeyboardInterrupt as exc:
@@ -263,8 +291,10 @@ def main(argv=None) -> int:
     except UserError as exc:
         err(f"pztsim {args.command}: error: {_printable(str(exc))}")
         return exc.exit_code
-    except (BuildError, FmuError) as exc:
-        err(f"pztsim {args.command}: failed: {_printable(str(exc))}")
+    except (BuildError, FmuError, ExitRefused) as exc:
+        called = (f" (an FMU called os._exit({_EXITS_REFUSED[0]!r}), which would have ended pztsim with no "
+                  "result; refused)") if _EXITS_REFUSED and "os._exit" not in str(exc) else ""
+        err(f"pztsim {args.command}: failed: {_printable(str(exc))}{called}")
         return 1
     except OSError as exc:  # paths the user gave are checked before (UserError); what is left is named here
         text = _printable(_os_error(exc))
@@ -274,6 +304,7 @@ def main(argv=None) -> int:
         err(f"pztsim {args.command}: failed: {text}")
         return 1
     finally:
+        os._exit = real_exit
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

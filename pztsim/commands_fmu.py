@@ -64,30 +64,37 @@ def cmd_validate(args) -> int:
 
 def cmd_tables(args) -> int:
     from .atomic import atomic_file
-    from .report import update_block
+    from .report import marked_block, update_block
     from .fmu.validate import TABLES_BEGIN, TABLES_END, find_fmus, fmu_tables
 
+    if not args.paths:  # the project's FMUs in --fmu-dir: built there first if missing or stale, as `run` does
+        _ensure_project_fmus(Path(args.fmu_dir))
     fmus = find_fmus(args.paths or [args.fmu_dir])
     text = fmu_tables(fmus)
-    if args.update:
-        update_block(Path(args.update), text, TABLES_BEGIN, TABLES_END)
-        print(f"updated the variable tables in {args.update} ({len(fmus)} FMUs)")
-        if not args.out:
-            return 0
     out = Path(args.out) if args.out else None
-    if out is not None and not args.check:
+    if args.check:  # compares, writes nothing: the --update FILE's block and/or the --out FILE
+        if out is None and not args.update:
+            raise UserError("fmu-tables --check: expected --out FILE.md or --update FILE to compare with")
+        stale = []
+        if args.update and marked_block(Path(args.update), TABLES_BEGIN, TABLES_END) != text.strip("\n"):
+            stale.append(f"{args.update}'s block is out of date: run pztsim fmu-tables --update {args.update}")
+        if out is not None and (out.read_text() if out.is_file() else None) != text:
+            stale.append(f"{out} is out of date: run pztsim fmu-tables --out {out}")
+        for line in stale:
+            err(line)
+        if stale:
+            return 1
+        print(f"{' and '.join(str(p) for p in (args.update, out) if p)} up to date ({len(fmus)} FMUs)")
+        return 0
+    if out is not None:
         from .runner import writable_file
 
         writable_file(out, "--out")
-    if args.check:
+    if args.update:
+        update_block(Path(args.update), text, TABLES_BEGIN, TABLES_END)
+        print(f"updated the variable tables in {args.update} ({len(fmus)} FMUs)")
         if out is None:
-            raise UserError("fmu-tables --check: expected --out FILE.md to compare with")
-        current = out.read_text() if out.is_file() else None
-        if current != text:
-            err(f"{out} is out of date: run pztsim fmu-tables --out {out}")
-            return 1
-        print(f"{out} is up to date ({len(fmus)} FMUs)")
-        return 0
+            return 0
     if out is None:
         sys.stdout.write(text)
         return 0
@@ -95,6 +102,18 @@ def cmd_tables(args) -> int:
         staged.write_text(text)
     print(f"wrote {out} ({len(fmus)} FMUs)")
     return 0
+
+
+def _ensure_project_fmus(fmu_dir: Path):
+    """The project's FMUs in fmu_dir, built if missing, damaged or from other sources (the build lines on stderr)."""
+    from .fmu import sources
+    from .fmu.build import ensure_built
+    from .registry import FMUS
+    from .runner import writable_dir
+
+    writable_dir(fmu_dir, "--fmu-dir" if fmu_dir != sources.default_fmu_dir() else
+                 "the FMU cache (XDG_CACHE_HOME or ~/.cache, or give --fmu-dir)")
+    ensure_built(list(FMUS), fmu_dir, log=lambda line: print(line, file=sys.stderr))
 
 
 def cmd_export_ssp(args) -> int:

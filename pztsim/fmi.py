@@ -84,6 +84,7 @@ class FmuModel:
             raise UserError(f"FMU {path}: no binary for this platform ({wanted}); it has binaries for "
                             f"{', '.join(have) or 'no platform'}")
         self.variables = {v.name: v for v in self.md.modelVariables}
+        _check_inputs_distinct(path, self.md.modelVariables)
         self._dir = None
         self.loads = False  # check_loads made and freed an instance
 
@@ -100,6 +101,19 @@ class FmuModel:
         if self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
+
+
+def _check_inputs_distinct(path, variables):
+    """Two inputs of one type may not share a value reference: setting one would set the other (an alias set
+    holds at most one input; an FMU whose every variable is value reference 0 ran, and regulated on nothing)."""
+    seen = {}
+    for v in variables:
+        if v.causality != "input":
+            continue
+        other = seen.setdefault((v.type, v.valueReference), v.name)
+        if other != v.name:
+            raise UserError(f"FMU {path}: inputs {other} and {v.name} share the {v.type} value reference "
+                            f"{v.valueReference}; expected each input its own (setting one would set the other)")
 
 
 _LOADED: dict = {}  # (resolved path, mtime, size) -> FmuModel: each FMU file loaded (extracted) once per process

@@ -407,6 +407,26 @@ def test_a_file_that_is_not_an_fmu_is_a_user_error(form, content, project_fmus, 
     assert not out.exists()
 
 
+@pytest.mark.fmu
+@pytest.mark.parametrize("form", ["run", "score --controller"])
+def test_an_fmu_whose_inputs_share_a_value_reference_is_a_user_error(form, project_fmus, tmp_path, capsys):
+    """Every valueReference made 0: setting x_ref set x_meas too, and the loop ran (flagged NOT REGULATING)."""
+    fmu = tmp_path / "Alias.fmu"
+    with zipfile.ZipFile(project_fmus / "PIDController.fmu") as src, zipfile.ZipFile(fmu, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "modelDescription.xml":
+                data = re.sub(rb'valueReference="\d+"', b'valueReference="0"', data)
+            dst.writestr(info, data)
+    scn = hostile(tmp_path, "alias.toml", SCN.split("[[controller]]")[0] + f'[[controller]]\nlabel = "alias"\nfmu = "{fmu}"\n')
+    out, fmus = tmp_path / "out", ["--fmu-dir", str(project_fmus)]
+    argv = {"run": ["run", str(scn), "--out", str(out), *fmus, "--no-progress", "--no-plots"],
+            "score --controller": ["score", "--controller", f"alias={fmu}", "--out", str(out), *fmus,
+                                   "--no-progress"]}[form]
+    refused(capsys, argv, "Alias.fmu", "share the Real value reference 0; expected each input its own")
+    assert not out.exists()
+
+
 def test_a_loop_that_does_not_regulate_is_flagged(tmp_path):
     """Kp = 0: the PID has no position feedback; it ran to 717 um without a word.  (With the longest
     description allowed, which summary.json copies: the file stays small.)"""

@@ -137,6 +137,32 @@ def test_validate_fails_a_broken_copy(project_fmus, tmp_path, capsys, edit, mess
     assert out[-1] == "1 of 2 FMUs pass"
 
 
+NAMES = ["a.b[1,2].c", "der(x)", "der(a.b[3],2)", "'quoted name!'", "_x9", "9bad", "a b", "a..b", "x[]", "der(x",
+         "a.b[1,]", "x[-1]"]
+
+
+@pytest.mark.parametrize("naming", ["structured", "flat"])
+def test_validate_reports_what_fmpy_reports_on_names(project_fmus, tmp_path, naming):
+    """pztsim validate parses only the names outside the structured grammar's plain subset (fmpy's parse of every
+    name took 64 s for 50,000 variables); legal and illegal names, and other problems, give fmpy's problems."""
+    from fmpy.validation import validate_fmu as fmpy_validate
+
+    from pztsim.fmu.validate import fmpy_problems
+
+    def rename(root):
+        root.set("variableNamingConvention", naming)
+        for sv, name in zip(root.iter("ScalarVariable"), NAMES):
+            sv.set("name", name)
+        _drop_initial_unknown(root)
+
+    bad = tmp_path / "Names.fmu"
+    _broken_copy(project_fmus / "PZTStage.fmu", bad, rename)
+    theirs = fmpy_validate(str(bad))
+    assert len(theirs) >= (8 if naming == "structured" else 1)  # the seven illegal names, the structure
+    assert fmpy_problems(bad) == theirs
+    assert fmpy_problems(project_fmus / "PZTStage.fmu") == [] == fmpy_validate(str(project_fmus / "PZTStage.fmu"))
+
+
 def test_validate_fails_a_file_that_is_not_an_fmu(tmp_path, capsys):
     (tmp_path / "Junk.fmu").write_bytes(b"not a zip")
     assert main(["validate", str(tmp_path)]) == 1
@@ -161,6 +187,29 @@ def test_fmu_variable_tables_doc_is_generated_from_the_fmus(project_fmus, tmp_pa
     assert "| `x_true` | output | continuous | Real | m |" in text
     assert (ROOT / "docs" / "fmu_variables.md").read_text() == text, \
         "docs/fmu_variables.md is stale: run pztsim fmu-tables --out docs/fmu_variables.md"
+
+
+def test_fmu_tables_builds_a_partial_cache_and_check_never_writes(project_fmus, tmp_path, capsys):
+    """With no PATH, fmu-tables builds the project's FMUs missing from --fmu-dir first (a partial cache gave
+    partial tables); --check with --update compares the file's block and writes nothing (it rewrote it)."""
+    cache = tmp_path / "cache"
+    shutil.copytree(project_fmus, cache)
+    (cache / "PathGenerator.fmu").unlink()
+    out = tmp_path / "tables.md"
+    assert main(["fmu-tables", "--fmu-dir", str(cache), "--out", str(out)]) == 0
+    assert "building PathGenerator.fmu" in capsys.readouterr().err
+    assert out.read_text() == (ROOT / "docs" / "fmu_variables.md").read_text()
+    readme = tmp_path / "README.md"
+    stale = "intro\n<!-- fmu-tables:begin -->\nold tables\n<!-- fmu-tables:end -->\nrest\n"
+    readme.write_text(stale)
+    assert main(["fmu-tables", "--fmu-dir", str(cache), "--update", str(readme), "--check"]) == 1
+    assert "README.md's block is out of date" in capsys.readouterr().err and readme.read_text() == stale
+    assert main(["fmu-tables", "--fmu-dir", str(cache), "--update", str(readme)]) == 0
+    updated = readme.read_text()
+    assert main(["fmu-tables", "--fmu-dir", str(cache), "--update", str(readme), "--out", str(out), "--check"]) == 0
+    assert "up to date (5 FMUs)" in capsys.readouterr().out and readme.read_text() == updated
+    assert main(["fmu-tables", "--fmu-dir", str(cache), "--check"]) == 2
+    assert "expected --out FILE.md or --update FILE" in capsys.readouterr().err
 
 
 # --- the SSP archive -------------------------------------------------------------------------------------

@@ -116,6 +116,22 @@ def test_a_second_signal_stops_a_user_fmu_that_never_returns(pgain_fmu, project_
     assert not (out / "hang").exists() and hidden(out) == [] and list(tmp.iterdir()) == []
 
 
+def test_a_user_fmu_that_calls_os_exit_fails_the_run_with_one_line(pgain_fmu, project_fmus, tmp_path):
+    """A user's controller that calls os._exit(0) in a doStep (its Python runs in pztsim's process) ended pztsim
+    with exit 0, no output and no result. The call is refused inside the FMU: the run fails, exit 1, one line."""
+    scn = tmp_path / "leaves.toml"
+    scn.write_text(LONG.format(name="leaves", cycles=1).split("[[controller]]")[0]
+                   + f'[[controller]]\nlabel = "mine"\nfmu = "{pgain_fmu}"\n[controller.parameters]\nexit_at = 0.5\n')
+    out = tmp_path / "out"
+    proc = start(run_args(scn, out, project_fmus))
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 1, (proc.returncode, stderr[-3000:])
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pztsim run: failed: mine: fmi2DoStep failed") and \
+        "os._exit(0)" in lines[0] and "refused" in lines[0], stderr[-3000:]
+    assert not (out / "leaves").exists() and hidden(out) == []
+
+
 def test_a_killed_run_leaves_nothing_and_stale_partial_folders_are_removed_by_the_next_run(project_fmus, tmp_path):
     """The samples are spooled to an anonymous file while the loop runs, so a run killed in the stepping loop
     leaves nothing in --out; the folder a run killed while writing leaves (a hidden .<name>.tmp.<pid>.<hex>)

@@ -521,6 +521,21 @@ def test_a_finite_input_whose_sample_is_not_finite_is_refused_and_the_law_steps_
         assert math.isfinite(inst.get(["u"])["u"])
 
 
+def test_an_absurd_finite_sample_leaves_the_fat_weights_in_their_box(project_fmus):
+    """x_meas = 1e200 m for a few samples: finite, so committed, and before it drove f_hat to 1e202 N, which the
+    sigma decay (0.001/s) never forgot.  The weights are projected onto |W_i| <= Kc u_max (10 N here), so f_hat
+    stays within the drive's force times the basis' few terms, and the law steps on."""
+    with _instance(project_fmus, "FATController") as inst:
+        inst.exit_initialization()
+        inst.set({"x_ref": 1e-5, "x_meas": 0.0, "v_ref": 0.005})
+        for k in range(6):
+            inst.set({"x_meas": 1e200 if 1 <= k <= 3 else 1e-5})
+            inst.do_step(k * 0.0025, 0.0025)
+            out = inst.get(["u", "f_hat"])
+            assert abs(out["f_hat"]) <= 10 * 1.0 * 10.0 and abs(out["u"]) <= 10.0, (k, out)
+        assert out["f_hat"] != 0.0  # the glitch was learned from, into the box
+
+
 @pytest.mark.parametrize("name, parameter", [("PZTStage", "M"), ("FATController", "m"), ("PIDController", "sigma0"),
                                              ("PZTStage", "encoder_resolution")])
 def test_a_subnormal_parameter_is_refused_at_initialization(project_fmus, name, parameter):

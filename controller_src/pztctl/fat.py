@@ -22,7 +22,10 @@ bias the rest position.
 Sampled: f_hat(t_k) = W_k' Z_k uses the weights committed at t_k and Z_k = Z(t_k, d_k), d_k from v_ref(t_k)
 and d_k-1 (so f_hat depends directly on the input v_ref); ``advance(h)`` integrates the update law over
 [t_k, t_k + h] with Z and E held at t_k: W_k+1 = exp(-sigma_f h) W_k - h Qf_inv Z_k s_k, s_k = b'P E_k
-(the sigma-decay exactly, the driving term by the rectangle rule), and commits d_k.
+(the sigma-decay exactly, the driving term by the rectangle rule), and commits d_k.  Each weight is then
+projected onto |W_i| <= Kc u_max, the drive's whole force: a term that alone asks for more than the command
+can give is of no use to (10), and an absurd but finite sample (x_meas = 1e200 m) no longer leaves weights of
+1e202 N that the sigma decay takes years to forget (docs/controllers.md, "The weights' box").
 
 The law as a composition (common.py): ``FATFeedback`` (10) + (14) over adaptation.py's BASIS,
 VELOCITY_TERMS, GRADIENT and UPDATE_ERROR; ``PRESETS["paper"]`` (= PAPER_PRESET) is Table 1's law.
@@ -149,6 +152,7 @@ class FATFeedback:
         self.handover = HANDOVER.part(p)(p)
         self.move = move_table(p)(p)
         self.gamma = float(p["Qf_inv"])
+        self.w_max = float(p["Kc"]) * float(p["u_max"])  # the weights' box |W_i| <= Kc u_max [N]
         self.sigma = float(p["sigma_f"])
         self._decay_h = self._decay = None
         self.basis = BASIS.part(p)(p)
@@ -184,8 +188,10 @@ class FATFeedback:
         decay = self._decay
         g = self.gradient(h * self.gamma * sk, Z, s.branch)
         W = self.W
+        w_max = self.w_max
         for i in range(self.n):
-            W[i] = decay * W[i] - g * Z[i]
+            w = decay * W[i] - g * Z[i]
+            W[i] = w if -w_max <= w <= w_max else w_max if w > 0.0 else -w_max
         self.d = self.d_k
         self.error.advance(h)
         self.integ.commit(h, s)

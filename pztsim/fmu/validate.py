@@ -32,8 +32,10 @@ variability, type, unit, start, description), generated from modelDescription.xm
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 import zipfile
+from types import SimpleNamespace
 from pathlib import Path
 
 from ..errors import UserError
@@ -227,16 +229,46 @@ def reproducibility_checks(fmu: Path, root) -> list[str]:
     return problems
 
 
+# a structured name of the grammar's plain subset (no quoted part): 'a.b[1,2].c', 'der(x)', 'der(a.b,2)'
+_IDENT = r"[A-Za-z_][A-Za-z0-9_]*(?:\[[0-9]+(?:,[0-9]+)*\])?(?:\.[A-Za-z_][A-Za-z0-9_]*(?:\[[0-9]+(?:,[0-9]+)*\])?)*"
+_PLAIN_NAME = re.compile(rf"{_IDENT}|der\({_IDENT}(?:,[0-9]+)?\)")
+
+
+def fmpy_problems(fmu: Path) -> list[str]:
+    """What fmpy.validation.validate_fmu reports, with its structured-name check (an Earley parse, about 1.3 ms
+    a name: 64 s for an FMU of 50,000 variables) run only on the names outside the grammar's plain subset,
+    which a regular expression accepts; the same problems, in the same order."""
+    from fmpy import read_model_description, validation
+    from fmpy.model_description import ValidationError
+
+    with zipfile.ZipFile(fmu) as zf:
+        problems = [f'The file path "{f.orig_filename}" contains a backslash.' for f in zf.filelist
+                    if "\\" in f.orig_filename]
+    try:
+        md = read_model_description(str(fmu), validate=False)
+    except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds for a broken file
+        return [str(exc)]
+    if md.variableNamingConvention != "flat":
+        md = SimpleNamespace(variableNamingConvention=md.variableNamingConvention,
+                             modelVariables=[v for v in md.modelVariables if not _PLAIN_NAME.fullmatch(v.name)])
+    problems += validation._validate_variable_names(md)
+    try:
+        read_model_description(str(fmu), validate=True, validate_variable_names=False, validate_model_structure=True)
+    except ValidationError as exc:
+        problems += exc.problems
+    except Exception as exc:  # noqa: BLE001
+        problems.append(str(exc))
+    return problems
+
+
 def validate_fmu(fmu: Path) -> list[str]:
     """fmpy's validation and the FMI rules for any FMU, and this project's build rules for the FMUs
     ``pztsim build`` made (``built_by_pztsim``); [] when the FMU passes."""
-    from fmpy.validation import validate_fmu as fmpy_validate
-
     read = _read(fmu)  # the archive's own checks first: fmpy reads (and a host unpacks) whatever it holds
     if isinstance(read, str):
         return [read]
     try:
-        problems = [f"fmpy: {p}" for p in fmpy_validate(str(fmu))]
+        problems = [f"fmpy: {p}" for p in fmpy_problems(fmu)]
     except Exception as exc:  # a file fmpy cannot open at all
         problems = [f"fmpy: cannot validate ({exc})"]
     problems += fmi_checks(fmu)
