@@ -107,13 +107,15 @@ def cmd_tables(args) -> int:
 def _ensure_project_fmus(fmu_dir: Path):
     """The project's FMUs in fmu_dir, built if missing, damaged or from other sources (the build lines on stderr)."""
     from .fmu import sources
-    from .fmu.build import ensure_built
+    from .fmu.build import BUILDS, ensure_built, is_stale
     from .registry import FMUS
     from .runner import writable_dir
 
-    writable_dir(fmu_dir, "--fmu-dir" if fmu_dir != sources.default_fmu_dir() else
-                 "the FMU cache (XDG_CACHE_HOME or ~/.cache, or give --fmu-dir)")
-    ensure_built(list(FMUS), fmu_dir, log=lambda line: print(line, file=sys.stderr))
+    stale = [name for name in FMUS if is_stale(BUILDS[name], fmu_dir / f"{name}.fmu")]
+    if stale:  # a complete cache is only read (it may be read-only)
+        writable_dir(fmu_dir, "--fmu-dir" if fmu_dir != sources.default_fmu_dir() else
+                     "the FMU cache (XDG_CACHE_HOME or ~/.cache, or give --fmu-dir)")
+        ensure_built(stale, fmu_dir, log=lambda line: print(line, file=sys.stderr))
 
 
 def cmd_export_ssp(args) -> int:
