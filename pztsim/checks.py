@@ -201,6 +201,27 @@ def check_document(doc: dict, path: Path):
                                 f"one of {value.bit_length() + 1} bits")
 
 
+def bounded_text(path, expected: str, error=ScenarioError, encoding: str = "utf-8") -> str:
+    """The text of the input file ``path``, read only when it is a regular file of at most MAX_FILE_BYTES
+    (a FIFO hung, /dev/zero grew to 24 GB); ``error`` naming the file and ``expected`` otherwise."""
+    path = Path(path)
+    if not path.is_file():
+        if not path.exists():
+            raise error(f"{path}: expected {expected}, cannot read it (no such file)")
+        raise error(f"{path}: expected {expected}, got {'a folder' if path.is_dir() else 'something that is not a regular file'}")
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise error(f"{path}: expected {expected} of at most {MAX_FILE_BYTES // 2 ** 20} MB, got "
+                    f"{size / 2 ** 20:.1f} MB")
+    try:
+        with open(path, "rb") as f:
+            return f.read(MAX_FILE_BYTES + 1).decode(encoding)
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: expected {expected}, cannot read it (not UTF-8: {str(exc)[:200]})") from None
+    except OSError as exc:
+        raise error(f"{path}: expected {expected}, cannot read it ({exc.strerror or exc})") from None
+
+
 def load_toml(path, what: str = "scenario") -> dict:
     """The parsed TOML input file ``path`` (a ``what`` file: scenario, sweep spec, suite, ...); ScenarioError
     naming the file when it is missing, a folder, not TOML or not UTF-8."""

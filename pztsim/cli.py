@@ -23,7 +23,7 @@ from .commands import (cmd_bench, cmd_compare, cmd_identify, cmd_report, cmd_run
                        cmd_tune, err)
 from .commands_fmu import (cmd_build, cmd_export_cross_check, cmd_export_ssp, cmd_new_controller, cmd_run_ssp,
                            cmd_tables, cmd_validate)
-from .errors import BuildError, FmuError, UserError
+from .errors import BuildError, FmuError, MachineError, UserError
 
 
 # upper bounds of the counts the command line takes: what one machine can start or a run can hold, so that a typo
@@ -241,7 +241,7 @@ def _printable(text: str) -> str:
 def _terminated(signum, frame):
     from .master import Terminated
 
-    raise Terminated()
+    raise Terminated(signum)
 
 
 class ExitRefused(BaseException):
@@ -271,10 +271,12 @@ def _guard_exit(real_exit):
 def main(argv=None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
-    previous = None
+    previous = {}
     if threading.current_thread() is threading.main_thread():
-        # SIGTERM as Ctrl-C: the same clean-up (staging folders, unpacked FMUs, workers), exit 143
-        previous = signal.signal(signal.SIGTERM, _terminated)
+        # SIGTERM and SIGHUP as Ctrl-C: the same clean-up (staging folders, unpacked FMUs, workers), exit 128 + N
+        from .master import TERMINATING
+
+        previous = {sig: signal.signal(sig, _terminated) for sig in TERMINATING}
     real_exit = os._exit
     os._exit = _guard_exit(real_exit)
     _EXITS_REFUSED.clear()
@@ -285,19 +287,30 @@ def main(argv=None) -> int:
         # result folders are atomic: nothing half-written stays
         from .master import Terminated
 
-        terminated = isinstance(exc, Terminated)
-        err(f"pztsim {args.command}: {'terminated (SIGTERM)' if terminated else 'interrupted'}")
-        return 143 if terminated else 130
+        if isinstance(exc, Terminated):
+            err(f"pztsim {args.command}: terminated ({signal.Signals(exc.signum).name})")
+            return 128 + exc.signum
+        err(f"pztsim {args.command}: interrupted")
+        return 130
     except UserError as exc:
         err(f"pztsim {args.command}: error: {_printable(str(exc))}")
         return exc.exit_code
-    except (BuildError, FmuError, ExitRefused) as exc:
+    except (BuildError, FmuError, MachineError, ExitRefused) as exc:
         called = (f" (an FMU called os._exit({_EXITS_REFUSED[0]!r}), which would have ended pztsim with no "
                   "result; refused)") if _EXITS_REFUSED and "os._exit" not in str(exc) else ""
         err(f"pztsim {args.command}: failed: {_printable(str(exc))}{called}")
         return 1
+    except MemoryError:
+        err(f"pztsim {args.command}: failed: out of memory (a limit such as ulimit -v, or the machine's)")
+        return 1
     except OSError as exc:  # paths the user gave are checked before (UserError); what is left is named here
         text = _printable(_os_error(exc))
+        if exc.filename is None and exc.errno == errno.ENOSPC:  # a full disk names no file: say where it wrote
+            import tempfile
+
+            out = getattr(args, "out", None)
+            text += (f" (writing to {'--out ' + _printable(str(out)) + ' or ' if out else ''}"
+                     f"the temporary folder {_printable(tempfile.gettempdir())})")
         if exc.errno in _PATH_ERRNOS:  # a path the user gave that cannot be used: their mistake
             err(f"pztsim {args.command}: error: {text}")
             return 2
@@ -305,8 +318,8 @@ def main(argv=None) -> int:
         return 1
     finally:
         os._exit = real_exit
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, before in previous.items():
+            signal.signal(sig, before)
 
 
 # OSErrors of a path given (too long, missing, not a folder, a loop of links, no permission, read-only)
@@ -322,8 +335,24 @@ def _os_error(exc: OSError) -> str:
     return f"{names}: {exc.strerror or type(exc).__name__}"
 
 
+def _usable_streams():
+    """stdout and stderr that take any text: a closed one (``2>&-``: None, and tqdm's AttributeError failed the
+    run with no word) writes to os.devnull; one whose encoding cannot hold a character (PYTHONIOENCODING=ascii
+    and the tables' µ: a UnicodeEncodeError after the results were written) writes it escaped."""
+    for name in ("stdout", "stderr"):
+        stream = getattr(sys, name)
+        if stream is None:
+            setattr(sys, name, open(os.devnull, "w", encoding="utf-8"))
+        elif hasattr(stream, "reconfigure"):
+            try:
+                stream.reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):  # a stream that cannot be reconfigured: left as it is
+                pass
+
+
 def entry():
     """The console script.  After an fmi2Fatal, leave without interpreter shutdown (see fmi.FATAL_SEEN)."""
+    _usable_streams()
     try:
         code = main()
     except KeyboardInterrupt:  # before a command started (while parsing or importing)

@@ -14,6 +14,7 @@ at any depth; the summary's other fields (the scenario file's path, ...) are not
 
 from __future__ import annotations
 
+import filecmp
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -114,7 +115,7 @@ def compare(before, after) -> Comparison:
     csvs = []
     for name in _names(a, b, "*/*.csv"):
         missing = _missing(a, b, name)
-        same = missing is None and (a / name).read_bytes() == (b / name).read_bytes()
+        same = missing is None and filecmp.cmp(a / name, b / name, shallow=False)  # by blocks, not whole files
         csvs.append(Entry(name, "missing" if missing else "same" if same else "DIFF", missing))
     summaries = [_compare_summary(a, b, name) for name in _names(a, b, "*/summary.json")]
     return Comparison(a, b, tuple(csvs), tuple(summaries))

@@ -11,6 +11,11 @@ class ScenarioError(UserError, ValueError):
     """A scenario file that is malformed or asks for something impossible."""
 
 
+class MachineError(RuntimeError):
+    """What a run needs that the machine lacks now (a full temporary folder, a process or file limit, a working
+    folder deleted): not the user's mistake, nor the FMU's."""
+
+
 class BuildError(RuntimeError):
     """An FMU that could not be built or does not validate."""
 

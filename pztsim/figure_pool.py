@@ -22,6 +22,8 @@ import io
 import multiprocessing
 import os
 import signal
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 
 from .results import RunData, Runs, run_figure, scenario_figure, scenario_figure_names
@@ -51,10 +53,22 @@ def portable(r: RunData) -> RunData:
     return RunData(r.label, r.metrics, Samples(r.trace), r.warnings)
 
 
+PARENT_POLL_S = 1.0  # how often a worker looks whether the process that started it is still there
+
+
+def _leave_with(parent: int) -> None:
+    """A worker's watch: once its parent is gone (SIGKILL, SIGHUP: no clean-up ran), the worker leaves too,
+    instead of staying for ever with its resource tracker."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os.kill(os.getpid(), signal.SIGKILL)  # nothing of the worker's is worth keeping: its results had no reader
+
+
 def _warm() -> None:
     """Import what drawing needs (run in each worker as it starts, while the caller's runs go on).  Ctrl-C
     is the caller's to handle (it stops the pool): a worker ignores it instead of printing a traceback."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_leave_with, args=(os.getppid(),), daemon=True, name="pztsim-parent-watch").start()
     import matplotlib
 
     matplotlib.use("Agg")

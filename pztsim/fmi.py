@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import errno
 import math
+import os
 import shutil
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -20,7 +23,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
     fmi2CallbackFreeMemoryTYPE
 
-from .errors import FmuError, UserError
+from .errors import FmuError, MachineError, UserError
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 # Set once any instance in this process has returned fmi2Fatal: pythonfmu 0.7 may then corrupt the heap
@@ -91,8 +94,13 @@ class FmuModel:
     @property
     def unzip_dir(self) -> str:
         if self._dir is None:
-            self._dir = extract(str(self.path))
-        return self._dir
+            folder = tempfile.mkdtemp()
+            try:  # a failed extraction (a full TMPDIR) leaves no half-unpacked folder
+                self._dir = extract(str(self.path), unzipdir=folder)
+            except BaseException:
+                shutil.rmtree(folder, ignore_errors=True)
+                raise
+        return str(self._dir)
 
     def names(self, causality=None):
         return [v.name for v in self.md.modelVariables if causality is None or v.causality == causality]
@@ -114,6 +122,37 @@ def _check_inputs_distinct(path, variables):
         if other != v.name:
             raise UserError(f"FMU {path}: inputs {other} and {v.name} share the {v.type} value reference "
                             f"{v.valueReference}; expected each input its own (setting one would set the other)")
+
+
+# what the machine lacks, not the FMU: (errno, words of its message, what to say)
+_MACHINE = ((errno.ENOSPC, "No space left on device", "the temporary folder {tmp} is full"),
+            (errno.EMFILE, "Too many open files", "too many open files (ulimit -n)"),
+            (errno.ENFILE, "Too many open files in system", "too many open files in the system"),
+            (errno.ENOMEM, "Cannot allocate memory", "out of memory (ulimit -v)"),
+            (errno.EAGAIN, "Resource temporarily unavailable", "out of processes, threads or memory "
+                                                                "(ulimit -u, ulimit -v)"))
+
+
+def _raise_if_the_machine(path, exc, text: str) -> None:
+    """An FMU that cannot be loaded because of the machine (a full TMPDIR, the file or process limits, a
+    working folder deleted under the process: fmpy asks for it) is not "a binary that does not load; rebuild
+    it": MachineError (exit 1) naming the cause."""
+    if not _cwd_exists():
+        cause = "the working folder no longer exists"
+    else:
+        number = getattr(exc, "errno", None)
+        cause = next((say for err, words, say in _MACHINE if number == err or words in text), None)
+    if cause is not None:
+        raise MachineError(f"{path}: cannot be loaded on this machine now: "
+                           f"{cause.format(tmp=tempfile.gettempdir())} ({' '.join(text.split())[-200:]})") from None
+
+
+def _cwd_exists() -> bool:
+    try:
+        os.getcwd()
+        return True
+    except OSError:
+        return False
 
 
 _LOADED: dict = {}  # (resolved path, mtime, size) -> FmuModel: each FMU file loaded (extracted) once per process
@@ -209,6 +248,7 @@ class FmuInstance:
                                   modelIdentifier=self.model.identifier, instanceName=self.name)
         except Exception as exc:  # fmpy raises a bare Exception when the shared library does not load
             reason = str(exc).splitlines()[-1][-300:] if str(exc) else type(exc).__name__
+            _raise_if_the_machine(self.model.path, exc, reason)
             raise UserError(f"{self.model.path}: its binary for this platform does not load ({reason}); "
                             "expected an FMU built for this machine (pztsim build)") from None
         self._callbacks = fmi2CallbackFunctions()
@@ -229,6 +269,7 @@ class FmuInstance:
             raise
         except Exception:  # noqa: BLE001 - fmpy raises a bare Exception when fmi2Instantiate returns NULL
             said = next((line for line in reversed(self.log_lines) if line.strip()), "nothing logged")
+            _raise_if_the_machine(self.model.path, None, said)
             raise UserError(f"{self.model.path}: fmi2Instantiate failed, its binary for this platform does not "
                             f"load ({' '.join(said.split())[-300:]}); expected an FMU built for this machine "
                             "(pztsim build)") from None

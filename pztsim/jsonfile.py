@@ -13,9 +13,12 @@ from .errors import UserError
 def load_json(path, expected: str, error=UserError, kind=dict):
     """The document of the JSON file ``path``; ``error`` (a UserError class) naming the file and ``expected`` when it
     cannot be read or is not a ``kind`` (None: any JSON value)."""
+    from .checks import bounded_text
+
+    text = bounded_text(path, expected, error)  # a regular file of at most 16 MB (a FIFO hung, /dev/zero grew)
     try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:  # JSONDecodeError is a ValueError
+        doc = json.loads(text)
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError is a ValueError
         why = "nested too deep" if isinstance(exc, RecursionError) else str(exc)[:200]
         raise error(f"{path}: expected {expected}, cannot read it ({why})") from None
     if kind is not None and not isinstance(doc, kind):

@@ -74,8 +74,7 @@ def deferred_interrupt():
     if threading.current_thread() is not threading.main_thread():
         yield hit
         return
-    previous = signal.getsignal(signal.SIGINT)
-    previous_term = signal.getsignal(signal.SIGTERM)
+    previous = {sig: signal.getsignal(sig) for sig in HELD}
 
     def handler(signum, frame):
         hit.append(signum)
@@ -83,25 +82,36 @@ def deferred_interrupt():
             raise _interrupt(hit)  # inside the FMU's Python code: the call fails, the loop re-raises it
 
     try:
-        signal.signal(signal.SIGINT, handler)
-        signal.signal(signal.SIGTERM, handler)  # SIGTERM is held too, and raised as Terminated
+        for sig in HELD:  # SIGTERM and SIGHUP are held too, and raised as Terminated
+            signal.signal(sig, handler)
     except ValueError:  # not the main interpreter's main thread
         yield hit
         return
     try:
         yield hit
     finally:
-        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
-        signal.signal(signal.SIGTERM, previous_term if previous_term is not None else signal.SIG_DFL)
+        for sig, before in previous.items():
+            signal.signal(sig, before if before is not None else
+                          signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL)
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where a KeyboardInterrupt would be (the same clean-up: nothing half-written stays)."""
+    """SIGTERM or SIGHUP (a closed terminal, a dropped ssh session), raised where a KeyboardInterrupt would be
+    (the same clean-up: nothing half-written stays); ``signum`` is the signal's number."""
+
+    def __init__(self, signum=signal.SIGTERM):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+
+TERMINATING = (signal.SIGTERM, signal.SIGHUP)  # raised as Terminated
+HELD = (signal.SIGINT, *TERMINATING)  # held by deferred_interrupt
 
 
 def _interrupt(hit):
     """The interrupt that ``hit`` (the signals held) asks for."""
-    return Terminated() if signal.SIGTERM in hit else KeyboardInterrupt()
+    first = next((sig for sig in hit if sig in TERMINATING), None)
+    return Terminated(first) if first is not None else KeyboardInterrupt()
 
 
 class _Plan:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .paper_results import PAPER_LAWS, PAPER_RESULTS
 from .atomic import atomic_file
-from .checks import is_number, shown
+from .checks import is_number, is_safe_name, shown
 from .errors import UserError
 from .jsonfile import load_json
 from .units import UM, fixed
@@ -23,7 +23,7 @@ BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 
 
 def _um(v, digits=1):
-    return "-" if v is None else f"{v / UM:.{digits}f}"
+    return "-" if v is None else fixed(v / UM, digits)
 
 
 # the metrics a row reads: numbers (None where a metric does not apply: "-")
@@ -34,14 +34,15 @@ AXIS_KEYS = ("max_abs_error_m", "steady_state_error_m", "corner_steady_state_m")
 
 
 def _checked(path: Path, where: str, m: dict, keys, none: bool = True) -> None:
-    """Refuse (UserError naming the key) a metric of ``keys`` that is missing or not a finite number (or None)."""
+    """Refuse (UserError naming the key) a metric of ``keys`` that is missing or not a finite number >= 0 (or
+    None): every metric the table reads is a magnitude (an edited -1 m printed -1000000.0 in the table)."""
     for key in keys:
         v = m.get(key, ...)
-        ok = (v is None and none) or is_number(v)
+        ok = (v is None and none) or (is_number(v) and v >= 0)
         if not ok:
             got = "nothing" if v is ... else shown(v)
-            raise UserError(f"{path}: {where}{key}: expected a finite number{' or null' if none else ''} (a summary "
-                            f"written by `pztsim run`), got {got}")
+            raise UserError(f"{path}: {where}{key}: expected a finite number >= 0{' or null' if none else ''} (a "
+                            f"summary written by `pztsim run`), got {got}")
 
 
 def _summaries(results_dir: Path) -> list:
@@ -72,6 +73,9 @@ def table(results_dir: Path, paper: bool = False) -> str:
             raise UserError(f"{path}: the summary of scenario {shown(s['scenario'])} in the folder "
                             f"{shown(path.parent.name)}; expected the folder `pztsim run` names after it")
         for label, m in s["runs"].items():
+            if not is_safe_name(label):  # a newline and a marker in a label wrote a second end marker in the README
+                raise UserError(f"{path}: runs: expected labels of 1 to 120 letters, digits, '_', '-' or '.' (a "
+                                f"summary written by `pztsim run`), got {shown(label)}")
             if paper and (s["scenario"] not in PAPER_RESULTS or label not in PAPER_LAWS):
                 continue
             if not isinstance(m.get("axes"), dict) or "max_contour_error_m" not in m:
@@ -104,11 +108,9 @@ def table(results_dir: Path, paper: bool = False) -> str:
 
 def _marked(path: Path, begin: str, end: str) -> str:
     """FILE's text, a UserError unless it is a readable UTF-8 file with ``begin`` and, after it, ``end``."""
-    try:
-        content = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: expected a text file with the markers {begin} and {end}, cannot read it "
-                        f"({str(exc)[:200]})") from None
+    from .checks import bounded_text
+
+    content = bounded_text(path, f"a text file with the markers {begin} and {end}", UserError)
     if begin not in content or end not in content.split(begin, 1)[1]:
         raise UserError(f"{path}: expected the markers {begin} and then {end}")
     return content

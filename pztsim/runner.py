@@ -156,9 +156,11 @@ def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True
             needed = {PLANT} | {KINDS[s.reference_kind].fmu for s in scenarios} | \
                 {c.fmu for s in scenarios for c in s.controllers if c.fmu in FMUS}
             from .fmu import sources
+            from .fmu.build import BUILDS, is_stale
 
-            writable_dir(fmu_dir, "--fmu-dir" if fmu_dir != sources.default_fmu_dir() else
-                         "the FMU cache (XDG_CACHE_HOME or ~/.cache, or give --fmu-dir)")
+            if any(is_stale(BUILDS[n], Path(fmu_dir) / f"{n}.fmu") for n in needed):  # else only read
+                writable_dir(fmu_dir, "--fmu-dir" if fmu_dir != sources.default_fmu_dir() else
+                             "the FMU cache (XDG_CACHE_HOME or ~/.cache, or give --fmu-dir)")
             ensure_built(sorted(needed), fmu_dir, log=log)
     return [Prepared(s, fmu_dir, backend) for s in scenarios]
 

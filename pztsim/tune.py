@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .checks import is_safe_name, shown
 from .errors import ScenarioError, UserError
 from .units import UM
 
@@ -67,11 +68,15 @@ class TuneResult:
     def row(self, label: str | None = None, command: str = "") -> str:
         """The tuned controller as a scenario row (a [[controller]] table, TOML), with a comment naming the cost
         and, when given, the command."""
+        label = label or self.label
+        if not is_safe_name(label):  # a quote or a newline wrote invalid TOML, or a table of its own
+            raise UserError(f"label {shown(label)}: expected 1 to 120 letters, digits, '_', '-' or '.'")
+        command = "".join(c if c.isprintable() else repr(c)[1:-1] for c in command)  # one comment line
         lines = [f"# tuned by `{command}`" if command else "# tuned by pztsim tune",
                  f"# cost {self.cost_um:.3f} µm (max |e| + {REST_WEIGHT:g} x rest, summed over "
                  f"{', '.join(self.cases)}; {self.start_cost_um:.3f} µm before), seed {self.seed}, "
                  f"{self.evaluations} runs of each case",
-                 "[[controller]]", f'label = "{label or self.label}"', f'fmu = "{self.fmu}"']
+                 "[[controller]]", f'label = "{label}"', f'fmu = "{self.fmu}"']
         if self.preset:
             lines.append(f'preset = "{self.preset}"')
         lines.append("[controller.parameters]")
@@ -80,8 +85,12 @@ class TuneResult:
         return "\n".join(lines) + "\n"
 
     def write(self, path, label: str | None = None, command: str = "") -> Path:
+        from .atomic import atomic_file
+
         path = Path(path)
-        path.write_text(self.row(label, command))
+        text = self.row(label, command)
+        with atomic_file(path) as staged:
+            staged.write_text(text)
         return path
 
 

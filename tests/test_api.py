@@ -233,3 +233,15 @@ def test_one_axis_and_two_give_the_same_metric_keys():
     assert two["max_abs_error_m"] == max(two["axes"]["x"]["max_abs_error_m"], two["axes"]["y"]["max_abs_error_m"])
     # the distance from the path is at most the distance from the reference point, hypot(e_x, e_y)
     assert two["max_contour_error_m"] <= np.sqrt(2.0) * two["max_abs_error_m"]
+
+
+def test_a_complete_fmu_folder_is_only_read(project_fmus, monkeypatch):
+    """A read-only FMU cache that holds current FMUs (a shared install) was refused as "expected a writable
+    folder": the write check is for a build.  (As root no folder is read-only, so the check itself is watched.)"""
+    import pztsim.runner as runner
+
+    asked = []
+    monkeypatch.setattr(runner, "writable_dir", lambda path, what: asked.append(path))
+    scn = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "x_cubic_5mms.toml").only("fat")
+    runner.prepare([scn], project_fmus)
+    assert asked == []  # (a folder that needs a build is still checked: tests/test_hostile.py)

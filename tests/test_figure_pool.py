@@ -94,3 +94,40 @@ def test_ctrl_c_with_figure_workers_exits_130_with_one_line_and_leaves_nothing(p
     assert proc.returncode == 130, (proc.returncode, stderr[-3000:])
     assert stderr.strip().splitlines() == ["pztsim run: interrupted"], stderr[-3000:]
     assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_the_workers_leave_when_their_parent_is_killed(project_fmus, tmp_path):
+    """SIGKILL (or SIGHUP before it was handled) of `pztsim run --figure-workers 2`: no clean-up runs, and the
+    two workers and multiprocessing's resource tracker stayed for ever with parent pid 1.  Each worker now
+    watches its parent and leaves within a second or two of its death (the tracker with them)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import psutil
+
+    scn = ROOT / "scenarios" / "x_cubic_5mms.toml"
+    proc = subprocess.Popen([sys.executable, "-m", "pztsim.cli", "run", str(scn), "--out", str(tmp_path / "out"),
+                             "--fmu-dir", str(project_fmus), "--no-progress", "--figure-workers", "2", "--set",
+                             "run.stop=400"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    children = []
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and len(children) < 3:  # two workers and the resource tracker
+            time.sleep(0.5)
+            children = psutil.Process(proc.pid).children(recursive=True)
+        assert len(children) >= 3, children
+        time.sleep(2.0)  # the workers' initializers ran
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        gone, alive = psutil.wait_procs(children, timeout=20)
+        assert alive == [], [p.cmdline() for p in alive]
+    finally:  # what this test started, by pid
+        if proc.poll() is None:
+            proc.kill()
+        for p in children:
+            try:
+                p.kill()
+            except psutil.NoSuchProcess:
+                pass

@@ -4,6 +4,7 @@ an FMU that does not load is a user error in every form it can be given; a loop 
 flagged; and a property-based fuzz test mutates the committed scenario, suite and sweep files: a clean
 refusal or a clean run, never another exception.  The bounds: docs/usage.md, "Bounds on the input files"."""
 
+import os
 import re
 import resource
 import shutil
@@ -202,6 +203,21 @@ def test_unreadable_json_and_marked_files_are_user_errors(tmp_path, capsys):
     binary.write_bytes(b"\xff\xfe\x00")
     refused(capsys, ["report", "--results", str(results), "--update", str(binary)], "cannot read it")
     refused(capsys, ["report", "--results", str(results), "--update", str(tmp_path / "missing.md")], "cannot read it")
+    # a FIFO hung, /dev/zero (or a link to it) grew to 24 GB: only a regular file of at most 16 MB is read
+    fifo = tmp_path / "fifo.md"
+    os.mkfifo(fifo)
+    zero = tmp_path / "zero.md"
+    zero.symlink_to("/dev/zero")
+    big = tmp_path / "big.md"
+    with open(big, "wb") as f:
+        f.truncate(17 * 2 ** 20)
+    for odd, said in ((fifo, "got something that is not a regular file"), (zero, "not a regular file"),
+                      (big, "of at most 16 MB, got 17.0 MB")):
+        refused(capsys, ["report", "--results", str(results), "--update", str(odd)], said)
+    shutil.rmtree(results / "bin")
+    (results / "odd").mkdir()
+    os.mkfifo(results / "odd" / "summary.json")
+    refused(capsys, ["report", "--results", str(results)], "summary.json", "not a regular file")
 
 
 def test_an_edited_summary_is_refused_by_key_and_a_staging_folder_is_not_a_result(tmp_path, capsys):
@@ -219,16 +235,23 @@ def test_an_edited_summary_is_refused_by_key_and_a_staging_folder_is_not_a_resul
     good = json.loads(summary.read_text())
     for edit, said in [
         (lambda m: m.pop("first_move_max_error_m"), "runs.pid-karnopp.first_move_max_error_m: expected a finite "
-                                                     "number or null (a summary written by `pztsim run`), got nothing"),
+                                                     "number >= 0 or null (a summary written by `pztsim run`), got "
+                                                     "nothing"),
+        (lambda m: m.update(max_abs_error_m=-1.0), "max_abs_error_m: expected a finite number >= 0 or null (a "
+                                                   "summary written by `pztsim run`), got -1.0"),
         (lambda m: m.update(max_abs_error_m="3e-6"), "runs.pid-karnopp.max_abs_error_m: expected a finite number"),
         (lambda m: m.update(max_abs_error_m=float("nan")), "got nan"),
         (lambda m: m.update(reversal_peak_m=float("-inf")), "got -inf"),
-        (lambda m: m.update(control_tv_V_per_s=None), "control_tv_V_per_s: expected a finite number (a summary"),
+        (lambda m: m.update(control_tv_V_per_s=None), "control_tv_V_per_s: expected a finite number >= 0 (a summary"),
     ]:
         doc = json.loads(json.dumps(good))
         edit(doc["runs"]["pid-karnopp"])
         summary.write_text(json.dumps(doc))
         refused(capsys, ["report", "--results", str(results)], str(summary), said)
+    injected = "a\n<!-- results:end -->\n"  # a second end marker written into the README, for good
+    summary.write_text(json.dumps({**good, "runs": {injected: good["runs"]["pid-karnopp"]}}))
+    refused(capsys, ["report", "--results", str(results)], str(summary), "runs: expected labels of 1 to 120 letters, "
+                                                                          "digits, '_', '-' or '.'")
     summary.write_text(json.dumps({**good, "scenario": "x_sine_1mm_0p5hz"}))
     refused(capsys, ["report", "--results", str(results)], "the summary of scenario 'x_sine_1mm_0p5hz' in the folder "
                                                            "'x_cubic_5mms'")

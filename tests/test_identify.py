@@ -404,6 +404,12 @@ BAD_PLANS = [
     ("bad_plant_key", {"Fcc_pos": 1.0}, None, r"\[plant\] Fcc_pos: expected a PZTStage parameter"),
     ("creep_beyond_criterion", {}, {"creep_range": 12e-6}, r"\[identify\] creep_range: expected at most the dead_zone"),
     ("creep_too_short", {}, {"creep_range": 0.5e-6}, r"\[identify\] creep_range: expected at least 10 encoder"),
+    # speeds typed in nm/s: every check passed and the plan ran past 54,000 s simulated
+    ("segments_of_hours", {}, {"speeds": [1e-8, 2e-8, 3e-8, 4e-8, 5e-8], "average": 250.0},
+     r"\[identify\] speeds: expected speeds whose segment .* lasts at most 600 s: 1e-08 m/s needs 4250 s"),
+    ("a_plan_of_hours", {}, {"positions": [0.0] * 40, "settle": 0.2, "average": 30.0,
+                             "speeds": [1e-4, 1.5e-4, 2e-4, 3e-4, 4e-4]},
+     r"\[identify\] positions: expected a plan whose constant-speed runs take at most 7200 s simulated"),
 ]
 
 

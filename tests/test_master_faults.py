@@ -76,18 +76,20 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_nothing(project_fmus, tmp_pat
     assert not (out / "faults").exists() and hidden(out) == []
 
 
-def test_sigterm_exits_143_with_one_line_and_leaves_nothing(project_fmus, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_sigterm_exits_143_with_one_line_and_leaves_nothing(project_fmus, tmp_path, sig):
     """SIGTERM (a job scheduler's, `kill`'s) ended the process at once: a staging folder with some CSVs stayed in
     --out (which `report` listed) and unpacked FMUs in the temporary folder.  It is held and raised like Ctrl-C
-    now, with the same clean-up."""
+    now, with the same clean-up.  So is SIGHUP (a closed terminal, a dropped ssh session: exit 129 and the same
+    leftovers before), with exit 128 + 1."""
     out, tmp = tmp_path / "out", tmp_path / "tmp"
     tmp.mkdir()
     proc = start(run_args(scenario(tmp_path), out, project_fmus), env={**os.environ, "TMPDIR": str(tmp)})
     time.sleep(3.0)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 143, (proc.returncode, stderr[-3000:])
-    assert stderr.strip().splitlines() == ["pztsim run: terminated (SIGTERM)"], stderr[-3000:]
+    assert proc.returncode == 128 + sig, (proc.returncode, stderr[-3000:])
+    assert stderr.strip().splitlines() == [f"pztsim run: terminated ({sig.name})"], stderr[-3000:]
     assert not (out / "faults").exists() and hidden(out) == []
     assert list(tmp.iterdir()) == []
 

@@ -9,6 +9,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -290,11 +291,17 @@ def test_the_sweep_figure_leaves_the_matplotlib_backend_alone():
     assert proc.stdout.strip() == "svg"
 
 
-def test_two_local_workers_give_identical_samples_csv(reference, tmp_path, project_fmus):
+def test_two_local_workers_give_identical_samples_csv(reference, tmp_path, project_fmus, monkeypatch):
+    """... and leave TMPDIR as they found it (Dask left its dask-scratch-space/ there, locks included)."""
     ref, _ = reference
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmp))  # the workers' (spawned: they read it) and this process's
+    monkeypatch.setattr(tempfile, "tempdir", None)
     res = sweep(write(tmp_path), out=tmp_path / "out", workers=2, fmu_dir=project_fmus, build=False, plots=False,
                 batch_size=2)
     assert res.timing["workers"] == 2
+    assert [p.name for p in tmp.iterdir() if "dask" in p.name] == []  # (FMUs this process unpacks stay till exit)
     assert (tmp_path / "out/mc/samples.csv").read_bytes() == (ref / "out/mc/samples.csv").read_bytes()
 
 
@@ -420,6 +427,29 @@ def test_a_scheduler_address_that_never_answers_is_refused_in_bounded_time(monke
         with pytest.raises(UserError, match=rf"scheduler {address}: expected the address of a running Dask "
                                             r"scheduler \(tcp://host:port\), cannot connect \(TypeError"):
             run._connect(address)
+
+
+def test_workers_the_machine_will_not_start_are_one_line(tmp_path, project_fmus, monkeypatch, capsys):
+    """`ulimit -n 64` and --workers 8: distributed's "Nanny failed to start" was a 5.9 kB traceback (exit 1).
+    Now one line naming --workers and the limits, exit 1, and the cluster's scratch folder removed."""
+    import distributed
+
+    from pztsim.cli import main
+
+    def refuse(*args, **kwargs):
+        raise RuntimeError("Nanny failed to start.")
+
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    monkeypatch.setattr(distributed, "LocalCluster", refuse)
+    out = tmp_path / "out"
+    assert main(["sweep", str(write(tmp_path)), "--workers", "8", "--out", str(out), "--fmu-dir", str(project_fmus),
+                 "--no-progress", "--no-plots"]) == 1
+    err = capsys.readouterr().err
+    assert err == ("pztsim sweep: error: --workers 8: could not start 8 Dask worker process(es) (Nanny failed to "
+                   "start.); the limits on processes or open files (ulimit -u, ulimit -n) may be too low for them\n")
+    assert not out.exists() and list(tmp.glob("pztsim-dask-*")) == []  # (the FMUs unpacked here stay till exit)
 
 
 def test_a_refused_scheduler_leaves_no_out_folder(tmp_path, project_fmus):

@@ -80,6 +80,11 @@ def test_tune_refuses_the_scorecards_mismatch_cases_and_bad_bounds(tmp_path, cap
         (["tune", str(X5), "--label", "pid-karnopp", "--param", "KI=0:1e3:log"], "log bounds must be > 0"),
         (["tune", str(X5), "--label", "pid-karnopp", "--param", "KI=1:2:lin"], "expected NAME=LOW:HIGH"),
         (["tune", str(X5), "--label", "nobody", "--param", "KI=1:2"], "[[controller]] nobody: no controller"),
+        # a quote or a newline in --as wrote invalid TOML, or a [run] table of its own into the row (exit 0)
+        (["tune", str(X5), "--label", "pid-karnopp", "--param", "KI=1:2", "--as", 'a"b'],
+         "--as 'a\"b': expected a label of 1 to 120 letters"),
+        (["tune", str(X5), "--label", "pid-karnopp", "--param", "KI=1:2", "--as", 'x"\n[run]\nstop = 1e9\n#'],
+         "expected a label of 1 to 120 letters"),
     ]:
         assert main(argv) == 2
         err = capsys.readouterr().err

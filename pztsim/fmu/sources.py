@@ -87,7 +87,11 @@ def sources_digest() -> str:
 
 
 def cache_root() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    """XDG_CACHE_HOME/pztsim/fmus; ~/.cache/... when XDG_CACHE_HOME is unset, empty or relative (the XDG Base
+    Directory specification: a relative path is invalid and ignored; it made a cache in every working folder)."""
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    if not os.path.isabs(base):
+        base = str(Path.home() / ".cache")
     return Path(base) / "pztsim" / "fmus"
 
 

@@ -48,6 +48,8 @@ TRAVEL_MARGIN = 2.0 * MM  # m kept free at each travel limit
 DIRECTIONS = ("pos", "neg")
 SIGN = {"pos": 1.0, "neg": -1.0}
 MAX_RAMP_S = 600.0  # s: the longest dead-zone ramp (and velocity window) a plan may ask for
+MAX_SEGMENT_S = 600.0  # s: the longest constant-speed segment (settle + average); the defaults' is 2 s
+MAX_PLAN_S = 7200.0  # s simulated: every constant-speed segment of the plan together; the defaults' 256 s
 KEYS = ("speeds", "settle", "settle_distance", "average", "Kp", "Ki", "window", "positions", "steady_tolerance",
         "dead_zone_positions", "dead_zone_rate", "dead_zone_criterion", "creep_range")
 
@@ -168,6 +170,11 @@ def make_plan(path, table: dict, plant: dict) -> Plan:
     lo, hi = plant["x_min"] + TRAVEL_MARGIN, plant["x_max"] - TRAVEL_MARGIN
     tol = c.optional_number(table, "steady_tolerance", 0.005, positive=True)
     probe = Plan(speeds, settle, settle_distance, average, Kp, Ki, window, (), tol, (), 0.2, 10 * UM, 7 * UM)
+    seconds = {v: (probe.settle_steps(v) + probe.average_steps) * H for v in speeds}
+    slow = max(seconds, key=seconds.get)
+    if seconds[slow] > MAX_SEGMENT_S:  # a plan that runs for days (speeds typed in nm/s ran past 54,000 s)
+        c.fail("speeds", f"speeds whose segment (settle, at least settle_distance = {settle_distance!r} m, then "
+               f"average) lasts at most {MAX_SEGMENT_S:g} s: {slow!r} m/s needs {seconds[slow]:.4g} s", slow)
     reach, v_reach = max((probe.segment_length(v), v) for v in speeds)
     if hi - lo < reach:
         c.fail("speeds", f"speeds that fit the travel: {v_reach!r} m/s for settle + average covers {reach!r} m, "
@@ -187,6 +194,10 @@ def make_plan(path, table: dict, plant: dict) -> Plan:
             c.fail("positions", f"sweep starts with room for the fastest segment: {speeds[-1]!r} m/s for settle + "
                    f"average covers {reach!r} m, but from {p!r} m only {room!r} m are free to the farther travel "
                    "end (move the position, shorten settle/average, or lower the speeds)", p)
+    total = 2 * len(positions) * sum(seconds.values())  # each speed both ways from each position
+    if total > MAX_PLAN_S:
+        c.fail("positions", f"a plan whose constant-speed runs take at most {MAX_PLAN_S:g} s simulated: "
+               f"{len(positions)} positions x {len(speeds)} speeds x 2 directions take {total:.4g} s", list(positions))
     travel = plant["x_max"] - plant["x_min"]
     dz = c.number_list(table, "dead_zone_positions",
                        _spread(plant["x_min"] + 0.1 * travel, plant["x_max"] - 0.1 * travel, 8))

@@ -12,7 +12,10 @@ import contextlib
 import hashlib
 import math
 import os
+import shutil
+import tempfile
 import time
+import weakref
 from pathlib import Path
 from typing import NamedTuple
 
@@ -103,12 +106,34 @@ def start_client(scheduler=None, workers=None, client=None, *, config=None) -> C
             raise UserError(f"scheduler {scheduler}: no Dask worker joined within {WORKER_WAIT_S:g} s") from None
         return Connection(client, None, True)
     n = workers or os.cpu_count() or 1
-    with dask.config.set(LOCAL_CLUSTER_CONFIG if config is None else config):
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               scheduler_port=0, silence_logs=50,
-                               scheduler_kwargs={"dashboard_address": SCHEDULER_HTTP_ADDRESS})
-        client = Client(cluster)
+    scratch = tempfile.mkdtemp(prefix="pztsim-dask-")
+    try:
+        with dask.config.set({**(LOCAL_CLUSTER_CONFIG if config is None else config), "temporary-directory": scratch}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   scheduler_port=0, silence_logs=50, local_directory=scratch,
+                                   scheduler_kwargs={"dashboard_address": SCHEDULER_HTTP_ADDRESS})
+            client = Client(cluster)
+    except BaseException as exc:
+        shutil.rmtree(scratch, ignore_errors=True)
+        if isinstance(exc, (RuntimeError, OSError, TimeoutError)):  # Dask's "Nanny failed to start", EMFILE, ...
+            cause = " ".join(str(exc).split())[:200] or type(exc).__name__
+            raise WorkersNotStarted(f"--workers {n}: could not start {n} Dask worker process(es) ({cause}); the "
+                                    f"limits on processes or open files (ulimit -u, ulimit -n) may be too low "
+                                    f"for them") from None
+        raise
+    # the cluster's own scratch folder (Dask leaves its dask-scratch-space/ in TMPDIR): removed by _disconnect,
+    # or at the latest when the cluster is collected or the process ends (a caller that closes it itself)
+    _SCRATCH[id(cluster)] = weakref.finalize(cluster, shutil.rmtree, scratch, True)
     return Connection(client, cluster, True)
+
+
+_SCRATCH: dict = {}  # id(LocalCluster) -> the finalizer that removes its scratch folder
+
+
+class WorkersNotStarted(UserError):
+    """The machine would not start the local workers (a process or file limit): not the user's mistake, exit 1."""
+
+    exit_code = 1
 
 
 # A scheduler's address: the connection within CONNECT_S (distributed's own timeout bounds the TCP connect, not the
@@ -294,6 +319,7 @@ def _disconnect(conn: Connection, work: _Work):
         conn.client.close()
         if conn.cluster is not None:
             conn.cluster.close()
+            _SCRATCH.pop(id(conn.cluster), lambda: None)()
 
 
 def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, progress=None, fmu_dir=None,
