@@ -36,8 +36,18 @@ from .fmu.validate import validate
 def build(out=None, names=None):
     """Build the project's FMUs (all, or those named) into ``out`` (default: the per-user cache folder of the
     current sources, pztsim/fmu/sources.py); returns their paths.  Raises BuildError when pythonfmu fails or an FMU does not validate."""
+    from . import apiargs
     from .fmu.build import build_all
+    from .registry import FMUS
 
+    apiargs.path("build", "out", out, optional=True)
+    if isinstance(names, str):
+        names = [names]  # one name alone (a str was iterated: KeyError 'P')
+    if names is not None:
+        unknown = [n for n in names if n not in FMUS] if isinstance(names, (list, tuple)) else [names]
+        if unknown:
+            raise UserError(f"build(names=...): expected names of the project's FMUs {list(FMUS)}, got "
+                            f"{unknown[0]!r}")
     return build_all(out, names)
 
 

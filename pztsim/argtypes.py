@@ -67,8 +67,8 @@ class OneLineParser(argparse.ArgumentParser):
 
     def add_argument(self, *names, **kwargs):
         metavar = kwargs.get("metavar")
-        if (names and names[0].startswith("-") and "type" not in kwargs and isinstance(metavar, str)
-                and metavar.partition(".")[0] in PATH_METAVARS):
+        if ("type" not in kwargs and isinstance(metavar, str)  # options and positionals (`export-cross-check ""`
+                and metavar.partition(".")[0].endswith(PATH_METAVARS)):  # wrote into the working folder)
             kwargs["type"] = path_text
         return super().add_argument(*names, **kwargs)
 

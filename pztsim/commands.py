@@ -147,6 +147,9 @@ def _benchmarks_on_path():
 
 
 def cmd_bench(args) -> int:
+    chosen = [f"--{name}" for name in ("sweep", "studies", "figures") if getattr(args, name)]
+    if len(chosen) > 1:  # only the first ran, without a word
+        raise UserError(f"{' and '.join(chosen)}: expected one of them (each is a benchmark of its own)")
     _benchmarks_on_path()
     fmu_dir = Path(args.fmu_dir)
     if args.sweep:
@@ -229,6 +232,9 @@ def cmd_score(args) -> int:
 
     if args.update:  # its markers checked before the cases run, not after
         marked_block(Path(args.update), "<!-- score:begin -->", "<!-- score:end -->")
+    if args.scheduler and args.workers:  # --workers was ignored without a word
+        raise UserError("--workers: starts local workers; with --scheduler the scheduler's workers run the cases "
+                        "(give one of the two)")
     params = _assignments(args.set, "--set")
     controllers = {}
     for item in args.controller or []:
@@ -237,6 +243,8 @@ def cmd_score(args) -> int:
             raise UserError(f"--controller {shown(item)}: expected LABEL=path/to/Your.fmu")
         if not Path(path).is_file():
             raise UserError(f"--controller {label}: no FMU at {path}")
+        if label in controllers:  # the second replaced the first without a word
+            raise UserError(f"--controller {shown(label)}: given twice; expected one FMU per label")
         controllers[label] = (Path(path), params.pop(label, {}))
     if params:
         raise UserError(f"--set {next(iter(params))}.*: expected the label of a --controller "

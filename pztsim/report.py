@@ -122,8 +122,9 @@ def marked_block(path: Path, begin: str = BEGIN, end: str = END) -> str:
 
 
 def update_block(path: Path, text: str, begin: str = BEGIN, end: str = END):
-    """Rewrite the block between the markers of FILE with text (written atomically)."""
-    path = Path(path)
+    """Rewrite the block between the markers of FILE with text (written atomically; a FILE that is a symbolic
+    link is rewritten where it points, the link kept: it was replaced by a regular file)."""
+    path = Path(path).resolve()
     content = _marked(path, begin, end)
     head, rest = content.split(begin, 1)
     _, tail = rest.split(end, 1)

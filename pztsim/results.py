@@ -148,6 +148,9 @@ class ScenarioResult:
         ``figures``: {file name: PNG bytes} drawn elsewhere (pztsim/figure_pool.py: in worker processes
         while the runs went on), or a callable returning them (called once the CSVs are written), written
         instead of drawing them here; with ``plots`` False it is ignored."""
+        from .apiargs import path
+
+        path("ScenarioResult.write", "out", out)
         with atomic_folder(Path(out), self.scenario.name) as tmp:
             for label, r in self.runs.items():
                 r.trace.write_csv(tmp / f"{label}.csv")

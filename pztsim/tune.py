@@ -20,6 +20,7 @@ a ``kind = "mismatch"`` case of the suite (by name or by content) is refused wit
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -237,6 +238,26 @@ def _with_row(scn, label: str, controller):
     return scenario_from_document(doc, scn.path).only(label)
 
 
+def _bounds_argument(bounds) -> list:
+    """tune's ``bounds`` as [Bound or (name, (low, high[, "log"]))]: UserError for any other shape (a TypeError,
+    IndexError or AttributeError before)."""
+    if isinstance(bounds, dict):
+        bounds = list(bounds.items())
+    if not isinstance(bounds, list):
+        raise UserError(f"tune(bounds=...): expected {{name: (low, high) or (low, high, 'log')}} or a list of "
+                        f"Bound, got a value of type {type(bounds).__name__}")
+    for b in bounds:
+        if isinstance(b, Bound):
+            continue
+        ok = (isinstance(b, tuple) and len(b) == 2 and isinstance(b[0], str) and isinstance(b[1], (tuple, list))
+              and len(b[1]) in (2, 3) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in b[1][:2])
+              and (len(b[1]) == 2 or b[1][2] in ("log", "lin")))
+        if not ok:
+            raise UserError(f"tune(bounds=...): expected {{name: (low, high) or (low, high, 'log')}}, got "
+                            f"{shown(b[0]) + ': ' + shown(b[1]) if isinstance(b, tuple) and len(b) == 2 else shown(b)}")
+    return bounds
+
+
 def tune(cases, label: str, bounds, *, controller=None, seed: int = 0, maxiter: int = 8, popsize: int = 6,
          backend=None, fmu_dir=None, suite="default", progress=None) -> TuneResult:
     """Tune the parameters ``bounds`` ([Bound] or {name: (low, high) or (low, high, "log")}) of controller
@@ -247,9 +268,20 @@ def tune(cases, label: str, bounds, *, controller=None, seed: int = 0, maxiter: 
     ``progress(desc=, total=)``: a bar counting candidate sets.  Raises ScenarioError/UserError."""
     from scipy.optimize import differential_evolution
 
+    from . import apiargs
     from .runner import prepare, run_prepared
     from .score import DEFAULT_SUITE
 
+    cases = [cases] if isinstance(cases, (str, os.PathLike)) else cases  # one case alone (a str was iterated)
+    if not isinstance(cases, (list, tuple)) or not cases:
+        raise UserError(f"tune(cases=...): expected a list of case names, scenario paths or Scenarios, got "
+                        f"{'an empty list' if isinstance(cases, (list, tuple)) else 'a value of type ' + type(cases).__name__}")
+    apiargs.text("tune", "label", label)
+    apiargs.whole("tune", "seed", seed, 0, apiargs.MAX_SEED)
+    apiargs.whole("tune", "maxiter", maxiter, 1, apiargs.MAX_SEARCH)
+    apiargs.whole("tune", "popsize", popsize, 1, apiargs.MAX_SEARCH)
+    apiargs.path("tune", "fmu_dir", fmu_dir, optional=True)
+    bounds = _bounds_argument(bounds)
     bounds = [check_bound(b if isinstance(b, Bound) else Bound(b[0], float(b[1][0]), float(b[1][1]),
                                                               len(b[1]) > 2 and b[1][2] == "log"))
               for b in (bounds if isinstance(bounds, list) else bounds.items())]

@@ -245,3 +245,46 @@ def test_a_complete_fmu_folder_is_only_read(project_fmus, monkeypatch):
     scn = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "x_cubic_5mms.toml").only("fat")
     runner.prepare([scn], project_fmus)
     assert asked == []  # (a folder that needs a build is still checked: tests/test_hostile.py)
+
+
+X5 = Path(__file__).resolve().parents[1] / "scenarios" / "x_cubic_5mms.toml"
+WRONG = {
+    "identify(None)": (lambda: pztsim.identify(None), r"identify\(scenario_or_path=\.\.\.\): expected a file path"),
+    "sweep(None)": (lambda: pztsim.sweep(None), r"sweep\(spec_or_path=\.\.\.\): expected a file path"),
+    "sweep(workers=10**6)": (lambda: pztsim.sweep(X5, workers=10 ** 6), r"sweep\(workers=\.\.\.\): expected a whole "
+                                                                       r"number in 1 \.\. 256 or None, got 1000000"),
+    "score(None)": (lambda: pztsim.score(None), r"score\(suite=\.\.\.\): expected a file path"),
+    "score(workers=0)": (lambda: pztsim.score(workers=0), r"score\(workers=\.\.\.\): expected a whole number"),
+    "score(controllers='x')": (lambda: pztsim.score(controllers="x"), r"score\(controllers=\.\.\.\): expected "),
+    "score(controllers={me: (x, None)})": (lambda: pztsim.score(controllers={"me": ("x.fmu", None)}),
+                                           r"score\(controllers=\.\.\.\): me: expected \(path of an \.fmu"),
+    "export_ssp(out=None)": (lambda: pztsim.export_ssp(X5, "fat", None), r"export_ssp\(out=\.\.\.\): expected"),
+    "validate([None])": (lambda: pztsim.validate([None]), r"validate\(paths\[0\]=\.\.\.\): expected"),
+    "validate('nope')": (lambda: pztsim.validate("nope"), r"^nope: no such folder or \.fmu file"),  # not 'n: ...'
+    "tune(None)": (lambda: pztsim.tune(None, "fat", {"k0": (1, 2)}), r"tune\(cases=\.\.\.\): expected a list"),
+    "tune(bounds={Kp: 5})": (lambda: pztsim.tune([X5], "pid-karnopp", {"Kp": 5}), r"tune\(bounds=\.\.\.\): expected"),
+    "tune(bounds={Kp: (1,)})": (lambda: pztsim.tune([X5], "pid-karnopp", {"Kp": (1,)}), r"got 'Kp': \(1,\)"),
+    "tune(bounds=[(Kp, 1, 2)])": (lambda: pztsim.tune([X5], "pid-karnopp", [("Kp", 1, 2)]), r"got \('Kp', 1, 2\)"),
+    "tune(seed='a')": (lambda: pztsim.tune([X5], "pid-karnopp", {"Kp": (1, 2)}, seed="a"), r"tune\(seed=\.\.\.\)"),
+    "tune(maxiter=0)": (lambda: pztsim.tune([X5], "pid-karnopp", {"Kp": (1, 2)}, maxiter=0),
+                        r"tune\(maxiter=\.\.\.\): expected a whole number in 1 \.\. 1000, got 0"),
+    "tune(popsize=1.5)": (lambda: pztsim.tune([X5], "pid-karnopp", {"Kp": (1, 2)}, popsize=1.5), r"got 1\.5"),
+    "build(names=['Nope'])": (lambda: pztsim.build(names=["Nope"]), r"build\(names=\.\.\.\): expected names of the "
+                                                                    r"project's FMUs"),
+}
+
+
+@pytest.mark.parametrize("call", list(WRONG))
+def test_a_wrong_argument_to_the_api_is_a_user_error_naming_it(call):
+    """Found by a hunt: each was a raw TypeError, ValueError, IndexError, KeyError or AttributeError, a str iterated
+    character by character, or the CLI's bound skipped (sweep(workers=10**6) went straight to a LocalCluster)."""
+    f, message = WRONG[call]
+    with pytest.raises(pztsim.UserError, match=message):
+        f()
+
+
+def test_a_result_refuses_to_write_nowhere():
+    res = pztsim.run(load_scenario(X5).with_overrides(run={"stop": 0.1}).only("fat"), backend="plain")
+    for out in (None, 5, ""):
+        with pytest.raises(pztsim.UserError, match=r"ScenarioResult\.write\(out=\.\.\.\): expected a file or folder"):
+            res.write(out)

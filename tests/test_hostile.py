@@ -592,3 +592,31 @@ def test_fuzz_sweep_files(tmp_path_factory, text):
     path = tmp_path_factory.mktemp("fuzz") / "sweep.toml"
     path.write_text(text, encoding="utf-8")
     clean(load_spec, path)
+
+
+def test_contradictory_or_repeated_options_are_refused_not_ignored(pgain_fmu, tmp_path, capsys):
+    """Found by a hunt: each was silently ignored or overridden before."""
+    two = [f"me={pgain_fmu}", f"me={pgain_fmu}"]
+    refused(capsys, ["score", "--controller", two[0], "--controller", two[1], "--out", str(tmp_path / "o")],
+            "--controller 'me': given twice")
+    refused(capsys, ["score", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2", "--out", str(tmp_path / "o")],
+            "--workers: starts local workers; with --scheduler")
+    refused(capsys, ["bench", "--sweep", "--figures"], "--sweep and --figures: expected one of them")
+    with pytest.raises(SystemExit) as usage:  # a positional path too (it wrote the tree into the working folder)
+        main(["export-cross-check", ""])
+    assert usage.value.code == 2 and "argument DIR: expected a file or folder path, got ''" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_report_update_of_a_linked_readme_writes_through_the_link(tmp_path, capsys):
+    """`report --update LINK.md` replaced the link by a regular file; the README it pointed at stayed old."""
+    short = load_scenario(ROOT / "scenarios" / "x_cubic_5mms.toml").with_overrides(
+        trajectory={"waypoints": [0.0, 0.001]}).only("pid-karnopp")
+    results = tmp_path / "results"
+    pztsim.run(short, backend="plain", out=results)
+    readme = tmp_path / "README.md"
+    readme.write_text("a\n<!-- results:begin -->\nold\n<!-- results:end -->\nb\n")
+    link = tmp_path / "LINK.md"
+    link.symlink_to(readme)
+    assert main(["report", "--results", str(results), "--update", str(link)]) == 0
+    assert link.is_symlink() and "| x_cubic_5mms | pid-karnopp |" in readme.read_text()

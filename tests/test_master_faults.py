@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+ROOT = Path(__file__).resolve().parents[1]
+
 pytestmark = pytest.mark.fmu
 
 LONG = textwrap.dedent("""\
@@ -213,3 +215,19 @@ def test_results_are_streamed_memory_does_not_grow_with_the_run(project_fmus, tm
     short = _peak_kb(run_args(scenario(tmp_path, "short", cycles=10), tmp_path / "out", project_fmus))
     long = _peak_kb(run_args(scenario(tmp_path, "long", cycles=100), tmp_path / "out", project_fmus))
     assert long - short < 20_000, (short, long)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_during_identify_is_an_interrupt_not_a_failed_fmu(project_fmus, tmp_path, sig):
+    """identify stepped the plant without master.deferred_interrupt: SIGTERM was "failed: plant: fmi2GetReal
+    failed with status fatal ... Terminated()" (exit 1).  Now it is held like a run's: exit 128 + N, one line."""
+    out = tmp_path / "out"
+    proc = start(["identify", ROOT / "data" / "identify" / "x_axis.toml", "--out", out, "--fmu-dir", project_fmus,
+                  "--no-progress"])
+    time.sleep(4.0)  # in the ramps (the whole identification takes about a minute)
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=120)
+    said = "interrupted" if sig == signal.SIGINT else f"terminated ({sig.name})"
+    assert proc.returncode == 128 + sig, (proc.returncode, stderr[-3000:])
+    assert stderr.strip().splitlines() == [f"pztsim identify: {said}"], stderr[-3000:]
+    assert not out.exists() or not any(out.rglob("*.json"))

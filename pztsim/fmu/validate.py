@@ -294,6 +294,9 @@ def validate(paths=None) -> dict:
     the per-user FMU cache, pztsim/fmu/sources.py); an empty list means that FMU passes.  Raises UserError when a path holds no FMU."""
     from .build import DEFAULT_OUT
 
+    from ..apiargs import paths as paths_argument
+
+    paths = paths_argument("validate", "paths", paths, optional=True)  # one path alone is a list of one
     return {fmu: validate_fmu(fmu) for fmu in find_fmus(paths or [DEFAULT_OUT])}
 
 

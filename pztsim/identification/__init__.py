@@ -60,8 +60,15 @@ def identify(scenario_or_path, *, fmu_dir=None, out=None, plots=False, progress=
     out: a results folder; None = write nothing.  plots: also draw friction_velocity.png (only with out).
     progress: None, or a callable(n) told of each n runs done (n_tasks in all: ``job.plan.n_tasks``).
     """
+    from .. import apiargs
     from ..fmu.build import DEFAULT_OUT, ensure_built
 
+    apiargs.path_or("identify", "scenario_or_path", scenario_or_path, (Job,), "a Job (load_job)")
+    apiargs.path("identify", "fmu_dir", fmu_dir, optional=True)
+    apiargs.path("identify", "out", out, optional=True)
+    if progress is not None and not callable(progress):
+        raise UserError(f"identify(progress=...): expected a callable or None, got a value of type "
+                        f"{type(progress).__name__}")
     job = scenario_or_path if isinstance(scenario_or_path, Job) else load_job(scenario_or_path)
     fmu = ensure_built(["PZTStage"], Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT)["PZTStage"]
     t0 = _time.perf_counter()

@@ -33,10 +33,11 @@ class PlantDoor:
     Time is integer (t_k = t0 + k h).  Every call goes through ``pztsim.fmi.FmuInstance``.
     """
 
-    def __init__(self, instance, t0: float = 0.0):
+    def __init__(self, instance, t0: float = 0.0, interrupted=()):
         self.inst = instance
         self.t0 = t0
         self.k = 0
+        self.interrupted = interrupted  # the signals master.deferred_interrupt holds: raised between two steps
         self._u = instance.vrs(["u"])
         self._x = instance.vrs(["x"])
         self.x = instance.get_real(self._x)[0]
@@ -46,10 +47,20 @@ class PlantDoor:
         return self.t0 + self.k * H
 
     def step(self, u: float) -> float:
-        self.inst.set_real(self._u, [u])
-        self.inst.do_step(self.t, H)
-        self.k += 1
-        self.x = self.inst.get_real(self._x)[0]
+        from ..errors import FmuError
+        from ..master import _interrupt
+
+        try:
+            self.inst.set_real(self._u, [u])
+            self.inst.do_step(self.t, H)
+            self.k += 1
+            self.x = self.inst.get_real(self._x)[0]
+        except FmuError:
+            if self.interrupted:  # a second signal, raised inside the FMU: the interrupt, not a failed FMU
+                raise _interrupt(self.interrupted) from None
+            raise
+        if self.interrupted:  # Ctrl-C, SIGTERM, SIGHUP: between two steps (SIGTERM was an FMU's fmi2Fatal)
+            raise _interrupt(self.interrupted)
         return self.x
 
 
@@ -256,13 +267,16 @@ def run_experiment(job: Job, fmu_path: Path, progress=None) -> "Experiment":
     if missing:
         raise ScenarioError(f"{job.path}: [plant] {missing[0]}: not a parameter of {fmu_path.name}; rebuild the "
                             "FMUs (pztsim build)")
+    from ..master import deferred_interrupt
+
     inst = FmuInstance(model, "plant")
     try:
-        inst.instantiate(0.0, job.plant)
-        inst.exit_initialization()
-        exp = Experiment(PlantDoor(inst), job.plan, job.plant, tick=progress)
-        exp.dead_zone()
-        exp.sweep()
+        with deferred_interrupt() as interrupted:
+            inst.instantiate(0.0, job.plant)
+            inst.exit_initialization()
+            exp = Experiment(PlantDoor(inst, interrupted=interrupted), job.plan, job.plant, tick=progress)
+            exp.dead_zone()
+            exp.sweep()
         return exp
     finally:
         inst.close()

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..checks import shown
 from ..errors import ScenarioError, UserError
 from .families import family_table
 from .suite import DEFAULT_SUITE, Suite, case_scenarios, load_suite
@@ -57,6 +59,28 @@ def _one_line(exc) -> str:
     return " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
 
 
+def _controllers_argument(controllers) -> dict:
+    """score's ``controllers``: {label: (path of an .fmu, {parameter: value})}, a bare path meaning no parameters;
+    UserError naming the label for any other shape (a ValueError or TypeError before)."""
+    from .. import apiargs
+
+    if controllers is None:
+        return {}
+    if not isinstance(controllers, dict):
+        raise UserError(f"score(controllers=...): expected {{label: (path of an .fmu, {{parameter: value}})}}, got a "
+                        f"value of type {type(controllers).__name__}")
+    extra = {}
+    for label, value in controllers.items():
+        apiargs.text("score", "controllers' label", label)
+        if isinstance(value, (str, os.PathLike)):
+            value = (value, {})
+        if not (isinstance(value, (tuple, list)) and len(value) == 2 and isinstance(value[1], dict)):
+            raise UserError(f"score(controllers=...): {label}: expected (path of an .fmu, {{parameter: value}}), got "
+                            f"{shown(value)}")
+        extra[label] = (Path(apiargs.path("score", f"controllers[{label!r}]", value[0])), dict(value[1]))
+    return extra
+
+
 def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="auto", workers=None, scheduler=None,
           progress=None, out=None, plots=True) -> Scorecard:
     """Run a suite (a path or a Suite) for its controllers and the caller's ``controllers`` ({label: (path of
@@ -66,10 +90,16 @@ def score(suite=DEFAULT_SUITE, *, controllers=None, fmu_dir=None, backend="auto"
     load, raise a UserError before anything runs.  ``backend``: "auto" (the project's laws on the plain back end,
     which gives the FMUs' samples bit for bit, tests/test_api.py, at a fraction of the cost; a user's FMU through
     fmpy; with Dask, the same on the workers: pztsim/sweep/worker.py), "fmu" (everything through fmpy) or "plain"."""
+    from .. import apiargs
     from ..runner import prepare, run_prepared
 
+    apiargs.path_or("score", "suite", suite, (Suite,), "a Suite (load_suite)")
+    apiargs.workers("score", workers)
+    apiargs.text("score", "scheduler", scheduler, optional=True)
+    apiargs.path("score", "out", out, optional=True)
+    apiargs.path("score", "fmu_dir", fmu_dir, optional=True)
     suite = suite if isinstance(suite, Suite) else load_suite(suite)
-    extra = dict(controllers or {})
+    extra = _controllers_argument(controllers)
     clash = [lb for lb in extra if lb in suite.controllers]
     if clash:
         raise ScenarioError(f"--controller {clash[0]}: the label of one of the suite's controllers; choose another")

@@ -219,6 +219,13 @@ def export_ssp(scenario, label: str, out, fmu_dir=None) -> Path:
     archive ``out`` (a file name ending in .ssp); FMUs from ``fmu_dir`` (default: the per-user FMU cache, pztsim/fmu/sources.py,
     built when missing or stale).  Two-axis scenarios give the five-component system.  Returns the
     archive's path; raises UserError for the user's mistakes."""
+    from .. import apiargs
+    from ..scenario import Scenario
+
+    apiargs.path_or("export_ssp", "scenario", scenario, (Scenario,), "a Scenario")
+    apiargs.text("export_ssp", "label", label)
+    apiargs.path("export_ssp", "out", out)
+    apiargs.path("export_ssp", "fmu_dir", fmu_dir, optional=True)
     out = Path(out)
     if out.suffix != ".ssp":
         raise UserError(f"--out {out}: expected a file name ending in .ssp (libcosim opens archives by that suffix)")

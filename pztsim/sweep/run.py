@@ -218,8 +218,10 @@ class _Watchdog:
 
 
 def _check_arguments(workers, scheduler, client):
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise UserError(f"workers: expected a whole number >= 1, got {workers!r}")
+    from .. import apiargs
+
+    apiargs.workers("sweep", workers)  # the CLI's 1 .. 256 (10**6 went straight to a LocalCluster)
+    apiargs.text("sweep", "scheduler", scheduler, optional=True)
     if client is not None:
         check_client(client, scheduler, workers)
 
@@ -344,9 +346,14 @@ def sweep(spec_or_path, *, out=None, scheduler=None, workers=None, plots=True, p
     """
     from ..fmu.build import DEFAULT_OUT
 
+    from .. import apiargs
+
     t_start = time.perf_counter()
-    spec = spec_or_path if isinstance(spec_or_path, SweepSpec) else load_spec(spec_or_path)
+    apiargs.path_or("sweep", "spec_or_path", spec_or_path, (SweepSpec,), "a SweepSpec (load_spec)")
+    apiargs.path("sweep", "out", out, optional=True)
+    apiargs.path("sweep", "fmu_dir", fmu_dir, optional=True)
     _check_arguments(workers, scheduler, client)
+    spec = spec_or_path if isinstance(spec_or_path, SweepSpec) else load_spec(spec_or_path)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
     created = out is not None and not Path(out).exists()  # made by the writability check: removed on a refusal
     work = _prepare(spec, fmu_dir, build, out)
