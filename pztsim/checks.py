@@ -228,21 +228,10 @@ def load_toml(path, what: str = "scenario") -> dict:
     path = Path(path)
     if path.is_dir():
         raise ScenarioError(f"{path}: expected a {what} .toml file, got a folder")
-    if not path.is_file():
-        if path.exists():  # a FIFO, a device: there, but not a file to read
-            raise ScenarioError(f"{path}: expected a {what} file, got something that is not a regular file")
+    if not path.exists():
         raise ScenarioError(f"{path}: no such {what} file")
-    size = path.stat().st_size
-    if size > MAX_FILE_BYTES:
-        raise ScenarioError(f"{path}: expected a {what} file of at most {MAX_FILE_BYTES // 2 ** 20} MB, got "
-                            f"{size / 2 ** 20:.1f} MB")
-    try:
-        with open(path, "rb") as f:
-            text = f.read(MAX_FILE_BYTES + 1).decode("utf-8-sig")  # a leading BOM (Windows editors) read as none
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
-    except OSError as exc:  # a file that cannot be read (no permission, /proc/self/mem)
-        raise ScenarioError(f"{path}: cannot read this {what} file ({exc.strerror or exc})") from None
+    # a FIFO or a device, over 16 MB, unreadable (no permission, /proc/self/mem), not UTF-8: bounded_text's refusals
+    text = bounded_text(path, f"a {what} file", ScenarioError, "utf-8-sig")  # a leading BOM read as none
     depth, line = bracket_depth(text)
     if depth > MAX_DEPTH:
         raise ScenarioError(f"{path}: line {line}: expected arrays and inline tables nested at most {MAX_DEPTH} "
