@@ -503,6 +503,9 @@ def inject_faults():
     follow in the test run tests/sweep_faults.py in each worker process, which makes the runs of the listed
     samples of that spec raise, kill their worker at every attempt, or kill it once."""
     import dask
+    import distributed  # noqa: F401 - its defaults in dask.config before the set below: were the set to insert
+    # the key "distributed" (not imported yet in this test process), leaving it would remove the whole
+    # "distributed" table with distributed's defaults, and every later LocalCluster here fails (KeyError 'comm')
 
     FAULTS = Path(__file__).with_name("sweep_faults.py")
     with contextlib.ExitStack() as stack:
