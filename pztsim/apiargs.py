@@ -5,7 +5,6 @@ The CLI's bounds hold here too (``--workers`` 1 .. 256, ``--maxiter``/``--popsiz
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 from .errors import UserError
 
@@ -18,25 +17,30 @@ def _type(value) -> str:
     return type(value).__name__
 
 
+def _given(value) -> bool:
+    """A path that names something: str or os.PathLike, not empty."""
+    return isinstance(value, (str, os.PathLike)) and os.fspath(value) != ""
+
+
+def _got(value) -> str:
+    return "an empty path" if isinstance(value, (str, os.PathLike)) else f"a value of type {_type(value)}"
+
+
 def path(fn: str, name: str, value, optional: bool = False):
     """A file or folder path (str or os.PathLike, not empty), or None when ``optional``; returned as given."""
     if value is None and optional:
         return None
-    if isinstance(value, (str, os.PathLike)) and str(os.fspath(value)) != "":
+    if _given(value):
         return value
     what = "a file or folder path (str or Path)" + (" or None" if optional else "")
-    got = "an empty path" if isinstance(value, (str, os.PathLike)) else f"a value of type {_type(value)}"
-    raise UserError(f"{fn}({name}=...): expected {what}, got {got}")
+    raise UserError(f"{fn}({name}=...): expected {what}, got {_got(value)}")
 
 
 def path_or(fn: str, name: str, value, kinds: tuple, kind_names: str):
     """A path, or an object of one of ``kinds`` (a loaded Scenario, Suite, Job, ...)."""
-    if isinstance(value, kinds):
+    if isinstance(value, kinds) or _given(value):
         return value
-    if isinstance(value, (str, os.PathLike)) and str(os.fspath(value)) != "":
-        return value
-    raise UserError(f"{fn}({name}=...): expected a file path (str or Path) or {kind_names}, got "
-                    f"{'an empty path' if isinstance(value, (str, os.PathLike)) else 'a value of type ' + _type(value)}")
+    raise UserError(f"{fn}({name}=...): expected a file path (str or Path) or {kind_names}, got {_got(value)}")
 
 
 def paths(fn: str, name: str, value, optional: bool = False) -> list | None:
@@ -74,6 +78,3 @@ def text(fn: str, name: str, value, optional: bool = False):
                         f"{'an empty str' if isinstance(value, str) else 'a value of type ' + _type(value)}")
     return value
 
-
-def as_path(value) -> Path:
-    return Path(os.fspath(value))

@@ -56,6 +56,9 @@ def shown(value) -> str:
     return text if len(text) <= SHOWN_CHARS else f"a {type(value).__name__} of {len(text)} characters"
 
 
+SAFE_NAME = "1 to 120 letters, digits, '_', '-' or '.'"  # what is_safe_name accepts, for messages
+
+
 def is_safe_name(value) -> bool:
     """A name usable as a file or folder name: 1 to 120 letters, digits, '_', '-', '.', not '.' or '..'."""
     return isinstance(value, str) and bool(NAME_RE.fullmatch(value)) and value not in (".", "..")

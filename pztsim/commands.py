@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .checks import is_safe_name, shown
+from .checks import SAFE_NAME, is_safe_name, shown
 from .errors import UserError
 
 
@@ -279,7 +279,7 @@ def cmd_tune(args) -> int:
     if params:
         raise UserError(f"--set {next(iter(params))}.*: expected the label of --controller")
     if args.as_label is not None and not is_safe_name(args.as_label):  # before the search, not after it
-        raise UserError(f"--as {shown(args.as_label)}: expected a label of 1 to 120 letters, digits, '_', '-' or '.'")
+        raise UserError(f"--as {shown(args.as_label)}: expected a label of {SAFE_NAME}")
     if args.out:  # before the search, not after it
         from .runner import writable_file
 

@@ -68,7 +68,10 @@ def cmd_tables(args) -> int:
     from .fmu.validate import TABLES_BEGIN, TABLES_END, find_fmus, fmu_tables
 
     if not args.paths:  # the project's FMUs in --fmu-dir: built there first if missing or stale, as `run` does
-        _ensure_project_fmus(Path(args.fmu_dir))
+        from .registry import FMUS
+        from .runner import build_stale
+
+        build_stale(list(FMUS), Path(args.fmu_dir), log=lambda line: print(line, file=sys.stderr))
     fmus = find_fmus(args.paths or [args.fmu_dir])
     text = fmu_tables(fmus)
     out = Path(args.out) if args.out else None
@@ -102,20 +105,6 @@ def cmd_tables(args) -> int:
         staged.write_text(text)
     print(f"wrote {out} ({len(fmus)} FMUs)")
     return 0
-
-
-def _ensure_project_fmus(fmu_dir: Path):
-    """The project's FMUs in fmu_dir, built if missing, damaged or from other sources (the build lines on stderr)."""
-    from .fmu import sources
-    from .fmu.build import BUILDS, ensure_built, is_stale
-    from .registry import FMUS
-    from .runner import writable_dir
-
-    stale = [name for name in FMUS if is_stale(BUILDS[name], fmu_dir / f"{name}.fmu")]
-    if stale:  # a complete cache is only read (it may be read-only)
-        writable_dir(fmu_dir, "--fmu-dir" if fmu_dir != sources.default_fmu_dir() else
-                     "the FMU cache (XDG_CACHE_HOME or ~/.cache, or give --fmu-dir)")
-        ensure_built(stale, fmu_dir, log=lambda line: print(line, file=sys.stderr))
 
 
 def cmd_export_ssp(args) -> int:

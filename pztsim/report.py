@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .paper_results import PAPER_LAWS, PAPER_RESULTS
 from .atomic import atomic_file
-from .checks import is_number, is_safe_name, shown
+from .checks import SAFE_NAME, is_number, is_safe_name, shown
 from .errors import UserError
 from .jsonfile import load_json
 from .units import UM, fixed
@@ -74,8 +74,8 @@ def table(results_dir: Path, paper: bool = False) -> str:
                             f"{shown(path.parent.name)}; expected the folder `pztsim run` names after it")
         for label, m in s["runs"].items():
             if not is_safe_name(label):  # a newline and a marker in a label wrote a second end marker in the README
-                raise UserError(f"{path}: runs: expected labels of 1 to 120 letters, digits, '_', '-' or '.' (a "
-                                f"summary written by `pztsim run`), got {shown(label)}")
+                raise UserError(f"{path}: runs: expected labels of {SAFE_NAME} (a summary written by `pztsim run`), "
+                                f"got {shown(label)}")
             if paper and (s["scenario"] not in PAPER_RESULTS or label not in PAPER_LAWS):
                 continue
             if not isinstance(m.get("axes"), dict) or "max_contour_error_m" not in m:

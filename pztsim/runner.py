@@ -155,14 +155,21 @@ def prepare(scenarios, fmu_dir=None, *, backend: str = "fmu", build: bool = True
         if build and backend == "fmu":
             needed = {PLANT} | {KINDS[s.reference_kind].fmu for s in scenarios} | \
                 {c.fmu for s in scenarios for c in s.controllers if c.fmu in FMUS}
-            from .fmu import sources
-            from .fmu.build import BUILDS, is_stale
-
-            if any(is_stale(BUILDS[n], Path(fmu_dir) / f"{n}.fmu") for n in needed):  # else only read
-                writable_dir(fmu_dir, "--fmu-dir" if fmu_dir != sources.default_fmu_dir() else
-                             "the FMU cache (XDG_CACHE_HOME or ~/.cache, or give --fmu-dir)")
-            ensure_built(sorted(needed), fmu_dir, log=log)
+            build_stale(sorted(needed), Path(fmu_dir), log=log)
     return [Prepared(s, fmu_dir, backend) for s in scenarios]
+
+
+def build_stale(names, fmu_dir: Path, log=None) -> None:
+    """Build the project FMUs of ``names`` that are missing, damaged or stale in ``fmu_dir``; the folder is checked
+    for writing only then (a complete cache is only read: it may be read-only)."""
+    from .fmu import sources
+    from .fmu.build import BUILDS, is_stale
+
+    stale = [n for n in names if is_stale(BUILDS[n], fmu_dir / f"{n}.fmu")]
+    if stale:
+        writable_dir(fmu_dir, "--fmu-dir" if fmu_dir != sources.default_fmu_dir() else
+                     "the FMU cache (XDG_CACHE_HOME or ~/.cache, or give --fmu-dir)")
+        ensure_built(stale, fmu_dir, log=log)
 
 
 def run_prepared(prep: Prepared, progress=None, on_run=None, labels=None) -> ScenarioResult:

@@ -24,7 +24,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .checks import is_safe_name, shown
+from .checks import SAFE_NAME, is_safe_name, shown
 from .errors import ScenarioError, UserError
 from .units import UM
 
@@ -71,7 +71,7 @@ class TuneResult:
         and, when given, the command."""
         label = label or self.label
         if not is_safe_name(label):  # a quote or a newline wrote invalid TOML, or a table of its own
-            raise UserError(f"label {shown(label)}: expected 1 to 120 letters, digits, '_', '-' or '.'")
+            raise UserError(f"label {shown(label)}: expected {SAFE_NAME}")
         command = "".join(c if c.isprintable() else repr(c)[1:-1] for c in command)  # one comment line
         lines = [f"# tuned by `{command}`" if command else "# tuned by pztsim tune",
                  f"# cost {self.cost_um:.3f} µm (max |e| + {REST_WEIGHT:g} x rest, summed over "
